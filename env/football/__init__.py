@@ -1,0 +1,1 @@
+"""Grid football: pure rules, the seeded game, rendering and the exact solver."""
