@@ -1,0 +1,122 @@
+"""Flat tabular SARSA with decaying epsilon-greedy (thesis sec. 4.6).
+
+The baseline of the thesis's Tables 4.3 and 4.4: one action-value row per
+visited observation, updated on-policy,
+
+    Q(s, a) += alpha * (r + gamma * Q(s', a') - Q(s, a)),
+
+with ``r`` alone as the target on termination; on truncation the target still
+bootstraps from the next state (the episode was cut, not ended).  Epsilon is
+multiplied by ``epsilon_decay`` after every episode.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from agents.errors import ConfigError
+from agents.loop import Observation
+from agents.policy import epsilon_greedy, greedy
+from agents.table import StateTable
+
+
+@dataclass(frozen=True)
+class SarsaConfig:
+    """Hyper-parameters of SARSA (defaults: thesis sec. 4.6)."""
+
+    alpha: float = 0.1
+    """Learning rate."""
+    gamma: float = 0.95
+    """Discount factor."""
+    epsilon: float = 0.2
+    """Initial exploration rate."""
+    epsilon_decay: float = 0.99999
+    """Factor applied to epsilon after each episode."""
+
+    def __post_init__(self) -> None:
+        for name, low, high in (
+            ("alpha", 0.0, 1.0),
+            ("gamma", 0.0, 1.0),
+            ("epsilon", 0.0, 1.0),
+            ("epsilon_decay", 0.0, 1.0),
+        ):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not low <= value <= high:
+                raise ConfigError(f"{name} must lie in [{low}, {high}], got {value!r}")
+        if self.alpha == 0.0:
+            raise ConfigError("alpha must be positive, got 0")
+
+
+class Sarsa:
+    """Tabular SARSA over the visited observations.
+
+    Parameters
+    ----------
+    n_actions
+        Size of the action set.
+    config
+        Hyper-parameters.
+    rng
+        The learner's own generator (exploration and tie-breaking).
+    """
+
+    def __init__(self, n_actions: int, config: SarsaConfig, rng: np.random.Generator) -> None:
+        self.n_actions = n_actions
+        self.config = config
+        self.rng = rng
+        self.table = StateTable(n_actions)
+        self.epsilon = config.epsilon
+        self.episodes = 0
+        self._row = 0
+        self._action = 0
+
+    @property
+    def size(self) -> int:
+        """Visited states."""
+        return len(self.table)
+
+    def _choose(self, row: int) -> int:
+        return epsilon_greedy(self.table.q[row].tolist(), self.epsilon, self.rng)
+
+    def begin(self, obs: Observation) -> int:
+        """First observation of an episode; return the first action."""
+        self._row = self.table.row(obs)
+        self._action = self._choose(self._row)
+        return self._action
+
+    def step(self, reward: float, obs: Observation) -> int:
+        """SARSA update of the last transition; return the next action."""
+        row = self.table.row(obs)
+        action = self._choose(row)
+        q = self.table.q  # after row(): the array may have grown
+        cfg = self.config
+        old = q[self._row, self._action]
+        q[self._row, self._action] = old + cfg.alpha * (reward + cfg.gamma * q[row, action] - old)
+        self._row, self._action = row, action
+        return action
+
+    def end(self, reward: float, obs: Observation, terminated: bool) -> None:
+        """Update from the final transition; decay epsilon."""
+        target = reward
+        if not terminated:
+            row = self.table.row(obs)
+            target += self.config.gamma * self.table.q[row, self._choose(row)]
+        q = self.table.q
+        old = q[self._row, self._action]
+        q[self._row, self._action] = old + self.config.alpha * (target - old)
+        self.epsilon *= self.config.epsilon_decay
+        self.episodes += 1
+
+    def greedy(self, obs: Observation, rng: np.random.Generator) -> int:
+        """Greedy action; an unvisited observation gets a uniformly random one."""
+        row = self.table.find(obs)
+        if row is None:
+            return int(rng.random() * self.n_actions)
+        return greedy(self.table.q[row].tolist(), rng)
+
+    def describe(self) -> dict[str, Any]:
+        """Configuration and size, for reports."""
+        return {"learner": "sarsa", **asdict(self.config), "states": self.size}
