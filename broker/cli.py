@@ -1,0 +1,319 @@
+"""The ``swarmtree`` command line.
+
+Only this module reads flags; it builds the frozen configurations and calls the
+library.  Errors in the user's input end in one line on stderr, exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from datetime import datetime
+from pathlib import Path
+from typing import Any, NoReturn
+
+from agents.sarsa import SarsaConfig
+
+DESCRIPTION = """\
+swarmtree: hierarchical reinforcement learning under resource constraints.
+
+Learners (flat SARSA; U-Tree and cooperative tree learning to come) on the
+thesis's grid-football task and on Gymnasium's Taxi-v4.  Run
+'swarmtree COMMAND --help' for the flags of one command.
+"""
+
+RUN_HELP = """\
+Train a learner, evaluate it greedily and save the run folder.
+
+Writes to --out: config.json (resolved configuration), episodes.csv (one row
+per episode: actions, reward, outcome, states, epsilon), summary.json (test
+phase = last 10%% of the episodes with learning continuing, as in the thesis;
+a separate greedy evaluation; the exact optimum when known) and
+learning_curve.png.  The defaults (SARSA, static opponents, 100,000 episodes)
+finish in well under a minute.
+"""
+
+OPTIMUM_HELP = """\
+Compute by value iteration the smallest expected number of learner actions
+per episode (over the start distribution) for a learner that ends every
+episode by scoring in its own goal.  Static and offender take about a second;
+midfielder about a minute and 2.5 GB of memory.  The result is cached, and
+football runs report it in their summary.json.
+"""
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _nonnegative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
+    return value
+
+
+def _fraction(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {value}")
+    return value
+
+
+FOOTBALL_ONLY = ("opponents", "reward_preset", "max_cycles", "intelligent_error")
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (no usage block)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every sub-command."""
+    from broker.experiment import LEARNERS, OPPONENT_CHOICES, TASKS
+    from env.football.game import REWARD_PRESETS
+
+    parser = _Parser(
+        prog="swarmtree",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    run = commands.add_parser(
+        "run",
+        help="train a learner and save results",
+        description=RUN_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    defaults = SarsaConfig()
+    run.add_argument(
+        "--task",
+        choices=sorted(TASKS),
+        default="football",
+        help="football (the thesis task) or taxi (Gymnasium Taxi-v4); default football",
+    )
+    run.add_argument(
+        "--learner",
+        choices=sorted(LEARNERS),
+        default="sarsa",
+        help="learning method; default sarsa",
+    )
+    run.add_argument(
+        "--opponents",
+        choices=OPPONENT_CHOICES,
+        default=None,
+        help="football opponents: two static, offender or midfielder players, "
+        "or one intelligent player; default static",
+    )
+    run.add_argument(
+        "--reward-preset",
+        choices=sorted(REWARD_PRESETS),
+        default=None,
+        help="football rewards: ch4 (+1/-1/-0.01) or ch5 (+1/-0.1/-0.0001); default ch4",
+    )
+    run.add_argument(
+        "--max-cycles",
+        type=_positive_int,
+        default=None,
+        help="football steps before an episode is truncated; default 1000",
+    )
+    run.add_argument(
+        "--intelligent-error",
+        type=_fraction,
+        default=None,
+        help="probability that the intelligent opponent acts at random; default 0.4",
+    )
+    run.add_argument(
+        "--episodes", type=_positive_int, default=100_000, help="learning episodes; default 100000"
+    )
+    run.add_argument(
+        "--seed", type=_nonnegative_int, default=0, help="seed of every random stream; default 0"
+    )
+    run.add_argument(
+        "--alpha",
+        type=_fraction,
+        default=defaults.alpha,
+        help=f"learning rate; default {defaults.alpha}",
+    )
+    run.add_argument(
+        "--gamma",
+        type=_fraction,
+        default=defaults.gamma,
+        help=f"discount factor; default {defaults.gamma}",
+    )
+    run.add_argument(
+        "--epsilon",
+        type=_fraction,
+        default=defaults.epsilon,
+        help=f"initial exploration rate; default {defaults.epsilon}",
+    )
+    run.add_argument(
+        "--epsilon-decay",
+        type=_fraction,
+        default=defaults.epsilon_decay,
+        help=f"epsilon factor after each episode; default {defaults.epsilon_decay}",
+    )
+    run.add_argument(
+        "--test-fraction",
+        type=_fraction,
+        default=0.1,
+        help="last fraction of episodes reported as the test phase; default 0.1",
+    )
+    run.add_argument(
+        "--greedy-episodes",
+        type=_nonnegative_int,
+        default=1000,
+        help="episodes of the greedy evaluation after learning; default 1000",
+    )
+    run.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="run folder; default runs/<task>-<opponents>-<learner>-s<seed>-<time>",
+    )
+    run.add_argument(
+        "--force", action="store_true", help="overwrite --out if it already holds a run"
+    )
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    opt = commands.add_parser(
+        "optimum",
+        help="exact optimum of football by value iteration",
+        description=OPTIMUM_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    opt.add_argument(
+        "--opponents",
+        choices=("static", "offender", "midfielder"),
+        required=True,
+        help="the two passive opponents' kind",
+    )
+    opt.add_argument("--json", action="store_true", help="print the result as JSON")
+    return parser
+
+
+def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    from broker.experiment import RunConfig, train
+
+    if args.task != "football":
+        given = [name for name in FOOTBALL_ONLY if getattr(args, name) is not None]
+        if given:
+            flags = ", ".join("--" + g.replace("_", "-") for g in given)
+            raise ValueError(f"{flags}: only for --task football, not --task {args.task}")
+    football: dict[str, Any] = {
+        k: getattr(args, k) for k in FOOTBALL_ONLY if getattr(args, k) is not None
+    }
+    config = RunConfig(
+        task=args.task,
+        learner=args.learner,
+        episodes=args.episodes,
+        seed=args.seed,
+        test_fraction=args.test_fraction,
+        greedy_episodes=args.greedy_episodes,
+        sarsa=SarsaConfig(
+            alpha=args.alpha,
+            gamma=args.gamma,
+            epsilon=args.epsilon,
+            epsilon_decay=args.epsilon_decay,
+        ),
+        **football,
+    )
+    out = args.out
+    if out is None:
+        out = Path("runs") / f"{config.name}-{datetime.now():%Y%m%d-%H%M%S}"
+    summary = train(
+        config, out, progress=not args.no_progress, force=args.force, argv=["swarmtree", *argv]
+    )
+    print(format_summary(summary, out))
+    return 130 if summary["interrupted"] else 0
+
+
+def format_summary(summary: dict[str, Any], out: Path) -> str:
+    """A few lines for the terminal; summary.json holds everything."""
+
+    def ci(key: str) -> str:
+        lo, hi = summary[key + "_ci95"]
+        return f"{summary[key + '_mean']:.3f} [{lo:.3f}, {hi:.3f}]"
+
+    lines = [
+        f"{summary['name']}: {summary['episodes']} episodes, {summary['steps']} steps "
+        f"in {summary['train_seconds']:.1f} s, {summary['states']} states"
+    ]
+    if summary["interrupted"]:
+        lines.append("  INTERRUPTED: results cover the episodes completed")
+    lines.append(
+        f"  test phase ({summary['test_episodes']} ep.): actions {ci('test_actions')}, "
+        f"reward {ci('test_reward')}"
+    )
+    if "greedy_actions_mean" in summary:
+        lines.append(
+            f"  greedy ({summary['greedy_episodes']} ep.):    actions {ci('greedy_actions')}, "
+            f"reward {ci('greedy_reward')}"
+        )
+    best = summary.get("optimum") or {}
+    if "expected_actions" in best:
+        ratio = summary.get("greedy_actions_over_optimum")
+        extra = f" (greedy / optimum = {ratio:.4f})" if ratio is not None else ""
+        lines.append(f"  optimum: {best['expected_actions']:.4f} actions{extra}")
+    if "expected_return" in best:
+        lines.append(f"  optimum: mean return {best['expected_return']:.4f}")
+    lines.append(f"  saved in {out}/")
+    return "\n".join(lines)
+
+
+def _optimum(args: argparse.Namespace) -> int:
+    from broker import optima
+    from env.football.game import parse_opponents
+
+    def note(message: str) -> None:
+        print(f"  {message}", file=sys.stderr, flush=True)
+
+    opponents = parse_opponents(args.opponents)
+    record = optima.compute(opponents, progress=note)
+    if args.json:
+        print(json.dumps(record, indent=2))
+    else:
+        print(
+            f"{args.opponents}: {record['expected_actions']:.6f} expected actions per episode "
+            f"({sum(record['states']):,} states, {record['iterations']} iterations, "
+            f"{record['build_seconds'] + record['solve_seconds']:.1f} s)"
+        )
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``swarmtree`` console script."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "run":
+            return _run(args, argv)
+        if args.command == "optimum":
+            return _optimum(args)
+    except (ValueError, FileExistsError) as error:
+        parser.exit(2, f"swarmtree {args.command}: error: {error}\n")
+    except MemoryError:
+        parser.exit(1, f"swarmtree {args.command}: error: out of memory\n")
+    parser.error(f"unknown command {args.command!r}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

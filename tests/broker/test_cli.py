@@ -1,0 +1,223 @@
+"""The ``swarmtree`` command: runs, their files, errors, the optimum."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from broker.cli import main
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "broker.cli", *args], capture_output=True, text=True, check=False
+    )
+
+
+def test_run_writes_every_file(run_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(
+        [
+            "run",
+            "--episodes",
+            "400",
+            "--greedy-episodes",
+            "50",
+            "--seed",
+            "3",
+            "--out",
+            str(run_dir),
+            "--no-progress",
+        ]
+    )
+    assert code == 0
+    assert {p.name for p in run_dir.iterdir()} == {
+        "config.json",
+        "episodes.csv",
+        "summary.json",
+        "learning_curve.png",
+    }
+    config = json.loads((run_dir / "config.json").read_text())
+    assert config["config"]["episodes"] == 400 and config["config"]["seed"] == 3
+    assert config["config"]["sarsa"]["alpha"] == 0.1
+    with (run_dir / "episodes.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 400
+    assert set(rows[0]) == {
+        "episode",
+        "actions",
+        "reward",
+        "outcome",
+        "truncated",
+        "states",
+        "epsilon",
+    }
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["test_episodes"] == 40
+    lo, hi = summary["test_actions_ci95"]
+    assert lo <= summary["test_actions_mean"] <= hi
+    actions = [int(r["actions"]) for r in rows[-40:]]
+    assert summary["test_actions_mean"] == pytest.approx(sum(actions) / 40)
+    assert summary["greedy_episodes"] == 50
+    assert summary["states"] == int(rows[-1]["states"])
+    assert summary["optimum"]["expected_actions"] == pytest.approx(10.4053, abs=1e-4)
+    assert (run_dir / "learning_curve.png").read_bytes()[:4] == b"\x89PNG"
+    assert "greedy" in capsys.readouterr().out
+
+
+def test_same_seed_same_episodes(tmp_path: Path) -> None:
+    for name in ("a", "b"):
+        main(
+            [
+                "run",
+                "--episodes",
+                "200",
+                "--greedy-episodes",
+                "0",
+                "--opponents",
+                "offender",
+                "--out",
+                str(tmp_path / name),
+                "--no-progress",
+            ]
+        )
+    assert (tmp_path / "a" / "episodes.csv").read_text() == (
+        tmp_path / "b" / "episodes.csv"
+    ).read_text()
+
+
+def test_existing_run_is_not_overwritten(run_dir: Path) -> None:
+    args = [
+        "run",
+        "--episodes",
+        "20",
+        "--greedy-episodes",
+        "0",
+        "--out",
+        str(run_dir),
+        "--no-progress",
+    ]
+    assert main(args) == 0
+    before = (run_dir / "episodes.csv").read_text()
+    result = run_cli(*args)
+    assert result.returncode == 2
+    assert "already holds a run" in result.stderr and "--force" in result.stderr
+    assert (run_dir / "episodes.csv").read_text() == before
+    assert main([*args, "--force"]) == 0
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (
+            ["run", "--opponents", "goalie"],
+            "choose from 'static', 'offender', 'midfielder', 'intelligent'",
+        ),
+        (["run", "--learner", "dqn"], "choose from 'sarsa'"),
+        (["run", "--episodes", "0"], "expected a positive integer"),
+        (["run", "--alpha", "2"], r"expected a number in [0, 1]"),
+        (["run", "--task", "taxi", "--opponents", "offender"], "only for --task football"),
+        (
+            ["optimum", "--opponents", "intelligent"],
+            "choose from 'static', 'offender', 'midfielder'",
+        ),
+        (["teleport"], "invalid choice: 'teleport'"),
+    ],
+)
+def test_bad_arguments_get_one_line(args: list[str], message: str) -> None:
+    result = run_cli(*args)
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_help_explains_every_command() -> None:
+    result = run_cli("--help")
+    assert result.returncode == 0
+    for command in ("run", "optimum"):
+        assert command in result.stdout
+    run_help = run_cli("run", "--help").stdout
+    for flag in ("--learner", "--opponents", "--episodes", "--seed", "--out", "--task"):
+        assert flag in run_help
+
+
+def test_optimum_json() -> None:
+    result = run_cli("optimum", "--opponents", "static", "--json")
+    assert result.returncode == 0, result.stderr
+    record = json.loads(result.stdout)
+    assert record["expected_actions"] == pytest.approx(10.405303030303, rel=1e-9)
+    assert record["opponents"] == ["static", "static"]
+
+
+def test_taxi_run_reports_the_optimal_return(run_dir: Path) -> None:
+    assert (
+        main(
+            [
+                "run",
+                "--task",
+                "taxi",
+                "--episodes",
+                "300",
+                "--greedy-episodes",
+                "20",
+                "--out",
+                str(run_dir),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["optimum"]["expected_return"] == pytest.approx(7.93)
+    assert summary["opponents"] is None
+
+
+@pytest.mark.slow
+def test_static_sarsa_greedy_is_within_5_percent_of_the_optimum(run_dir: Path) -> None:
+    """Done-when item 4: 100,000 static episodes, the thesis's hyper-parameters."""
+    assert (
+        main(["run", "--episodes", "100000", "--seed", "0", "--out", str(run_dir), "--no-progress"])
+        == 0
+    )
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["states"] <= 1122
+    assert abs(summary["greedy_actions_over_optimum"] - 1) < 0.05
+
+
+def test_interrupted_run_keeps_what_it_learned(
+    run_dir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Ctrl-C stops after the current episode; files are still written, marked."""
+    from broker import experiment
+
+    real = experiment.run_episode
+    calls = {"n": 0}
+
+    def interrupt_after_150(learner: object, task: object) -> object:
+        calls["n"] += 1
+        if calls["n"] > 150:
+            raise KeyboardInterrupt
+        return real(learner, task)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(experiment, "run_episode", interrupt_after_150)
+    code = main(
+        [
+            "run",
+            "--episodes",
+            "1000",
+            "--greedy-episodes",
+            "10",
+            "--out",
+            str(run_dir),
+            "--no-progress",
+        ]
+    )
+    assert code == 130
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["interrupted"] is True and summary["episodes"] == 150
+    assert len((run_dir / "episodes.csv").read_text().splitlines()) == 151
