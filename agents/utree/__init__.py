@@ -1,0 +1,1 @@
+"""U-Tree state abstraction (thesis ch. 4): array trees, sample stores, criteria, the learner."""

@@ -1,0 +1,522 @@
+"""Splitting criteria of U-Tree (thesis sec. 4.4.1 and 4.5), one pure function each.
+
+A criterion scores every candidate split of a leaf: every feature ``j`` and
+every threshold between two consecutive distinct values of that feature among
+the leaf's samples, with at least ``min_side`` samples on each side.  Inputs
+are the leaf's arrays:
+
+* ``x``: ``(m, d)`` feature values of the samples' current states;
+* ``actions``: ``(m,)`` the samples' actions;
+* ``values``: ``(m,)`` the sample values ``V(T) = r + gamma max_b Q(leaf(s'), b)``
+  (thesis eq. 4.3);
+* ``fallback``: ``(A,)`` the leaf's action values, standing in for the mean
+  value of an action without samples.
+
+Each criterion returns ``Candidates``: one entry per candidate split, with its
+feature, threshold (an observation goes left when ``x[j] <= threshold``),
+number of samples on the left, and score (larger: more worth splitting).
+``table`` lays them out as ``(m - 1, d)`` arrays.
+
+Many leaves at once: pass ``segments`` ``(m,)``, the leaf (0..S-1) of each
+sample, and ``fallback`` of shape ``(S, A)``; every statistic is then computed
+within each segment, and ``Candidates.segment`` says whose candidate it is.
+The learner scores all the leaves of a processing phase in one call, so the
+per-call cost of numpy is paid once per phase, not once per leaf.
+
+Cost: one sort per feature and counts per group of equal feature values
+(``np.bincount``), then prefix sums over the groups: O(m log m) per feature
+for SANDS, SMGR, VAR and IGR, against the thesis's O(m^2) (eq. 4.7, 4.16).  KS
+needs both sides' value distributions at every candidate: a cumulative
+histogram over the u distinct sample values per group, O(m log m + g u) for g
+distinct feature values, which is O(m log m) for the small integer features
+of the football task and O(m^2) for continuous features.
+
+Registered names: ``ks``, ``igr`` (biased sample store), ``uks``, ``uigr``
+(the same statistics on the unbiased per-action store), ``sands``, ``smgr``,
+``var`` (per action, maximised over the actions, unbiased store).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+
+@dataclass(frozen=True)
+class CriterionParams:
+    """Parameters shared by the criteria."""
+
+    n_actions: int
+    """Size of the action set."""
+    tau: float = 0.1
+    """Softmax temperature of SANDS and SMGR (in units of the sample values)."""
+    min_side: int = 10
+    """Fewest samples (all actions together) a side of a split may hold."""
+    bins: int = 10
+    """IGR: sample values are binned into this many equal-width bins spanning
+    the leaf's smallest to largest value (one bin when they are all equal)."""
+
+
+class Candidates(NamedTuple):
+    """Every candidate split with its score, one entry each."""
+
+    segment: IntArray
+    """Leaf (segment) of the candidate; all 0 for a single leaf."""
+    feature: IntArray
+    threshold: FloatArray
+    n_left: IntArray
+    """Samples on the left (``x[feature] <= threshold``)."""
+    score: FloatArray
+
+
+class Scores(NamedTuple):
+    """One leaf's candidates as ``(m - 1, d)`` arrays (see ``table``)."""
+
+    thresholds: FloatArray
+    scores: FloatArray
+
+
+def table(candidates: Candidates, m: int, d: int) -> Scores:
+    """Lay one leaf's candidates out by ``(n_left - 1, feature)``.
+
+    Row ``k - 1`` holds the split with the ``k`` smallest values of a feature
+    on the left; non-candidates have score ``-inf`` and threshold NaN.
+    """
+    thresholds = np.full((max(m - 1, 0), d), np.nan)
+    scores = np.full((max(m - 1, 0), d), -np.inf)
+    thresholds[candidates.n_left - 1, candidates.feature] = candidates.threshold
+    scores[candidates.n_left - 1, candidates.feature] = candidates.score
+    return Scores(thresholds, scores)
+
+
+# ---------------------------------------------------------------- grouping
+
+
+class _Groups(NamedTuple):
+    """Samples grouped by (segment, feature, distinct feature value).
+
+    Groups are numbered feature by feature; within a feature, segment by
+    segment in ascending feature value.  A *block* is the run of groups of
+    one (feature, segment).  A *boundary* is a candidate split after a group
+    that is not the last of its block.
+    """
+
+    m: int
+    d: int
+    key: IntArray  # (d, m) group of each sample, per feature
+    n_groups: int
+    start: IntArray  # (n_groups,) first group of the same block
+    bound: IntArray  # (c,) group after which each candidate split falls
+    segment: IntArray  # (c,)
+    feature: IntArray  # (c,)
+    n_left: IntArray  # (c,)
+    threshold: FloatArray  # (c,)
+
+
+def _sort_rows(xt: FloatArray, seg: IntArray | None) -> IntArray:
+    """Per row of ``xt`` (d, m): the order by (segment, value)."""
+    lo = xt.min(axis=1, keepdims=True)
+    shifted = xt - lo
+    span = float(shifted.max()) + 1.0
+    n_seg = 1 if seg is None else int(seg.max()) + 1
+    small = shifted.astype(np.int16)
+    if span * n_seg < 32_000 and np.array_equal(small, shifted):
+        # Small integers (the usual case): one radix sort of segment * span + value.
+        composite = small if seg is None else small + (seg * int(span)).astype(np.int16)
+        return np.argsort(composite, axis=1, kind="stable")
+    order = np.argsort(xt, axis=1)  # a group does not depend on the order within it
+    if seg is None:
+        return order
+    by_segment = np.argsort(seg[order], axis=1, kind="stable")
+    out: IntArray = np.take_along_axis(order, by_segment, axis=1)
+    return out
+
+
+def _group(x: FloatArray, seg: IntArray | None, seg_size: IntArray, min_side: int) -> _Groups:
+    m, d = x.shape
+    if m < 2:
+        none = np.zeros(0, dtype=np.int64)
+        return _Groups(
+            m,
+            d,
+            np.zeros((d, m), dtype=np.int64),
+            m * d,
+            np.zeros(m * d, dtype=np.int64),
+            none,
+            none,
+            none,
+            none,
+            np.zeros(0),
+        )
+    xt = np.ascontiguousarray(x.T)
+    order = _sort_rows(xt, seg)
+    flat_order = (order + (np.arange(d) * m)[:, None]).ravel()  # into xt.ravel()
+    flat = xt.ravel()[flat_order]  # sorted values, feature-major
+    new_block = np.zeros(d * m, dtype=bool)
+    new_block[::m] = True
+    if seg is not None:
+        ss = np.tile(seg, d)[flat_order]
+        new_block[1:] |= ss[1:] != ss[:-1]
+    new_group = new_block.copy()
+    new_group[1:] |= flat[1:] > flat[:-1]
+    group_sorted = np.cumsum(new_group) - 1  # global ids, feature-major
+    n_groups = int(group_sorted[-1]) + 1
+    key = np.empty(d * m, dtype=np.int64)
+    key[flat_order] = group_sorted
+    first_pos = np.flatnonzero(new_group)  # flat sorted position of each group's first sample
+    last_pos = np.append(first_pos[1:], d * m) - 1
+    block_first = new_block[first_pos]  # the group opens a block
+    start = np.flatnonzero(block_first)[np.cumsum(block_first) - 1]
+    closes_block = np.append(block_first[1:], True)  # the next group opens a new block
+    cum = last_pos + 1  # samples up to each group's end, counted from position 0
+    prefix = cum - first_pos[start]  # samples up to the group, in its block
+    group_seg = np.zeros(n_groups, dtype=np.int64) if seg is None else ss[first_pos]
+    size = seg_size[group_seg]
+    ok = ~closes_block & (prefix >= min_side) & (size - prefix >= min_side)
+    bound = np.flatnonzero(ok)
+    lo, hi = flat[last_pos[bound]], flat[last_pos[bound] + 1]
+    mid = lo + 0.5 * (hi - lo)
+    threshold = np.where(mid < hi, mid, lo)  # adjacent floats: mid may round up to hi
+    feature = first_pos[bound] // m
+    return _Groups(
+        m,
+        d,
+        key.reshape(d, m),
+        n_groups,
+        start,
+        bound,
+        group_seg[bound],
+        feature,
+        prefix[bound],
+        threshold,
+    )
+
+
+def _prefix(g: _Groups, per_group: NDArray[np.generic]) -> NDArray[np.generic]:
+    """Sums of ``per_group`` rows over the groups of each boundary's block up to it.
+
+    Keeps the input's dtype (integer counts stay exact).
+    """
+    cum = np.cumsum(per_group, axis=0, dtype=per_group.dtype)
+    out = cum[g.bound]
+    first = g.start[g.bound]
+    later = first > 0  # subtract the groups of earlier blocks
+    out[later] -= cum[first[later] - 1]
+    return out
+
+
+def _per_group(
+    g: _Groups, labels: IntArray, width: int, weights: FloatArray | None = None
+) -> NDArray[np.generic]:
+    """``(n_groups, width)`` counts (int32) or weight sums (float64) per label and group."""
+    index = (g.key * width + labels[None, :]).ravel()
+    if weights is None:
+        counts = np.bincount(index, minlength=g.n_groups * width).astype(np.int32)
+        return counts.reshape(g.n_groups, width)
+    w = np.broadcast_to(weights, (g.d, g.m)).ravel()
+    return np.bincount(index, weights=w, minlength=g.n_groups * width).reshape(g.n_groups, width)
+
+
+def _per_segment(
+    seg: IntArray, n_seg: int, labels: IntArray, width: int, weights: FloatArray | None = None
+) -> FloatArray:
+    flat = np.bincount(seg * width + labels, weights=weights, minlength=n_seg * width)
+    out: FloatArray = flat.reshape(n_seg, width).astype(np.float64)
+    return out
+
+
+def _candidates(g: _Groups, score: FloatArray) -> Candidates:
+    return Candidates(g.segment, g.feature, g.threshold, g.n_left, score)
+
+
+# ---------------------------------------------------------------- per-action criteria
+
+
+def _softmax(mu: FloatArray, tau: float) -> FloatArray:
+    z = mu / tau
+    z = z - z.max(axis=-1, keepdims=True)
+    e = np.exp(z)
+    out: FloatArray = e / e.sum(axis=-1, keepdims=True)
+    return out
+
+
+class _ActionStats(NamedTuple):
+    """Per-action statistics of both sides (thesis eq. 4.18), ``(c, A)`` at c boundaries."""
+
+    rho1: FloatArray
+    rho2: FloatArray
+    mu1: FloatArray
+    mu2: FloatArray
+    mu: FloatArray  # parent means of each boundary's leaf
+    has1: BoolArray  # action a has samples on side 1
+    has2: BoolArray
+    present: BoolArray  # action a has samples in the leaf
+
+
+class _Leaves(NamedTuple):
+    seg: IntArray | None
+    n_seg: int
+    size: IntArray  # (S,) samples per segment
+    fallback: FloatArray  # (S, A)
+
+
+def _leaves(m: int, segments: IntArray | None, fallback: FloatArray) -> _Leaves:
+    if segments is None:
+        return _Leaves(None, 1, np.array([m]), np.atleast_2d(fallback))
+    fb = np.atleast_2d(fallback)
+    return _Leaves(segments, len(fb), np.bincount(segments, minlength=len(fb)), fb)
+
+
+def _action_stats(
+    g: _Groups, leaves: _Leaves, actions: IntArray, values: FloatArray, n_actions: int
+) -> _ActionStats:
+    seg = np.zeros(g.m, dtype=np.int64) if leaves.seg is None else leaves.seg
+    tot_n = _per_segment(seg, leaves.n_seg, actions, n_actions)[g.segment]
+    tot_sum = _per_segment(seg, leaves.n_seg, actions, n_actions, values)[g.segment]
+    left_n = _prefix(g, _per_group(g, actions, n_actions)).astype(np.float64)
+    left_sum = _prefix(g, _per_group(g, actions, n_actions, values)).astype(np.float64)
+    right_n = tot_n - left_n
+    right_sum = tot_sum - left_sum
+    present = tot_n > 0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mu = np.where(present, tot_sum / np.where(present, tot_n, 1.0), leaves.fallback[g.segment])
+        has1, has2 = left_n > 0, right_n > 0
+        mu1 = np.where(has1, left_sum / np.where(has1, left_n, 1.0), mu)
+        mu2 = np.where(has2, right_sum / np.where(has2, right_n, 1.0), mu)
+        safe_tot = np.where(present, tot_n, 1.0)
+    return _ActionStats(left_n / safe_tot, right_n / safe_tot, mu1, mu2, mu, has1, has2, present)
+
+
+def sands(
+    x: FloatArray,
+    actions: IntArray,
+    values: FloatArray,
+    params: CriterionParams,
+    fallback: FloatArray,
+    segments: IntArray | None = None,
+) -> Candidates:
+    """SANDS: max_a sum_i (pi_i^a - pi^a) mu_i^a rho_i^a (thesis eq. 4.17, 4.18).
+
+    An action without samples in the leaf takes ``fallback`` as its mean; one
+    without samples on a side takes the leaf's mean on that side.  Only
+    actions with samples in the leaf enter the maximum.
+    """
+    leaves = _leaves(len(x), segments, fallback)
+    g = _group(x, leaves.seg, leaves.size, params.min_side)
+    st = _action_stats(g, leaves, actions, values, params.n_actions)
+    pi = _softmax(st.mu, params.tau)
+    pi1 = _softmax(st.mu1, params.tau)
+    pi2 = _softmax(st.mu2, params.tau)
+    per_action = (pi1 - pi) * st.mu1 * st.rho1 + (pi2 - pi) * st.mu2 * st.rho2
+    per_action = np.where(st.present, per_action, -np.inf)
+    return _candidates(g, per_action.max(axis=-1, initial=-np.inf))
+
+
+def smgr(
+    x: FloatArray,
+    actions: IntArray,
+    values: FloatArray,
+    params: CriterionParams,
+    fallback: FloatArray,
+    segments: IntArray | None = None,
+) -> Candidates:
+    """SMGR: the softmax gain ratio (thesis eq. 4.19).
+
+    max_a [-pi^a log pi^a + sum_i rho_i^a pi_i^a log pi_i^a] / [-sum_i rho_i^a log rho_i^a],
+    eq. 4.19 with the estimates of eq. 4.18 (natural logarithms).  An
+    action enters the maximum only if both sides hold some of its samples
+    (otherwise its split information, the denominator, is zero).
+    """
+    leaves = _leaves(len(x), segments, fallback)
+    g = _group(x, leaves.seg, leaves.size, params.min_side)
+    st = _action_stats(g, leaves, actions, values, params.n_actions)
+    pi = _softmax(st.mu, params.tau)
+    pi1 = _softmax(st.mu1, params.tau)
+    pi2 = _softmax(st.mu2, params.tau)
+    both = st.has1 & st.has2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        gain = -pi * np.log(pi) + st.rho1 * pi1 * np.log(pi1) + st.rho2 * pi2 * np.log(pi2)
+        split_info = -(st.rho1 * np.log(st.rho1) + st.rho2 * np.log(st.rho2))
+        ratio = np.where(both, gain / np.where(both, split_info, 1.0), -np.inf)
+    return _candidates(g, ratio.max(axis=-1, initial=-np.inf))
+
+
+def var(
+    x: FloatArray,
+    actions: IntArray,
+    values: FloatArray,
+    params: CriterionParams,
+    fallback: FloatArray,
+    segments: IntArray | None = None,
+) -> Candidates:
+    """VAR: max_a rho_1^a rho_2^a (mu_1^a - mu_2^a)^2 (thesis eq. 4.47).
+
+    The reduction of the variance of each action's sample values; an action
+    with samples on one side only contributes zero.
+    """
+    leaves = _leaves(len(x), segments, fallback)
+    g = _group(x, leaves.seg, leaves.size, params.min_side)
+    st = _action_stats(g, leaves, actions, values, params.n_actions)
+    reduction = st.rho1 * st.rho2 * (st.mu1 - st.mu2) ** 2
+    return _candidates(g, reduction.max(axis=-1, initial=-np.inf))
+
+
+# ---------------------------------------------------------------- value-distribution criteria
+
+
+def _dense_ranks(values: FloatArray, seg: IntArray | None) -> tuple[IntArray, int]:
+    """Rank of each value among the distinct values of its segment, and the most ranks."""
+    s = np.zeros(len(values), dtype=np.int64) if seg is None else seg
+    order = np.lexsort((values, s))
+    vs, ss = values[order], s[order]
+    new_seg = np.ones(len(values), dtype=bool)
+    new_seg[1:] = ss[1:] != ss[:-1]
+    new_value = new_seg.copy()
+    new_value[1:] |= vs[1:] != vs[:-1]
+    dense = np.cumsum(new_value) - 1
+    seg_base = dense[np.flatnonzero(new_seg)][np.cumsum(new_seg) - 1]
+    ranks = np.empty(len(values), dtype=np.int64)
+    ranks[order] = dense - seg_base
+    return ranks, int(ranks.max()) + 1 if len(values) else 0
+
+
+def ks(
+    x: FloatArray,
+    actions: IntArray,
+    values: FloatArray,
+    params: CriterionParams,
+    fallback: FloatArray,
+    segments: IntArray | None = None,
+) -> Candidates:
+    """Two-sample Kolmogorov-Smirnov test of the two sides' sample values.
+
+    The score is ``sqrt(n1 n2 / (n1 + n2)) D`` where ``D`` is the KS statistic
+    (the largest distance between the two empirical distribution functions,
+    as ``scipy.stats.ks_2samp``): its asymptotic distribution is Kolmogorov's,
+    so thresholds read as significance levels (1.36: 5%, 1.63: 1%, 1.95: 0.1%).
+    Actions are ignored.
+    """
+    leaves = _leaves(len(x), segments, fallback)
+    g = _group(x, leaves.seg, leaves.size, params.min_side)
+    ranks, u = _dense_ranks(values, leaves.seg)
+    seg = np.zeros(g.m, dtype=np.int64) if leaves.seg is None else leaves.seg
+    per_seg = np.bincount(seg * u + ranks, minlength=leaves.n_seg * u).astype(np.int32)
+    total_cdf = np.cumsum(per_seg.reshape(leaves.n_seg, u), axis=1, dtype=np.int32)  # T(v)
+    left_cdf = np.cumsum(_prefix(g, _per_group(g, ranks, u)), axis=1, dtype=np.int32)  # C_k(v)
+    k = g.n_left.astype(np.int32)[:, None]
+    m = leaves.size[g.segment].astype(np.int32)[:, None]
+    # |m C - k T| <= m^2 fits int32 for leaves under 46,000 samples; divide once per row.
+    walk = np.abs(m * left_cdf - k * total_cdf[g.segment]).max(axis=1, initial=0)
+    kf, mf = k[:, 0].astype(np.float64), m[:, 0].astype(np.float64)
+    stat = walk / (kf * (mf - kf))
+    return _candidates(g, np.sqrt(kf * (mf - kf) / mf) * stat)
+
+
+def _entropy_bits(counts: FloatArray, total: FloatArray) -> FloatArray:
+    with np.errstate(invalid="ignore", divide="ignore"):
+        p = counts / total[..., None]
+        terms = np.where(counts > 0, -p * np.log2(np.where(counts > 0, p, 1.0)), 0.0)
+    result: FloatArray = terms.sum(axis=-1)
+    return result
+
+
+def value_bins(values: FloatArray, bins: int, segments: IntArray | None = None) -> IntArray:
+    """Equal-width bin of each value over its segment's ``[min, max]`` (IGR's discretisation).
+
+    Examples
+    --------
+    >>> value_bins(np.array([0.0, 0.05, 0.5, 1.0]), 10).tolist()
+    [0, 0, 5, 9]
+    """
+    if segments is None:
+        low, high = np.array([values.min()]), np.array([values.max()])
+        seg = np.zeros(len(values), dtype=np.int64)
+    else:
+        seg = segments
+        n = int(seg.max()) + 1
+        low = np.full(n, np.inf)
+        high = np.full(n, -np.inf)
+        np.minimum.at(low, seg, values)
+        np.maximum.at(high, seg, values)
+    span = (high - low)[seg]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scaled = np.where(span > 0, (values - low[seg]) / np.where(span > 0, span, 1.0) * bins, 0.0)
+    return np.minimum(scaled.astype(np.int64), bins - 1)
+
+
+def igr(
+    x: FloatArray,
+    actions: IntArray,
+    values: FloatArray,
+    params: CriterionParams,
+    fallback: FloatArray,
+    segments: IntArray | None = None,
+) -> Candidates:
+    """Information gain ratio of the binned sample values (thesis eq. 4.4 to 4.6).
+
+    Values are discretised by ``value_bins`` into ``params.bins`` equal-width
+    bins per leaf; entropies in bits.  Actions are ignored.
+    """
+    leaves = _leaves(len(x), segments, fallback)
+    g = _group(x, leaves.seg, leaves.size, params.min_side)
+    seg = np.zeros(g.m, dtype=np.int64) if leaves.seg is None else leaves.seg
+    bins = value_bins(values, params.bins, leaves.seg)
+    total = _per_segment(seg, leaves.n_seg, bins, params.bins)
+    left = _prefix(g, _per_group(g, bins, params.bins)).astype(np.float64)
+    right = total[g.segment] - left
+    m = leaves.size[g.segment].astype(np.float64)
+    n1 = g.n_left.astype(np.float64)
+    n2 = m - n1
+    h = _entropy_bits(total, leaves.size.astype(np.float64))[g.segment]
+    gain = h - (n1 / m) * _entropy_bits(left, n1) - (n2 / m) * _entropy_bits(right, n2)
+    split_info = -(n1 / m) * np.log2(n1 / m) - (n2 / m) * np.log2(n2 / m)
+    return _candidates(g, gain / split_info)
+
+
+# ---------------------------------------------------------------- registry
+
+Criterion = Callable[..., Candidates]
+
+
+@dataclass(frozen=True)
+class CriterionSpec:
+    """A registered criterion: its function, its sample store, its default threshold."""
+
+    name: str
+    score: Criterion
+    unbiased: bool
+    """True: the per-action sample store (thesis sec. 4.4.3); False: one list."""
+    default_threshold: float
+    """Confidence threshold used when none is given (see ``docs/results``)."""
+
+
+CRITERIA: dict[str, CriterionSpec] = {
+    spec.name: spec
+    for spec in (
+        CriterionSpec("ks", ks, unbiased=False, default_threshold=2.0),
+        CriterionSpec("igr", igr, unbiased=False, default_threshold=0.1),
+        CriterionSpec("uks", ks, unbiased=True, default_threshold=2.0),
+        CriterionSpec("uigr", igr, unbiased=True, default_threshold=0.1),
+        CriterionSpec("sands", sands, unbiased=True, default_threshold=0.002),
+        CriterionSpec("smgr", smgr, unbiased=True, default_threshold=0.05),
+        CriterionSpec("var", var, unbiased=True, default_threshold=0.0005),
+    )
+}
+
+
+def get_criterion(name: str) -> CriterionSpec:
+    """The registered criterion ``name``; ``ValueError`` naming the valid ones."""
+    try:
+        return CRITERIA[name]
+    except KeyError:
+        raise ValueError(
+            f"unknown splitting criterion {name!r}; valid: {', '.join(CRITERIA)}"
+        ) from None

@@ -1,0 +1,268 @@
+"""The U-Tree learner: SARSA on the leaves, splitting where a criterion says so.
+
+Thesis sec. 4.4.  The *sampling phase* is SARSA with decaying epsilon-greedy
+on abstract states (the leaves); every transition is stored, at the end of its
+episode, in the sample list of the leaf of its current state.  The
+*processing phase* runs after every ``process_every`` episodes on each leaf
+that gained samples since it was last examined (and on new leaves): every
+sample gets its value ``V(T) = r + gamma max_b Q(leaf(s'), b)`` (``r`` alone
+when terminal), the criterion scores every candidate split, and the best is
+taken when its score exceeds the confidence threshold.  A split's children
+start from the parent's action values and share its samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from agents.errors import ConfigError
+from agents.loop import Observation
+from agents.policy import epsilon_greedy, greedy
+from agents.sarsa import SarsaConfig
+from agents.utree.criteria import CRITERIA, CriterionParams, CriterionSpec, get_criterion
+from agents.utree.samples import SampleStore
+from agents.utree.tree import Tree
+
+
+@dataclass(frozen=True)
+class UTreeConfig:
+    """Hyper-parameters of U-Tree (defaults: thesis sec. 4.6 where it gives them)."""
+
+    criterion: str = "sands"
+    """Splitting criterion, a key of ``agents.utree.criteria.CRITERIA``."""
+    threshold: float | None = None
+    """Confidence threshold; None takes the criterion's default."""
+    tau: float = 0.1
+    """Softmax temperature of SANDS and SMGR (the thesis leaves it open)."""
+    min_side: int = 10
+    """Fewest samples on each side of a split."""
+    capacity: int = 360
+    """Samples per leaf (thesis: 360, i.e. 60 per action in the unbiased store)."""
+    igr_bins: int = 10
+    """Equal-width bins of the sample values for IGR and UIGR."""
+    process_every: int = 1
+    """Episodes between processing phases (thesis: 1)."""
+    sarsa: SarsaConfig = field(default_factory=SarsaConfig)
+    """The sampling phase's SARSA (thesis: alpha 0.1, gamma 0.95, epsilon 0.2 x 0.99999)."""
+
+    def __post_init__(self) -> None:
+        if self.criterion not in CRITERIA:
+            raise ConfigError(f"unknown criterion {self.criterion!r}; valid: {', '.join(CRITERIA)}")
+        if self.threshold is not None and not np.isfinite(self.threshold):
+            raise ConfigError(f"threshold must be a finite number, got {self.threshold!r}")
+        if not self.tau > 0:
+            raise ConfigError(f"tau must be positive, got {self.tau!r}")
+        for name in ("min_side", "capacity", "igr_bins", "process_every"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ConfigError(f"{name} must be a positive integer, got {value!r}")
+        if 2 * self.min_side > self.capacity:
+            raise ConfigError(
+                f"min_side {self.min_side} leaves no split of a leaf of {self.capacity} samples"
+            )
+
+    @property
+    def spec(self) -> CriterionSpec:
+        """The registered criterion."""
+        return get_criterion(self.criterion)
+
+    @property
+    def resolved_threshold(self) -> float:
+        """The threshold in use."""
+        return self.spec.default_threshold if self.threshold is None else self.threshold
+
+
+Pending = tuple[int, Observation, int, float, Observation, bool, int]
+
+
+class UTree:
+    """U-Tree over ``n_features`` integer or real features.
+
+    Parameters
+    ----------
+    n_features, n_actions
+        Observation width and action-set size.
+    config
+        Hyper-parameters.
+    rng
+        The learner's generator (exploration, tie-breaking, sample replacement).
+    """
+
+    def __init__(
+        self, n_features: int, n_actions: int, config: UTreeConfig, rng: np.random.Generator
+    ) -> None:
+        spec = config.spec
+        if config.capacity % n_actions and spec.unbiased:
+            raise ConfigError(
+                f"capacity {config.capacity} must divide evenly over {n_actions} actions "
+                f"for the unbiased store of {spec.name}"
+            )
+        self.n_features = n_features
+        self.n_actions = n_actions
+        self.config = config
+        self.rng = rng
+        self.threshold = config.resolved_threshold
+        self.params = CriterionParams(
+            n_actions=n_actions, tau=config.tau, min_side=config.min_side, bins=config.igr_bins
+        )
+        self.tree = Tree(n_features, n_actions)
+        self.store = SampleStore(n_features, n_actions, config.capacity, spec.unbiased)
+        self.block_of: list[int] = [self.store.allocate()]
+        self.dirty: set[int] = {0}
+        self.pending: list[Pending] = []
+        self.epsilon = config.sarsa.epsilon
+        self.episodes = 0
+        self.splits = 0
+        self._obs: Observation = ()
+        self._leaf = 0
+        self._action = 0
+
+    @property
+    def size(self) -> int:
+        """Leaves of the tree."""
+        return self.tree.n_leaves
+
+    # ------------------------------------------------------------ sampling phase
+
+    def _choose(self, leaf: int) -> int:
+        return epsilon_greedy(self.tree.q[leaf].tolist(), self.epsilon, self.rng)
+
+    def begin(self, obs: Observation) -> int:
+        """First observation of an episode; return the first action."""
+        self._obs = obs
+        self._leaf = self.tree.leaf(obs)
+        self._action = self._choose(self._leaf)
+        return self._action
+
+    def _learn(self, reward: float, target: float, obs: Observation, done: bool, leaf: int) -> None:
+        q = self.tree.q
+        old = q[self._leaf, self._action]
+        q[self._leaf, self._action] = old + self.config.sarsa.alpha * (target - old)
+        self.tree.visits[self._leaf, self._action] += 1
+        self.pending.append((self._leaf, self._obs, self._action, reward, obs, done, leaf))
+
+    def step(self, reward: float, obs: Observation) -> int:
+        """SARSA update on the leaves; queue the sample; return the next action."""
+        leaf = self.tree.leaf(obs)
+        action = self._choose(leaf)
+        target = reward + self.config.sarsa.gamma * self.tree.q[leaf, action]
+        self._learn(reward, target, obs, False, leaf)
+        self._obs, self._leaf, self._action = obs, leaf, action
+        return action
+
+    def end(self, reward: float, obs: Observation, terminated: bool) -> None:
+        """Final update, store the episode's samples, decay epsilon, maybe process."""
+        if terminated:
+            self._learn(reward, reward, obs, True, 0)
+        else:
+            leaf = self.tree.leaf(obs)
+            target = reward + self.config.sarsa.gamma * self.tree.q[leaf, self._choose(leaf)]
+            self._learn(reward, target, obs, False, leaf)
+        store, block_of, rng = self.store, self.block_of, self.rng
+        for leaf, s, a, r, s2, done, next_leaf in self.pending:
+            store.add(block_of[leaf], s, a, r, s2, done, next_leaf, rng)
+            self.dirty.add(leaf)
+        self.pending.clear()
+        self.epsilon *= self.config.sarsa.epsilon_decay
+        self.episodes += 1
+        if self.episodes % self.config.process_every == 0:
+            self.process()
+
+    def greedy(self, obs: Observation, rng: np.random.Generator) -> int:
+        """Greedy action in ``obs``'s leaf (ties at random), without learning."""
+        return greedy(self.tree.q[self.tree.leaf(obs)].tolist(), rng)
+
+    # ------------------------------------------------------------ processing phase
+
+    def process(self) -> int:
+        """Examine every dirty leaf; return the number of splits made.
+
+        All dirty leaves are scored in one call of the criterion (``segments``),
+        then each leaf whose best candidate beats the threshold is split on it
+        (ties: the smaller feature, then the smaller threshold).
+        """
+        store, block_of = self.store, self.block_of
+        leaves = sorted(self.dirty)
+        self.dirty = set()
+        blocks = [block_of[leaf] for leaf in leaves]
+        store.added[blocks] = 0
+        sizes = store.fill[blocks].sum(axis=1)
+        eligible = [
+            leaf for leaf, n in zip(leaves, sizes, strict=True) if n >= 2 * self.config.min_side
+        ]
+        if not eligible:
+            return 0
+        parts = [store.rows(block_of[leaf]) for leaf in eligible]
+        rows = np.concatenate(parts)
+        segments = np.repeat(np.arange(len(eligible)), [len(p) for p in parts])
+        found = self.config.spec.score(
+            store.obs[rows],
+            store.action[rows],
+            self.values(rows),
+            self.params,
+            self.tree.q[eligible],
+            segments=segments,
+        )
+        passing = np.flatnonzero(found.score > self.threshold)
+        if passing.size == 0:
+            return 0
+        ranked = passing[
+            np.lexsort(
+                (
+                    found.threshold[passing],
+                    found.feature[passing],
+                    -found.score[passing],
+                    found.segment[passing],
+                )
+            )
+        ]
+        seg = found.segment[ranked]
+        winners = ranked[np.concatenate([[True], seg[1:] != seg[:-1]])]
+        for c in winners:
+            leaf = eligible[int(found.segment[c])]
+            children = self.split(leaf, int(found.feature[c]), float(found.threshold[c]))
+            self.dirty.update(children)
+        return len(winners)
+
+    def values(self, rows: np.ndarray) -> np.ndarray:
+        """Sample values V(T) = r + gamma max_b Q(leaf(s'), b) of store ``rows`` (eq. 4.3).
+
+        Refreshes the cached next leaves that were split since.
+        """
+        store, tree = self.store, self.tree
+        next_leaf = store.next_leaf[rows]
+        stale = tree.feature[next_leaf] >= 0
+        if stale.any():
+            fresh = tree.leaves_of(store.next_obs[rows[stale]], next_leaf[stale])
+            next_leaf[stale] = fresh
+            store.next_leaf[rows[stale]] = fresh
+        bootstrap = tree.q[next_leaf].max(axis=1)
+        values: np.ndarray = store.reward[rows] + self.config.sarsa.gamma * np.where(
+            store.done[rows], 0.0, bootstrap
+        )
+        return values
+
+    def split(self, leaf: int, feature: int, threshold: float) -> tuple[int, int]:
+        """Split ``leaf`` and its samples on ``obs[feature] <= threshold``."""
+        block = self.block_of[leaf]
+        rows = self.store.rows(block)
+        go_left = self.store.obs[rows, feature] <= threshold
+        lo, hi = self.tree.split(leaf, feature, threshold)
+        left_block, right_block = self.store.split(block, go_left)
+        self.block_of[leaf] = -1
+        self.block_of += [left_block, right_block]
+        self.splits += 1
+        return lo, hi
+
+    def describe(self) -> dict[str, Any]:
+        """Configuration and size, for reports."""
+        return {
+            "learner": "utree",
+            **asdict(self.config),
+            "threshold": self.threshold,
+            "leaves": self.size,
+            "depth": self.tree.depth(),
+        }

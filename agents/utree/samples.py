@@ -1,0 +1,205 @@
+"""Per-leaf transition samples T = (s, a, r, s', done), biased or unbiased.
+
+All leaves share one set of arrays; each leaf owns a *block* of ``capacity``
+rows.  The biased store (U-Tree as in the literature) treats a block as one
+list: when it is full, a uniformly random old sample is replaced.  The
+unbiased store (thesis sec. 4.4.3) divides a block into one segment per
+action: a new sample replaces a random old one of its own action, so greedy
+actions cannot crowd the exploratory ones out.
+
+Besides the transition, a row caches ``next_leaf``, the leaf that ``s'`` fell
+in when the sample was stored (or was last valued).  Trees only grow, so the
+current leaf of ``s'`` lies below the cached one: valuing a sample descends
+from there instead of from the root.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+_ROW_ARRAYS = ("obs", "next_obs", "action", "reward", "done", "next_leaf")
+
+
+class SampleStore:
+    """Sample blocks for the leaves of one tree.
+
+    Parameters
+    ----------
+    n_features, n_actions
+        Observation width and action-set size.
+    capacity
+        Samples per leaf in all (thesis: 360).
+    unbiased
+        One segment of ``capacity / n_actions`` per action (thesis: 60) if
+        True, one list of ``capacity`` if False.
+    """
+
+    def __init__(
+        self, n_features: int, n_actions: int, capacity: int = 360, unbiased: bool = True
+    ) -> None:
+        if unbiased and capacity % n_actions:
+            raise ValueError(
+                f"the unbiased store splits capacity {capacity} evenly over {n_actions} actions"
+            )
+        self.n_features = n_features
+        self.n_actions = n_actions
+        self.unbiased = unbiased
+        self.segments = n_actions if unbiased else 1
+        self.per_segment = capacity // self.segments
+        self.capacity = self.per_segment * self.segments
+        self.n_blocks = 0
+        self.free: list[int] = []
+        self._allocate_arrays(4)
+
+    def _allocate_arrays(self, blocks: int) -> None:
+        rows = blocks * self.capacity
+        d = self.n_features
+        self.obs = np.zeros((rows, d))
+        self.next_obs = np.zeros((rows, d))
+        self.action = np.zeros(rows, dtype=np.int64)
+        self.reward = np.zeros(rows)
+        self.done = np.zeros(rows, dtype=bool)
+        self.next_leaf = np.zeros(rows, dtype=np.int64)
+        self.fill = np.zeros((blocks, self.segments), dtype=np.int64)
+        self.added = np.zeros(blocks, dtype=np.int64)
+
+    def _grow(self) -> None:
+        old = {name: getattr(self, name) for name in (*_ROW_ARRAYS, "fill", "added")}
+        self._allocate_arrays(2 * len(old["added"]))
+        for name, array in old.items():
+            getattr(self, name)[: len(array)] = array
+
+    def allocate(self) -> int:
+        """A new, empty block."""
+        if self.free:
+            block = self.free.pop()
+        else:
+            if self.n_blocks == len(self.added):
+                self._grow()
+            block = self.n_blocks
+            self.n_blocks += 1
+        self.fill[block] = 0
+        self.added[block] = 0
+        return block
+
+    def release(self, block: int) -> None:
+        """Give ``block`` back (its leaf was split)."""
+        self.fill[block] = 0
+        self.added[block] = 0
+        self.free.append(block)
+
+    def add(
+        self,
+        block: int,
+        obs: Sequence[float],
+        action: int,
+        reward: float,
+        next_obs: Sequence[float],
+        done: bool,
+        next_leaf: int,
+        rng: np.random.Generator,
+    ) -> None:
+        """Store one transition, replacing a random old one when the list is full."""
+        segment = action if self.unbiased else 0
+        n = int(self.fill[block, segment])
+        if n < self.per_segment:
+            slot = n
+            self.fill[block, segment] = n + 1
+        else:
+            slot = int(rng.random() * self.per_segment)
+        row = block * self.capacity + segment * self.per_segment + slot
+        self.obs[row] = obs
+        self.next_obs[row] = next_obs
+        self.action[row] = action
+        self.reward[row] = reward
+        self.done[row] = done
+        self.next_leaf[row] = next_leaf
+        self.added[block] += 1
+
+    def size(self, block: int) -> int:
+        """Samples held by ``block``."""
+        return int(self.fill[block].sum())
+
+    def rows(self, block: int) -> NDArray[np.int64]:
+        """Row indices of the samples in ``block``, segment by segment."""
+        base = block * self.capacity
+        fill = self.fill[block]
+        if self.segments == 1:
+            return np.arange(base, base + fill[0])
+        starts = base + np.arange(self.segments) * self.per_segment
+        return np.concatenate([np.arange(s, s + n) for s, n in zip(starts, fill, strict=True)])
+
+    def split(self, block: int, go_left: NDArray[np.bool_]) -> tuple[int, int]:
+        """Move ``block``'s samples into two new blocks by ``go_left`` (over ``rows``).
+
+        Relative order within each segment is kept.  The old block is released.
+        """
+        rows = self.rows(block)
+        children = []
+        for mask in (go_left, ~go_left):
+            child = self.allocate()
+            chosen = rows[mask]
+            segment = (chosen - block * self.capacity) // self.per_segment
+            for seg in range(self.segments):
+                mine = chosen[segment == seg]
+                start = child * self.capacity + seg * self.per_segment
+                target = np.arange(start, start + len(mine))
+                for name in _ROW_ARRAYS:
+                    array = getattr(self, name)
+                    array[target] = array[mine]
+                self.fill[child, seg] = len(mine)
+            children.append(child)
+        self.release(block)
+        return children[0], children[1]
+
+    # ------------------------------------------------------------ arrays
+
+    def arrays(self) -> dict[str, NDArray[np.generic]]:
+        """The store as arrays: per-block fill and counters, and the held rows."""
+        rows = (
+            np.concatenate([self.rows(b) for b in range(self.n_blocks)])
+            if self.n_blocks
+            else np.zeros(0, dtype=np.int64)
+        )
+        out: dict[str, NDArray[np.generic]] = {
+            name: getattr(self, name)[rows].copy() for name in _ROW_ARRAYS
+        }
+        out["fill"] = self.fill[: self.n_blocks].copy()
+        out["added"] = self.added[: self.n_blocks].copy()
+        out["free"] = np.array(self.free, dtype=np.int64)
+        return out
+
+    def load(self, arrays: dict[str, NDArray[np.generic]]) -> None:
+        """Replace the contents by ``arrays()`` output; ``ValueError`` if inconsistent."""
+        fill = np.asarray(arrays["fill"], dtype=np.int64)
+        if fill.ndim != 2 or fill.shape[1] != self.segments:
+            raise ValueError(
+                f"sample fill has shape {fill.shape}, expected (blocks, {self.segments})"
+            )
+        if np.any(fill < 0) or np.any(fill > self.per_segment):
+            raise ValueError(f"sample fill counts must lie in 0..{self.per_segment}")
+        n_rows = int(fill.sum())
+        for name in _ROW_ARRAYS:
+            if len(arrays[name]) != n_rows:
+                raise ValueError(
+                    f"sample array {name!r} holds {len(arrays[name])} rows, not {n_rows}"
+                )
+        blocks = len(fill)
+        free = [int(b) for b in np.asarray(arrays["free"], dtype=np.int64)]
+        if any(not 0 <= b < blocks for b in free) or len(set(free)) != len(free):
+            raise ValueError("free sample blocks must be distinct blocks of the store")
+        self._allocate_arrays(max(4, blocks))
+        self.n_blocks = blocks
+        self.free = free
+        self.fill[:blocks] = fill
+        self.added[:blocks] = np.asarray(arrays["added"], dtype=np.int64)
+        rows = (
+            np.concatenate([self.rows(b) for b in range(blocks)])
+            if blocks
+            else np.zeros(0, dtype=np.int64)
+        )
+        for name in _ROW_ARRAYS:
+            getattr(self, name)[rows] = arrays[name]

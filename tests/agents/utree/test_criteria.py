@@ -1,0 +1,345 @@
+"""Each criterion against a brute-force version written the slow obvious way.
+
+The brute-force functions loop over features and thresholds and recompute
+every statistic from the samples on each side, straight from the thesis's
+equations; Hypothesis draws the leaves.  KS and information gain are also
+checked against scipy.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import stats
+
+from agents.utree import criteria
+from agents.utree.criteria import CRITERIA, CriterionParams, get_criterion, table
+
+# ------------------------------------------------------------ brute force
+
+
+def candidate_splits(x, min_side):
+    """(row, feature, threshold, left mask) of every candidate split."""
+    m, d = x.shape
+    for j in range(d):
+        distinct = sorted(set(x[:, j].tolist()))
+        for lo, hi in itertools.pairwise(distinct):
+            threshold = lo + (hi - lo) / 2
+            if threshold >= hi:  # adjacent floats
+                threshold = lo
+            left = x[:, j] <= threshold
+            n1 = int(left.sum())
+            if n1 >= min_side and m - n1 >= min_side:
+                yield n1 - 1, j, threshold, left
+
+
+def softmax_slow(mu, tau):
+    e = [math.exp(v / tau) for v in mu]
+    return [v / sum(e) for v in e]
+
+
+def per_action_slow(actions, values, left, n_actions, fallback):
+    mu, mu1, mu2, rho1, rho2, present, has1, has2 = ([] for _ in range(8))
+    for a in range(n_actions):
+        mine = actions == a
+        m_a = int(mine.sum())
+        present.append(m_a > 0)
+        mu.append(float(values[mine].mean()) if m_a else float(fallback[a]))
+        for side, out_mu, out_rho, out_has in ((left, mu1, rho1, has1), (~left, mu2, rho2, has2)):
+            sel = mine & side
+            out_has.append(bool(sel.any()))
+            out_mu.append(float(values[sel].mean()) if sel.any() else mu[a])
+            out_rho.append(int(sel.sum()) / m_a if m_a else 0.0)
+    return mu, mu1, mu2, rho1, rho2, present, has1, has2
+
+
+def sands_slow(actions, values, left, params, fallback):
+    mu, mu1, mu2, rho1, rho2, present, _, _ = per_action_slow(
+        actions, values, left, params.n_actions, fallback
+    )
+    pi, pi1, pi2 = (softmax_slow(v, params.tau) for v in (mu, mu1, mu2))
+    return max(
+        (pi1[a] - pi[a]) * mu1[a] * rho1[a] + (pi2[a] - pi[a]) * mu2[a] * rho2[a]
+        for a in range(params.n_actions)
+        if present[a]
+    )
+
+
+def smgr_slow(actions, values, left, params, fallback):
+    mu, mu1, mu2, rho1, rho2, _, has1, has2 = per_action_slow(
+        actions, values, left, params.n_actions, fallback
+    )
+    pi, pi1, pi2 = (softmax_slow(v, params.tau) for v in (mu, mu1, mu2))
+    best = -math.inf
+    for a in range(params.n_actions):
+        if has1[a] and has2[a]:
+            gain = -pi[a] * math.log(pi[a])
+            gain += rho1[a] * pi1[a] * math.log(pi1[a]) + rho2[a] * pi2[a] * math.log(pi2[a])
+            info = -(rho1[a] * math.log(rho1[a]) + rho2[a] * math.log(rho2[a]))
+            best = max(best, gain / info)
+    return best
+
+
+def var_slow(actions, values, left, params, fallback):
+    best = 0.0
+    for a in range(params.n_actions):
+        mine = actions == a
+        one, two = values[mine & left], values[mine & ~left]
+        if len(one) and len(two):
+            rho1, rho2 = len(one) / mine.sum(), len(two) / mine.sum()
+            best = max(best, rho1 * rho2 * (one.mean() - two.mean()) ** 2)
+    return best
+
+
+def ks_slow(actions, values, left, params, fallback):
+    one, two = values[left], values[~left]
+    d = max(abs((one <= v).mean() - (two <= v).mean()) for v in values)
+    return math.sqrt(len(one) * len(two) / len(values)) * d
+
+
+def entropy_slow(labels, n_bins):
+    n = len(labels)
+    h = 0.0
+    for b in range(n_bins):
+        c = int((labels == b).sum())
+        if c:
+            h -= c / n * math.log2(c / n)
+    return h
+
+
+def igr_slow(actions, values, left, params, fallback):
+    lo, hi = values.min(), values.max()
+    if hi > lo:
+        bins = np.array(
+            [min(int((v - lo) / (hi - lo) * params.bins), params.bins - 1) for v in values]
+        )
+    else:
+        bins = np.zeros(len(values), dtype=int)
+    m, n1 = len(values), int(left.sum())
+    gain = entropy_slow(bins, params.bins)
+    gain -= n1 / m * entropy_slow(bins[left], params.bins)
+    gain -= (m - n1) / m * entropy_slow(bins[~left], params.bins)
+    split = -(n1 / m) * math.log2(n1 / m) - ((m - n1) / m) * math.log2((m - n1) / m)
+    return gain / split
+
+
+SLOW = {"sands": sands_slow, "smgr": smgr_slow, "var": var_slow, "ks": ks_slow, "igr": igr_slow}
+FAST = {
+    "sands": criteria.sands,
+    "smgr": criteria.smgr,
+    "var": criteria.var,
+    "ks": criteria.ks,
+    "igr": criteria.igr,
+}
+
+
+# ------------------------------------------------------------ random leaves
+
+
+@st.composite
+def leaves(draw):
+    m = draw(st.integers(2, 70))
+    d = draw(st.integers(1, 3))
+    n_actions = draw(st.integers(1, 6))
+    integer = draw(st.booleans())
+    if integer:
+        x = draw(st.lists(st.integers(0, 6), min_size=m * d, max_size=m * d))
+    else:
+        x = draw(st.lists(st.floats(-5, 5, allow_subnormal=False), min_size=m * d, max_size=m * d))
+    pool = draw(st.lists(st.floats(-1, 1, allow_subnormal=False), min_size=1, max_size=m))
+    values = draw(st.lists(st.sampled_from(pool), min_size=m, max_size=m))
+    actions = draw(st.lists(st.integers(0, n_actions - 1), min_size=m, max_size=m))
+    fallback = draw(st.lists(st.floats(-1, 1), min_size=n_actions, max_size=n_actions))
+    params = CriterionParams(
+        n_actions=n_actions,
+        tau=draw(st.sampled_from([0.05, 0.1, 0.5, 2.0])),
+        min_side=draw(st.integers(1, 4)),
+        bins=draw(st.integers(1, 12)),
+    )
+    return (
+        np.array(x, dtype=float).reshape(m, d),
+        np.array(actions, dtype=np.int64),
+        np.array(values, dtype=float),
+        params,
+        np.array(fallback, dtype=float),
+    )
+
+
+@pytest.mark.parametrize("name", sorted(SLOW))
+@settings(max_examples=150, deadline=None)
+@given(leaf=leaves())
+def test_fast_equals_brute_force(name: str, leaf) -> None:
+    x, actions, values, params, fallback = leaf
+    m, d = x.shape
+    fast = table(FAST[name](x, actions, values, params, fallback), m, d)
+    expected = np.full((m - 1, d), -np.inf)
+    thresholds = np.full((m - 1, d), np.nan)
+    for row, j, threshold, left in candidate_splits(x, params.min_side):
+        expected[row, j] = SLOW[name](actions, values, left, params, fallback)
+        thresholds[row, j] = threshold
+    finite = np.isfinite(expected)
+    assert np.array_equal(np.isfinite(fast.scores), finite)
+    np.testing.assert_allclose(fast.scores[finite], expected[finite], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(fast.thresholds[finite], thresholds[finite], rtol=0, atol=1e-12)
+
+
+@settings(max_examples=100, deadline=None)
+@given(leaf=leaves())
+def test_ks_statistic_equals_scipy(leaf) -> None:
+    x, actions, values, params, fallback = leaf
+    fast = table(criteria.ks(x, actions, values, params, fallback), *x.shape)
+    for row, j, _, left in candidate_splits(x, params.min_side):
+        n1, n2 = int(left.sum()), int((~left).sum())
+        d = stats.ks_2samp(values[left], values[~left]).statistic
+        assert fast.scores[row, j] == pytest.approx(math.sqrt(n1 * n2 / (n1 + n2)) * d, abs=1e-9)
+
+
+@settings(max_examples=100, deadline=None)
+@given(leaf=leaves())
+def test_information_gain_equals_scipy_entropy(leaf) -> None:
+    x, actions, values, params, fallback = leaf
+    fast = table(criteria.igr(x, actions, values, params, fallback), *x.shape)
+    bins = criteria.value_bins(values, params.bins)
+
+    def h(labels):
+        return stats.entropy(np.bincount(labels, minlength=params.bins), base=2)
+
+    m = len(values)
+    for row, j, _, left in candidate_splits(x, params.min_side):
+        n1 = int(left.sum())
+        gain = h(bins) - n1 / m * h(bins[left]) - (m - n1) / m * h(bins[~left])
+        split = stats.entropy([n1, m - n1], base=2)
+        assert fast.scores[row, j] == pytest.approx(gain / split, abs=1e-9)
+
+
+@pytest.mark.parametrize("name", sorted(SLOW))
+@settings(max_examples=60, deadline=None)
+@given(parts=st.lists(leaves(), min_size=1, max_size=4), shuffle=st.randoms())
+def test_many_leaves_at_once_equal_one_at_a_time(name: str, parts, shuffle) -> None:
+    """Scoring several leaves in one call (``segments``) changes nothing."""
+    n_actions = max(p[3].n_actions for p in parts)
+    d = min(p[0].shape[1] for p in parts)
+    params = CriterionParams(
+        n_actions=n_actions,
+        tau=parts[0][3].tau,
+        min_side=parts[0][3].min_side,
+        bins=parts[0][3].bins,
+    )
+    xs, acts, vals, segs, fbs, expected = [], [], [], [], [], []
+    for i, (x, a, v, _, fb) in enumerate(parts):
+        fallback = np.resize(fb, n_actions)
+        found = FAST[name](x[:, :d], a, v, params, fallback)
+        expected += [
+            (i, f, n, t, s)
+            for f, t, n, s in zip(
+                found.feature, found.threshold, found.n_left, found.score, strict=True
+            )
+        ]
+        xs.append(x[:, :d])
+        acts.append(a)
+        vals.append(v)
+        segs.append(np.full(len(a), i))
+        fbs.append(fallback)
+    idx = np.arange(sum(len(a) for a in acts))
+    shuffle.shuffle(idx)  # samples of a leaf need not be contiguous
+    batch = FAST[name](
+        np.concatenate(xs)[idx],
+        np.concatenate(acts)[idx],
+        np.concatenate(vals)[idx],
+        params,
+        np.array(fbs),
+        segments=np.concatenate(segs)[idx],
+    )
+    got = sorted(
+        zip(batch.segment, batch.feature, batch.n_left, batch.threshold, batch.score, strict=True)
+    )
+    expected.sort()
+    assert [g[:3] for g in got] == [e[:3] for e in expected]
+    np.testing.assert_allclose([g[3] for g in got], [e[3] for e in expected], atol=1e-12)
+    np.testing.assert_allclose([g[4] for g in got], [e[4] for e in expected], rtol=1e-9, atol=1e-9)
+
+
+# ------------------------------------------------------------ properties
+
+
+def test_registry_names_and_stores() -> None:
+    assert list(CRITERIA) == ["ks", "igr", "uks", "uigr", "sands", "smgr", "var"]
+    assert not CRITERIA["ks"].unbiased and not CRITERIA["igr"].unbiased
+    assert all(CRITERIA[n].unbiased for n in ("uks", "uigr", "sands", "smgr", "var"))
+    assert CRITERIA["uks"].score is CRITERIA["ks"].score
+
+
+def test_unknown_criterion_names_the_valid_ones() -> None:
+    with pytest.raises(ValueError, match="valid: ks, igr, uks, uigr, sands, smgr, var"):
+        get_criterion("gini")
+
+
+def score_table(name, x, actions, values):
+    found = CRITERIA[name].score(x, actions, values, CriterionParams(n_actions=2), np.zeros(2))
+    return table(found, *x.shape)
+
+
+def deciding_leaf(per_action: bool):
+    """Feature 1 decides (at x <= 3) either the value or the best action; feature 0 is noise."""
+    rng = np.random.default_rng(0)
+    m = 360
+    x = np.column_stack([rng.integers(1, 8, m), rng.integers(1, 8, m)]).astype(float)
+    actions = rng.integers(0, 2, m)
+    if per_action:  # action 0 is right on the left side, action 1 on the right
+        good = np.where(x[:, 1] <= 3, 0, 1)
+        values = np.where(actions == good, 1.0, 0.0)
+    else:
+        values = np.where(x[:, 1] <= 3, 1.0, 0.0)
+    return x, actions, values + rng.normal(0, 0.05, m)
+
+
+@pytest.mark.parametrize("name", ["ks", "igr", "uks", "uigr", "var"])
+def test_the_feature_that_decides_the_value_scores_highest(name: str) -> None:
+    """Value-driven criteria. (SANDS and SMGR score policy changes: here both actions
+    are worth the same on each side, so the policy does not change.)"""
+    x, actions, values = deciding_leaf(per_action=False)
+    scores = score_table(name, x, actions, values)
+    row, j = np.unravel_index(np.argmax(scores.scores), scores.scores.shape)
+    assert (j, scores.thresholds[row, j]) == (1, 3.5)
+
+
+@pytest.mark.parametrize("name", ["sands", "smgr", "var"])
+def test_per_action_criteria_see_which_action_is_best(name: str) -> None:
+    x, actions, values = deciding_leaf(per_action=True)
+    scores = score_table(name, x, actions, values)
+    row, j = np.unravel_index(np.argmax(scores.scores), scores.scores.shape)
+    assert j == 1
+    # SMGR divides by the split information, which favours the lopsided but purer
+    # split x <= 1.5 here; SANDS and VAR find the boundary itself.
+    assert scores.thresholds[row, j] == (1.5 if name == "smgr" else 3.5)
+
+
+@pytest.mark.parametrize("name", ["ks", "igr"])
+def test_value_distribution_criteria_are_blind_to_the_best_action(name: str) -> None:
+    """The thesis's argument for SANDS, SMGR and VAR (sec. 4.7): both sides hold the
+    same mixture of values, so KS and IGR find nothing significant."""
+    x, actions, values = deciding_leaf(per_action=True)
+    scores = score_table(name, x, actions, values)
+    per_action = score_table("sands", x, actions, values)
+    best_row = np.argmax(per_action.scores[:, 1])
+    limit = 1.63 if name == "ks" else 0.01  # KS: the 1% level; IGR: a hundredth of a bit
+    assert scores.scores[best_row, 1] < limit
+
+
+@pytest.mark.parametrize("name", list(CRITERIA))
+def test_inputs_are_not_mutated(name: str) -> None:
+    rng = np.random.default_rng(1)
+    x, a, v = rng.integers(0, 5, (50, 3)).astype(float), rng.integers(0, 3, 50), rng.random(50)
+    fb = np.zeros(3)
+    copies = [arr.copy() for arr in (x, a, v, fb)]
+    CRITERIA[name].score(x, a, v, CriterionParams(n_actions=3), fb)
+    CRITERIA[name].score(
+        x, a, v, CriterionParams(n_actions=3), np.zeros((2, 3)), segments=np.arange(50) % 2
+    )
+    for before, after in zip(copies, (x, a, v, fb), strict=True):
+        np.testing.assert_array_equal(before, after)
