@@ -10,7 +10,7 @@ process that checkpoints or serves its state between episodes.
 
 from __future__ import annotations
 
-from typing import NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -21,12 +21,16 @@ class Task(Protocol):
     """One learner's view of an environment."""
 
     feature_names: tuple[str, ...]
+    action_names: tuple[str, ...]
     n_actions: int
 
     @property
     def np_random(self) -> np.random.Generator:
         """The task's generator (start states, other players, noise)."""
         ...
+
+    @np_random.setter
+    def np_random(self, rng: np.random.Generator) -> None: ...
 
     def reset(self) -> Observation:
         """Start an episode; return the first observation."""
@@ -59,6 +63,15 @@ class Learner(Protocol):
     @property
     def size(self) -> int:
         """States (flat learners) or leaves (trees) held."""
+        ...
+
+    @property
+    def size_name(self) -> str:
+        """What ``size`` counts: ``states`` or ``leaves``."""
+        ...
+
+    def state(self) -> dict[str, Any]:
+        """The whole learner as checkpoint values (between episodes)."""
         ...
 
 

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.checkpoint import CheckpointError, require, rng_from_state, rng_state
 from agents.errors import ConfigError
 from agents.loop import Observation
 from agents.policy import epsilon_greedy, greedy
@@ -62,6 +63,8 @@ class Sarsa:
     rng
         The learner's own generator (exploration and tie-breaking).
     """
+
+    size_name = "states"
 
     def __init__(self, n_actions: int, config: SarsaConfig, rng: np.random.Generator) -> None:
         self.n_actions = n_actions
@@ -120,3 +123,39 @@ class Sarsa:
     def describe(self) -> dict[str, Any]:
         """Configuration and size, for reports."""
         return {"learner": "sarsa", **asdict(self.config), "states": self.size}
+
+    def state(self) -> dict[str, Any]:
+        """The whole learner as checkpoint values (between episodes)."""
+        keys = self.table.keys()
+        width = len(keys[0]) if keys else 0  # type: ignore[arg-type]
+        return {
+            "kind": "sarsa",
+            "n_actions": self.n_actions,
+            "config": asdict(self.config),
+            "keys": np.array(keys, dtype=np.int64).reshape(len(keys), width),
+            "values": self.table.values().copy(),
+            "epsilon": self.epsilon,
+            "episodes": self.episodes,
+            "rng": rng_state(self.rng),
+        }
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any]) -> Sarsa:
+        """Rebuild a learner from ``state()``; ``CheckpointError`` if it is invalid."""
+        try:
+            config = SarsaConfig(**require(state, "config", dict))
+        except (TypeError, ConfigError) as error:
+            raise CheckpointError(f"invalid SARSA configuration ({error})") from None
+        n_actions = require(state, "n_actions", int)
+        keys = require(state, "keys", np.ndarray)
+        values = require(state, "values", np.ndarray)
+        if n_actions < 1 or keys.ndim != 2 or values.ndim != 2:
+            raise CheckpointError("SARSA table arrays have the wrong dimensions")
+        learner = cls(n_actions, config, rng_from_state(require(state, "rng", dict)))
+        try:
+            learner.table.load([tuple(k) for k in keys.tolist()], values.astype(np.float64))
+        except ValueError as error:
+            raise CheckpointError(f"invalid SARSA table ({error})") from None
+        learner.epsilon = float(require(state, "epsilon", (float, int)))
+        learner.episodes = require(state, "episodes", int)
+        return learner

@@ -7,6 +7,7 @@ library.  Errors in the user's input end in one line on stderr, exit code 2.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from collections.abc import Sequence
@@ -14,13 +15,16 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any, NoReturn
 
+from agents.checkpoint import CheckpointError
 from agents.sarsa import SarsaConfig
+from agents.utree.criteria import CRITERIA
+from agents.utree.learner import UTreeConfig
 
 DESCRIPTION = """\
 swarmtree: hierarchical reinforcement learning under resource constraints.
 
-Learners (flat SARSA; U-Tree and cooperative tree learning to come) on the
-thesis's grid-football task and on Gymnasium's Taxi-v4.  Run
+Learners (flat SARSA, U-Tree state abstraction with seven splitting criteria)
+on the thesis's grid-football task and on Gymnasium's Taxi-v4.  Run
 'swarmtree COMMAND --help' for the flags of one command.
 """
 
@@ -31,8 +35,19 @@ Writes to --out: config.json (resolved configuration), episodes.csv (one row
 per episode: actions, reward, outcome, states, epsilon), summary.json (test
 phase = last 10%% of the episodes with learning continuing, as in the thesis;
 a separate greedy evaluation; the exact optimum when known) and
-learning_curve.png.  The defaults (SARSA, static opponents, 100,000 episodes)
-finish in well under a minute.
+learning_curve.png and learner.ckpt (the final checkpoint).  The defaults
+(SARSA, static opponents, 100,000 episodes) finish in well under a minute.
+
+--learner utree learns a U-Tree with --criterion (ks, igr, uks, uigr, sands,
+smgr, var) and its --threshold (default: the criterion's tuned default).
+--resume CHECKPOINT continues a saved run for --episodes more episodes with
+the configuration stored in the checkpoint.
+"""
+
+TREE_HELP = """\
+Print a learned tree as indented text with feature names (like the thesis's
+Figure 4.6) and write Graphviz DOT beside it (tree.dot in a run folder, or
+the checkpoint's name with .dot).
 """
 
 OPTIMUM_HELP = """\
@@ -75,6 +90,7 @@ def _fraction(text: str) -> float:
 
 
 FOOTBALL_ONLY = ("opponents", "reward_preset", "max_cycles", "intelligent_error")
+UTREE_ONLY = ("criterion", "threshold", "tau", "min_side", "capacity", "process_every")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -170,6 +186,51 @@ def build_parser() -> argparse.ArgumentParser:
         default=defaults.epsilon_decay,
         help=f"epsilon factor after each episode; default {defaults.epsilon_decay}",
     )
+    tree = UTreeConfig()
+    run.add_argument(
+        "--criterion",
+        choices=list(CRITERIA),
+        default=None,
+        help=f"U-Tree splitting criterion; default {tree.criterion}",
+    )
+    run.add_argument(
+        "--threshold",
+        type=float,
+        default=None,
+        help="U-Tree confidence threshold; default: the criterion's own "
+        f"({', '.join(f'{n} {c.default_threshold:g}' for n, c in CRITERIA.items())})",
+    )
+    run.add_argument(
+        "--tau",
+        type=float,
+        default=None,
+        help=f"softmax temperature of SANDS and SMGR; default {tree.tau}",
+    )
+    run.add_argument(
+        "--min-side",
+        type=_positive_int,
+        default=None,
+        help=f"fewest samples on each side of a split; default {tree.min_side}",
+    )
+    run.add_argument(
+        "--capacity",
+        type=_positive_int,
+        default=None,
+        help=f"samples per leaf; default {tree.capacity}",
+    )
+    run.add_argument(
+        "--process-every",
+        type=_positive_int,
+        default=None,
+        help=f"episodes between processing phases; default {tree.process_every}",
+    )
+    run.add_argument(
+        "--resume",
+        type=Path,
+        default=None,
+        metavar="CHECKPOINT",
+        help="continue the run saved in CHECKPOINT (a file or a run folder)",
+    )
     run.add_argument(
         "--test-fraction",
         type=_fraction,
@@ -206,43 +267,103 @@ def build_parser() -> argparse.ArgumentParser:
         help="the two passive opponents' kind",
     )
     opt.add_argument("--json", action="store_true", help="print the result as JSON")
+
+    tree_cmd = commands.add_parser(
+        "tree",
+        help="inspect learned trees",
+        description=TREE_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    tree_sub = tree_cmd.add_subparsers(dest="tree_command", metavar="ACTION", required=True)
+    show = tree_sub.add_parser(
+        "show",
+        help="print a tree and write its DOT file",
+        description=TREE_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    show.add_argument("source", type=Path, help="a run folder or a checkpoint file")
+    show.add_argument(
+        "--depth",
+        type=_positive_int,
+        default=None,
+        help="print only this many levels (DOT always holds the whole tree)",
+    )
     return parser
 
 
 def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
-    from broker.experiment import RunConfig, train
+    from broker.experiment import RunConfig, load_run, train
 
-    if args.task != "football":
-        given = [name for name in FOOTBALL_ONLY if getattr(args, name) is not None]
+    given = [n for n in (*FOOTBALL_ONLY, *UTREE_ONLY) if getattr(args, n) is not None]
+    resume = None
+    if args.resume is not None:
         if given:
             flags = ", ".join("--" + g.replace("_", "-") for g in given)
-            raise ValueError(f"{flags}: only for --task football, not --task {args.task}")
-    football: dict[str, Any] = {
-        k: getattr(args, k) for k in FOOTBALL_ONLY if getattr(args, k) is not None
-    }
-    config = RunConfig(
-        task=args.task,
-        learner=args.learner,
-        episodes=args.episodes,
-        seed=args.seed,
-        test_fraction=args.test_fraction,
-        greedy_episodes=args.greedy_episodes,
-        sarsa=SarsaConfig(
-            alpha=args.alpha,
-            gamma=args.gamma,
-            epsilon=args.epsilon,
-            epsilon_decay=args.epsilon_decay,
-        ),
-        **football,
-    )
+            raise ValueError(f"{flags}: a resumed run keeps the configuration of its checkpoint")
+        resume = load_run(args.resume)
+        config = dataclasses.replace(resume.config, episodes=args.episodes)
+    else:
+        if args.task != "football":
+            wrong = [n for n in given if n in FOOTBALL_ONLY]
+            if wrong:
+                flags = ", ".join("--" + g.replace("_", "-") for g in wrong)
+                raise ValueError(f"{flags}: only for --task football, not --task {args.task}")
+        if args.learner != "utree":
+            wrong = [n for n in given if n in UTREE_ONLY]
+            if wrong:
+                flags = ", ".join("--" + g.replace("_", "-") for g in wrong)
+                raise ValueError(f"{flags}: only for --learner utree, not --learner {args.learner}")
+        football = {k: getattr(args, k) for k in FOOTBALL_ONLY if getattr(args, k) is not None}
+        tree = {k: getattr(args, k) for k in UTREE_ONLY if getattr(args, k) is not None}
+        config = RunConfig(
+            task=args.task,
+            learner=args.learner,
+            episodes=args.episodes,
+            seed=args.seed,
+            test_fraction=args.test_fraction,
+            greedy_episodes=args.greedy_episodes,
+            sarsa=SarsaConfig(
+                alpha=args.alpha,
+                gamma=args.gamma,
+                epsilon=args.epsilon,
+                epsilon_decay=args.epsilon_decay,
+            ),
+            utree=UTreeConfig(**tree),
+            **football,
+        )
     out = args.out
     if out is None:
         out = Path("runs") / f"{config.name}-{datetime.now():%Y%m%d-%H%M%S}"
     summary = train(
-        config, out, progress=not args.no_progress, force=args.force, argv=["swarmtree", *argv]
+        config,
+        out,
+        progress=not args.no_progress,
+        force=args.force,
+        argv=["swarmtree", *argv],
+        resume=resume,
     )
     print(format_summary(summary, out))
     return 130 if summary["interrupted"] else 0
+
+
+def _tree_show(args: argparse.Namespace) -> int:
+    from agents.utree import render
+    from agents.utree.learner import UTree
+    from broker.experiment import load_run
+
+    run = load_run(args.source)
+    if not isinstance(run.learner, UTree):
+        raise ValueError(f"{run.path} holds a {run.config.learner} learner, which has no tree")
+    tree = run.learner.tree
+    print(
+        f"{run.config.name}: {tree.n_leaves} leaves, depth {tree.depth()}, "
+        f"after {run.episodes} episodes"
+    )
+    print(render.text(tree, run.feature_names, run.action_names, max_depth=args.depth))
+    target = args.source / "tree.dot" if args.source.is_dir() else args.source.with_suffix(".dot")
+    target.write_text(render.dot(tree, run.feature_names, run.action_names))
+    print(f"DOT written to {target}", file=sys.stderr)
+    return 0
 
 
 def format_summary(summary: dict[str, Any], out: Path) -> str:
@@ -252,9 +373,10 @@ def format_summary(summary: dict[str, Any], out: Path) -> str:
         lo, hi = summary[key + "_ci95"]
         return f"{summary[key + '_mean']:.3f} [{lo:.3f}, {hi:.3f}]"
 
+    size = "leaves" if "leaves" in summary else "states"
     lines = [
         f"{summary['name']}: {summary['episodes']} episodes, {summary['steps']} steps "
-        f"in {summary['train_seconds']:.1f} s, {summary['states']} states"
+        f"in {summary['train_seconds']:.1f} s, {summary[size]} {size}"
     ]
     if summary["interrupted"]:
         lines.append("  INTERRUPTED: results cover the episodes completed")
@@ -308,7 +430,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _run(args, argv)
         if args.command == "optimum":
             return _optimum(args)
-    except (ValueError, FileExistsError) as error:
+        if args.command == "tree":
+            return _tree_show(args)
+    except (ValueError, FileExistsError, CheckpointError) as error:
         parser.exit(2, f"swarmtree {args.command}: error: {error}\n")
     except MemoryError:
         parser.exit(1, f"swarmtree {args.command}: error: out of memory\n")

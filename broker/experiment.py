@@ -6,7 +6,10 @@ A run folder holds
 * ``episodes.csv``: one row per learning episode (written as the run goes);
 * ``summary.json``: test-phase and greedy-evaluation figures, with 95%
   confidence intervals, beside the exact optimum when it is known;
-* ``learning_curve.png``: actions per episode and states over the episodes.
+* ``learning_curve.png``: actions per episode and states (or leaves) over the episodes;
+* ``learner.ckpt``: the final checkpoint (learner, task generator, run
+  configuration), from which ``swarmtree run --resume`` continues and which
+  ``swarmtree tree show`` draws.
 
 The protocol is the thesis's (sec. 4.6): the *test phase* is the last
 ``test_fraction`` of the episodes, during which learning continues; the
@@ -34,10 +37,13 @@ from typing import IO, Any
 import numpy as np
 from tqdm import tqdm
 
+from agents.checkpoint import CheckpointError, rng_from_state, rng_state
 from agents.errors import ConfigError
+from agents.learners import restore
 from agents.loop import Episode, Learner, Task, greedy_episode, run_episode
 from agents.sarsa import Sarsa, SarsaConfig
-from broker import optima
+from agents.utree.learner import UTree, UTreeConfig
+from broker import checkpoints, optima
 from broker.stats import mean_ci
 from env.football.game import FootballConfig, SingleLearnerTask, parse_opponents
 from env.taxi import TaxiTask, optimal_return
@@ -63,6 +69,8 @@ class RunConfig:
     """Key of ``LEARNERS``."""
     sarsa: SarsaConfig = field(default_factory=SarsaConfig)
     """SARSA hyper-parameters (also the sampling phase of tree learners)."""
+    utree: UTreeConfig = field(default_factory=UTreeConfig)
+    """U-Tree hyper-parameters (``learner="utree"``)."""
     episodes: int = 100_000
     """Learning episodes."""
     seed: int = 0
@@ -98,10 +106,30 @@ class RunConfig:
         )
 
     @property
+    def method(self) -> str:
+        """The learner with its criterion: ``sarsa``, ``utree-sands``."""
+        return f"utree-{self.utree.criterion}" if self.learner == "utree" else self.learner
+
+    @property
     def name(self) -> str:
         """A short label: ``football-static-sarsa-s0``."""
         where = f"football-{self.opponents}" if self.task == "football" else self.task
-        return f"{where}-{self.learner}-s{self.seed}"
+        return f"{where}-{self.method}-s{self.seed}"
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain values (JSON, checkpoints)."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> RunConfig:
+        """Rebuild from ``to_dict``; ``ConfigError`` for unknown or invalid fields."""
+        try:
+            fields = dict(data)
+            fields["sarsa"] = SarsaConfig(**fields.get("sarsa", {}))
+            fields["utree"] = UTreeConfig(**fields.get("utree", {}))
+            return cls(**fields)
+        except TypeError as error:
+            raise ConfigError(f"invalid run configuration ({error})") from None
 
 
 def _football_task(config: RunConfig, seed: int) -> Task:
@@ -122,8 +150,13 @@ def _sarsa(config: RunConfig, task: Task, rng: np.random.Generator) -> Learner:
     return Sarsa(task.n_actions, config.sarsa, rng)
 
 
+def _utree(config: RunConfig, task: Task, rng: np.random.Generator) -> Learner:
+    return UTree(len(task.feature_names), task.n_actions, config.utree, rng, config.sarsa)
+
+
 LEARNERS: dict[str, Callable[[RunConfig, Task, np.random.Generator], Learner]] = {
     "sarsa": _sarsa,
+    "utree": _utree,
 }
 
 
@@ -147,16 +180,19 @@ def optimum_of(config: RunConfig) -> dict[str, Any] | None:
     }
 
 
-EPISODE_COLUMNS = ("episode", "actions", "reward", "outcome", "truncated", "states", "epsilon")
+def episode_columns(size_name: str) -> tuple[str, ...]:
+    """Columns of ``episodes.csv``; ``size_name`` is ``states`` or ``leaves``."""
+    return ("episode", "actions", "reward", "outcome", "truncated", size_name, "epsilon")
 
 
 class EpisodeLog:
     """Per-episode records, kept in memory and streamed to ``episodes.csv``."""
 
-    def __init__(self, stream: IO[str]) -> None:
+    def __init__(self, stream: IO[str], size_name: str, first: int = 1) -> None:
         self.stream = stream
+        self.first = first
         self.writer = csv.writer(stream, lineterminator="\n")
-        self.writer.writerow(EPISODE_COLUMNS)
+        self.writer.writerow(episode_columns(size_name))
         self.actions: list[int] = []
         self.rewards: list[float] = []
         self.outcomes: list[str] = []
@@ -164,7 +200,7 @@ class EpisodeLog:
 
     def add(self, episode: Episode, size: int, epsilon: float) -> None:
         """Record one episode."""
-        n = len(self.actions) + 1
+        n = len(self.actions) + self.first
         self.actions.append(episode.actions)
         self.rewards.append(episode.reward)
         self.outcomes.append(episode.outcome)
@@ -182,6 +218,60 @@ class EpisodeLog:
         )
         if n % 1000 == 0:
             self.stream.flush()
+
+
+CHECKPOINT = "learner.ckpt"
+
+
+def run_state(config: RunConfig, learner: Learner, task: Task, episodes: int) -> dict[str, Any]:
+    """A run checkpoint: configuration, episodes done, task generator, learner."""
+    return {
+        "kind": "run",
+        "config": config.to_dict(),
+        "episodes": episodes,
+        "feature_names": list(task.feature_names),
+        "action_names": list(task.action_names),
+        "task_rng": rng_state(task.np_random),
+        "learner": learner.state(),
+    }
+
+
+@dataclass
+class Resumed:
+    """What ``load_run`` restores."""
+
+    config: RunConfig
+    learner: Learner
+    task_rng: np.random.Generator
+    episodes: int
+    feature_names: list[str]
+    action_names: list[str]
+    path: Path
+
+
+def load_run(path: Path) -> Resumed:
+    """Load a run checkpoint (a file, or a run folder holding ``learner.ckpt``)."""
+    file = path / CHECKPOINT if path.is_dir() else path
+    state = checkpoints.load(file)
+    if state.get("kind") != "run":
+        raise CheckpointError(f"{file} is a checkpoint but not of a run")
+    try:
+        config = RunConfig.from_dict(state["config"])
+    except (KeyError, ConfigError) as error:
+        raise CheckpointError(f"{file}: invalid run configuration ({error})") from None
+    learner = restore(state.get("learner") or {})
+    names: list[list[str]] = []
+    for key in ("feature_names", "action_names"):
+        value = state.get(key)
+        if not (isinstance(value, list) and all(isinstance(x, str) for x in value)):
+            raise CheckpointError(f"{file}: {key} must be a list of strings")
+        names.append(value)
+    episodes = state.get("episodes")
+    if type(episodes) is not int or episodes < 0:
+        raise CheckpointError(f"{file}: the episode counter must be a non-negative integer")
+    return Resumed(
+        config, learner, rng_from_state(state.get("task_rng")), episodes, names[0], names[1], file
+    )
 
 
 def phase_summary(prefix: str, episodes: list[Episode]) -> dict[str, Any]:
@@ -251,19 +341,30 @@ def train(
     progress: bool = True,
     force: bool = False,
     argv: list[str] | None = None,
+    resume: Resumed | None = None,
+    checkpoint: bool = True,
 ) -> dict[str, Any]:
     """Run ``config``, write the run folder ``out``, return the summary.
 
+    With ``resume``, the saved learner and task generator continue for
+    ``config.episodes`` more episodes (numbered on from the checkpoint's).
     A KeyboardInterrupt stops learning after the current episode; what was
     learned so far is still evaluated and saved, marked ``interrupted``.
     """
     prepare_out_dir(out, force)
     seeds = streams(config.seed)
     task = TASKS[config.task](config, seeds["task"])
-    learner = LEARNERS[config.learner](config, task, np.random.default_rng(seeds["learner"]))
+    done_before = 0
+    if resume is None:
+        learner = LEARNERS[config.learner](config, task, np.random.default_rng(seeds["learner"]))
+    else:
+        learner, done_before = resume.learner, resume.episodes
+        task.np_random = resume.task_rng
     started = datetime.now(UTC).isoformat(timespec="seconds")
     meta = {
         "config": asdict(config),
+        "resumed_from": None if resume is None else str(resume.path),
+        "first_episode": done_before + 1,
         "seeds": seeds,
         "versions": versions(),
         "command": argv if argv is not None else sys.argv,
@@ -278,7 +379,7 @@ def train(
         (out / "episodes.csv").open("w", newline="") as stream,
         _progress(config.episodes, progress, config.name) as bar,
     ):
-        log = EpisodeLog(stream)
+        log = EpisodeLog(stream, learner.size_name, first=done_before + 1)
         try:
             for i in range(config.episodes):
                 episode = run_episode(learner, task)
@@ -294,6 +395,8 @@ def train(
     train_seconds = time.perf_counter() - t0
 
     done = len(log.actions)
+    if checkpoint:
+        checkpoints.save(out / CHECKPOINT, run_state(config, learner, task, done_before + done))
     test_n = max(1, round(done * config.test_fraction)) if done else 0
     summary: dict[str, Any] = {
         "name": config.name,
@@ -301,13 +404,22 @@ def train(
         "learner": config.learner,
         "opponents": config.opponents if config.task == "football" else None,
         "seed": config.seed,
+        "method": config.method,
         "episodes": done,
+        "first_episode": done_before + 1,
         "interrupted": interrupted,
         "steps": int(sum(log.actions)),
         "train_seconds": train_seconds,
         "steps_per_second": sum(log.actions) / train_seconds if train_seconds > 0 else None,
-        "states": learner.size,
+        learner.size_name: learner.size,
     }
+    if isinstance(learner, UTree):
+        summary.update(
+            criterion=learner.config.criterion,
+            threshold=learner.threshold,
+            depth=learner.tree.depth(),
+            splits=learner.splits,
+        )
     test_log = log.actions[-test_n:], log.rewards[-test_n:], log.outcomes[-test_n:]
     test = [Episode(a, r, o, False) for a, r, o in zip(*test_log, strict=True)]
     summary.update(phase_summary("test", test))
@@ -337,5 +449,12 @@ def train(
 
     from broker.plots import learning_curve  # matplotlib loads only when a run plots
 
-    learning_curve(log.actions, log.sizes, summary, out / "learning_curve.png")
+    learning_curve(
+        log.actions,
+        log.sizes,
+        summary,
+        out / "learning_curve.png",
+        size_name=learner.size_name,
+        first=done_before + 1,
+    )
     return summary

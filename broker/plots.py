@@ -31,11 +31,16 @@ def moving_average(values: Sequence[float], window: int) -> NDArray[np.float64]:
 
 
 def learning_curve(
-    actions: Sequence[int], sizes: Sequence[int], summary: dict[str, Any], path: Path
+    actions: Sequence[int],
+    sizes: Sequence[int],
+    summary: dict[str, Any],
+    path: Path,
+    size_name: str = "states",
+    first: int = 1,
 ) -> None:
     """Actions per episode (moving average, log scale) and table size over episodes."""
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    episodes = np.arange(1, len(actions) + 1)
+    episodes = np.arange(first, first + len(actions))
     if len(actions):
         window = max(1, len(actions) // 200)
         top.plot(
@@ -52,7 +57,7 @@ def learning_curve(
     top.set_title(summary.get("name", ""))
     top.legend(loc="upper right", fontsize=8)
     bottom.plot(episodes, sizes, color="tab:orange", lw=1)
-    bottom.set_ylabel("states / leaves")
+    bottom.set_ylabel(size_name)
     bottom.set_xlabel("episode")
     fig.tight_layout()
     fig.savefig(path, dpi=110)

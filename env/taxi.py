@@ -22,6 +22,7 @@ class TaxiTask:
     """Taxi-v4 (with its 200-step time limit) seen by one learner."""
 
     feature_names: tuple[str, ...] = FEATURES
+    action_names: tuple[str, ...] = ("South", "North", "East", "West", "Pickup", "Dropoff")
     n_actions = 6
 
     def __init__(self, seed: int | None = None) -> None:
@@ -36,6 +37,10 @@ class TaxiTask:
         """Taxi's generator (start states)."""
         generator: np.random.Generator = self.env.unwrapped.np_random
         return generator
+
+    @np_random.setter
+    def np_random(self, rng: np.random.Generator) -> None:
+        self.env.unwrapped.np_random = rng
 
     def reset(self) -> tuple[int, ...]:
         """Start an episode; return the decoded start state."""

@@ -13,18 +13,19 @@ start from the parent's action values and share its samples.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
+from agents.checkpoint import CheckpointError, require, rng_from_state, rng_state
 from agents.errors import ConfigError
 from agents.loop import Observation
 from agents.policy import epsilon_greedy, greedy
 from agents.sarsa import SarsaConfig
 from agents.utree.criteria import CRITERIA, CriterionParams, CriterionSpec, get_criterion
 from agents.utree.samples import SampleStore
-from agents.utree.tree import Tree
+from agents.utree.tree import Tree, TreeError
 
 
 @dataclass(frozen=True)
@@ -45,8 +46,6 @@ class UTreeConfig:
     """Equal-width bins of the sample values for IGR and UIGR."""
     process_every: int = 1
     """Episodes between processing phases (thesis: 1)."""
-    sarsa: SarsaConfig = field(default_factory=SarsaConfig)
-    """The sampling phase's SARSA (thesis: alpha 0.1, gamma 0.95, epsilon 0.2 x 0.99999)."""
 
     def __post_init__(self) -> None:
         if self.criterion not in CRITERIA:
@@ -86,13 +85,23 @@ class UTree:
     n_features, n_actions
         Observation width and action-set size.
     config
-        Hyper-parameters.
+        Tree hyper-parameters.
     rng
         The learner's generator (exploration, tie-breaking, sample replacement).
+    sarsa
+        The sampling phase's SARSA (thesis: alpha 0.1, gamma 0.95, epsilon 0.2
+        decayed by 0.99999 per episode).
     """
 
+    size_name = "leaves"
+
     def __init__(
-        self, n_features: int, n_actions: int, config: UTreeConfig, rng: np.random.Generator
+        self,
+        n_features: int,
+        n_actions: int,
+        config: UTreeConfig,
+        rng: np.random.Generator,
+        sarsa: SarsaConfig | None = None,
     ) -> None:
         spec = config.spec
         if config.capacity % n_actions and spec.unbiased:
@@ -103,6 +112,7 @@ class UTree:
         self.n_features = n_features
         self.n_actions = n_actions
         self.config = config
+        self.sarsa = sarsa if sarsa is not None else SarsaConfig()
         self.rng = rng
         self.threshold = config.resolved_threshold
         self.params = CriterionParams(
@@ -113,7 +123,7 @@ class UTree:
         self.block_of: list[int] = [self.store.allocate()]
         self.dirty: set[int] = {0}
         self.pending: list[Pending] = []
-        self.epsilon = config.sarsa.epsilon
+        self.epsilon = self.sarsa.epsilon
         self.episodes = 0
         self.splits = 0
         self._obs: Observation = ()
@@ -140,7 +150,7 @@ class UTree:
     def _learn(self, reward: float, target: float, obs: Observation, done: bool, leaf: int) -> None:
         q = self.tree.q
         old = q[self._leaf, self._action]
-        q[self._leaf, self._action] = old + self.config.sarsa.alpha * (target - old)
+        q[self._leaf, self._action] = old + self.sarsa.alpha * (target - old)
         self.tree.visits[self._leaf, self._action] += 1
         self.pending.append((self._leaf, self._obs, self._action, reward, obs, done, leaf))
 
@@ -148,7 +158,7 @@ class UTree:
         """SARSA update on the leaves; queue the sample; return the next action."""
         leaf = self.tree.leaf(obs)
         action = self._choose(leaf)
-        target = reward + self.config.sarsa.gamma * self.tree.q[leaf, action]
+        target = reward + self.sarsa.gamma * self.tree.q[leaf, action]
         self._learn(reward, target, obs, False, leaf)
         self._obs, self._leaf, self._action = obs, leaf, action
         return action
@@ -159,14 +169,14 @@ class UTree:
             self._learn(reward, reward, obs, True, 0)
         else:
             leaf = self.tree.leaf(obs)
-            target = reward + self.config.sarsa.gamma * self.tree.q[leaf, self._choose(leaf)]
+            target = reward + self.sarsa.gamma * self.tree.q[leaf, self._choose(leaf)]
             self._learn(reward, target, obs, False, leaf)
         store, block_of, rng = self.store, self.block_of, self.rng
         for leaf, s, a, r, s2, done, next_leaf in self.pending:
             store.add(block_of[leaf], s, a, r, s2, done, next_leaf, rng)
             self.dirty.add(leaf)
         self.pending.clear()
-        self.epsilon *= self.config.sarsa.epsilon_decay
+        self.epsilon *= self.sarsa.epsilon_decay
         self.episodes += 1
         if self.episodes % self.config.process_every == 0:
             self.process()
@@ -240,7 +250,7 @@ class UTree:
             next_leaf[stale] = fresh
             store.next_leaf[rows[stale]] = fresh
         bootstrap = tree.q[next_leaf].max(axis=1)
-        values: np.ndarray = store.reward[rows] + self.config.sarsa.gamma * np.where(
+        values: np.ndarray = store.reward[rows] + self.sarsa.gamma * np.where(
             store.done[rows], 0.0, bootstrap
         )
         return values
@@ -265,4 +275,76 @@ class UTree:
             "threshold": self.threshold,
             "leaves": self.size,
             "depth": self.tree.depth(),
+            "splits": self.splits,
         }
+
+    # ------------------------------------------------------------ checkpoints
+
+    def state(self) -> dict[str, Any]:
+        """The whole learner as checkpoint values (between episodes only)."""
+        if self.pending:
+            raise RuntimeError("a U-Tree is checkpointed between episodes, not during one")
+        return {
+            "kind": "utree",
+            "n_features": self.n_features,
+            "n_actions": self.n_actions,
+            "config": asdict(self.config),
+            "sarsa": asdict(self.sarsa),
+            "tree": self.tree.arrays(),
+            "store": self.store.arrays(),
+            "block_of": np.array(self.block_of, dtype=np.int64),
+            "dirty": np.array(sorted(self.dirty), dtype=np.int64),
+            "epsilon": self.epsilon,
+            "episodes": self.episodes,
+            "splits": self.splits,
+            "rng": rng_state(self.rng),
+        }
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any]) -> UTree:
+        """Rebuild a learner from ``state()``; ``CheckpointError`` if it is invalid."""
+        try:
+            config = UTreeConfig(**require(state, "config", dict))
+            sarsa = SarsaConfig(**require(state, "sarsa", dict))
+        except (TypeError, ConfigError) as error:
+            raise CheckpointError(f"invalid U-Tree configuration ({error})") from None
+        n_features = require(state, "n_features", int)
+        n_actions = require(state, "n_actions", int)
+        if n_features < 1 or n_actions < 1:
+            raise CheckpointError("a U-Tree needs at least one feature and one action")
+        learner = cls(
+            n_features, n_actions, config, rng_from_state(require(state, "rng", dict)), sarsa
+        )
+        arrays = (require(state, "tree", dict), require(state, "store", dict))
+        if not all(isinstance(a, np.ndarray) for part in arrays for a in part.values()):
+            raise CheckpointError("tree and sample fields must be arrays")
+        try:
+            learner.tree = Tree.from_arrays(n_features, n_actions, arrays[0])
+            learner.store.load(arrays[1])
+        except (TreeError, ValueError, KeyError) as error:
+            raise CheckpointError(f"invalid U-Tree arrays ({error})") from None
+        tree, store = learner.tree, learner.store
+        block_of = require(state, "block_of", np.ndarray).astype(np.int64)
+        leaves = tree.feature[: tree.n_nodes] < 0
+        blocks = block_of[leaves] if len(block_of) == tree.n_nodes else np.zeros(0)
+        if (
+            len(block_of) != tree.n_nodes
+            or np.any(block_of[~leaves] != -1)
+            or len(np.unique(blocks)) != int(leaves.sum())
+            or np.any(blocks < 0)
+            or np.any(blocks >= store.n_blocks)
+            or set(blocks.tolist()) & set(store.free)
+        ):
+            raise CheckpointError("leaf-to-sample-block map does not match the tree")
+        next_leaf = store.next_leaf[np.concatenate([store.rows(int(b)) for b in blocks])]
+        if next_leaf.size and (next_leaf.min() < 0 or next_leaf.max() >= tree.n_nodes):
+            raise CheckpointError("samples refer to nodes outside the tree")
+        dirty = require(state, "dirty", np.ndarray).astype(np.int64)
+        if np.any(dirty < 0) or np.any(dirty >= tree.n_nodes) or not np.all(leaves[dirty]):
+            raise CheckpointError("nodes marked for examination must be leaves")
+        learner.block_of = block_of.tolist()
+        learner.dirty = set(dirty.tolist())
+        learner.epsilon = float(require(state, "epsilon", (float, int)))
+        learner.episodes = require(state, "episodes", int)
+        learner.splits = require(state, "splits", int)
+        return learner

@@ -253,12 +253,17 @@ class SingleLearnerTask:
     def __init__(self, config: FootballConfig, seed: int | None = None) -> None:
         self.game = FootballGame(config, seed)
         self.feature_names = rules.observation_names(config.n_players)
+        self.action_names = rules.ACTION_NAMES
         self.n_actions = rules.N_ACTIONS
 
     @property
     def np_random(self) -> np.random.Generator:
         """The game's generator (checkpoints save and restore its state)."""
         return self.game.np_random
+
+    @np_random.setter
+    def np_random(self, rng: np.random.Generator) -> None:
+        self.game.np_random = rng
 
     def reset(self) -> tuple[int, ...]:
         """Start an episode; return the learner's observation."""

@@ -42,7 +42,7 @@ INTELLIGENT_TARGET = LEFT_GOAL  # thesis sec. 5.4: "carry it to the left goal"
 # Actions.  STAY is internal: static players choose it; learners cannot.
 LEFT, RIGHT, UP, DOWN, PICK, PUT, STAY = 0, 1, 2, 3, 4, 5, 6
 N_ACTIONS = 6
-ACTION_NAMES = ("Left", "Right", "Up", "Down", "Pick", "Put")
+ACTION_NAMES: tuple[str, ...] = ("Left", "Right", "Up", "Down", "Pick", "Put")
 _DELTAS: tuple[Cell, ...] = ((-1, 0), (1, 0), (0, 1), (0, -1))
 
 FREE = -1
