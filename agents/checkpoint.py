@@ -54,7 +54,7 @@ def _pack_value(value: Any, depth: int = 0) -> Any:
             raise CheckpointError(
                 f"array dtype {code} cannot be stored; valid: {', '.join(DTYPES)}"
             )
-        data = np.ascontiguousarray(value, dtype=code)
+        data = value.astype(code, order="C", copy=False)  # ascontiguousarray makes 0-d 1-d
         return {"__array__": [code, list(data.shape), data.tobytes()]}
     if isinstance(value, dict):
         return {str(k): _pack_value(v, depth + 1) for k, v in value.items()}

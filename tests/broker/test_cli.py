@@ -40,6 +40,7 @@ def test_run_writes_every_file(run_dir: Path, capsys: pytest.CaptureFixture[str]
         "episodes.csv",
         "summary.json",
         "learning_curve.png",
+        "learner.ckpt",
     }
     config = json.loads((run_dir / "config.json").read_text())
     assert config["config"]["episodes"] == 400 and config["config"]["seed"] == 3
@@ -117,7 +118,10 @@ def test_existing_run_is_not_overwritten(run_dir: Path) -> None:
             ["run", "--opponents", "goalie"],
             "choose from 'static', 'offender', 'midfielder', 'intelligent'",
         ),
-        (["run", "--learner", "dqn"], "choose from 'sarsa'"),
+        (["run", "--learner", "dqn"], "choose from 'sarsa', 'utree'"),
+        (["run", "--criterion", "gini"], "choose from 'ks', 'igr', 'uks', 'uigr', 'sands'"),
+        (["run", "--criterion", "sands"], "only for --learner utree"),
+        (["tree", "show", "/nonexistent"], "no such checkpoint"),
         (["run", "--episodes", "0"], "expected a positive integer"),
         (["run", "--alpha", "2"], r"expected a number in [0, 1]"),
         (["run", "--task", "taxi", "--opponents", "offender"], "only for --task football"),
@@ -221,3 +225,55 @@ def test_interrupted_run_keeps_what_it_learned(
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["interrupted"] is True and summary["episodes"] == 150
     assert len((run_dir / "episodes.csv").read_text().splitlines()) == 151
+
+
+@pytest.mark.parametrize("learner", [["--learner", "sarsa"], ["--learner", "utree", "--criterion", "smgr"]])
+def test_resumed_run_equals_the_uninterrupted_one(tmp_path: Path, learner: list[str]) -> None:
+    """Done-when item 4: stopped after episode k and resumed, a run replays exactly."""
+    common = ["--opponents", "offender", "--greedy-episodes", "30", "--no-progress", *learner]
+    assert main(["run", "--episodes", "240", "--out", str(tmp_path / "whole"), *common]) == 0
+    assert main(["run", "--episodes", "110", "--out", str(tmp_path / "first"), *common]) == 0
+    assert main(["run", "--resume", str(tmp_path / "first"), "--episodes", "130",
+                 "--out", str(tmp_path / "rest"), "--greedy-episodes", "30", "--no-progress"]) == 0
+    whole = (tmp_path / "whole" / "episodes.csv").read_text().splitlines()
+    first = (tmp_path / "first" / "episodes.csv").read_text().splitlines()
+    rest = (tmp_path / "rest" / "episodes.csv").read_text().splitlines()
+    assert first[0] == rest[0] == whole[0]
+    assert whole[1:] == first[1:] + rest[1:]
+    a = json.loads((tmp_path / "whole" / "summary.json").read_text())
+    b = json.loads((tmp_path / "rest" / "summary.json").read_text())
+    assert a["greedy_actions_mean"] == b["greedy_actions_mean"]
+
+
+def test_damaged_checkpoint_is_refused_with_a_clear_error(run_dir: Path) -> None:
+    assert main(["run", "--episodes", "20", "--greedy-episodes", "0", "--out", str(run_dir),
+                 "--no-progress"]) == 0
+    path = run_dir / "learner.ckpt"
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0x55
+    path.write_bytes(bytes(data))
+    result = run_cli("run", "--resume", str(run_dir), "--out", str(run_dir.parent / "next"))
+    assert result.returncode == 2
+    assert "learner.ckpt" in result.stderr and "damaged" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert not (run_dir.parent / "next").exists()
+    foreign = run_dir.parent / "foreign.ckpt"
+    foreign.write_bytes(b"PK\x03\x04 a zip file")
+    result = run_cli("tree", "show", str(foreign))
+    assert result.returncode == 2 and "foreign.ckpt" in result.stderr
+
+
+def test_tree_show_prints_and_writes_dot(run_dir: Path) -> None:
+    assert main(["run", "--learner", "utree", "--criterion", "var", "--threshold", "0.0001",
+                 "--episodes", "60", "--greedy-episodes", "0", "--out", str(run_dir),
+                 "--no-progress"]) == 0
+    result = run_cli("tree", "show", str(run_dir))
+    assert result.returncode == 0, result.stderr
+    assert "leaves, depth" in result.stdout and "<=" in result.stdout
+    dot = (run_dir / "tree.dot").read_text()
+    assert dot.startswith("digraph utree {") and "->" in dot
+    sarsa = run_dir.parent / "sarsa"
+    assert main(["run", "--episodes", "5", "--greedy-episodes", "0", "--out", str(sarsa),
+                 "--no-progress"]) == 0
+    result = run_cli("tree", "show", str(sarsa))
+    assert result.returncode == 2 and "has no tree" in result.stderr
