@@ -44,6 +44,20 @@ smgr, var) and its --threshold (default: the criterion's tuned default).
 the configuration stored in the checkpoint.
 """
 
+REPRODUCE_HELP = """\
+Reproduce the thesis's experiments with our numbers beside the thesis's.
+
+chapter4: every method (sarsa, ks, igr, uks, uigr, sands, smgr, var) against
+every opponent kind (static, offender, midfielder), 100,000 episodes per run
+with the last 10% as the test phase.  A sweep first runs each criterion on a
+log-spaced threshold grid (one seed), widening the grid past an edge where
+the best lies; the best range's thresholds then run with every seed.  Writes
+OUT/report.md (Tables 4.1-4.4, A.1-A.4, greedy evaluation beside the exact
+optimum, computation time, Figures A.1-A.2), sweep.csv, runs.csv,
+thresholds.json and one run folder per run.  Rerunning with the same OUT
+skips finished runs.  Flags scale it down.
+"""
+
 TREE_HELP = """\
 Print a learned tree as indented text with feature names (like the thesis's
 Figure 4.6) and write Graphviz DOT beside it (tree.dot in a run folder, or
@@ -57,6 +71,13 @@ episode by scoring in its own goal.  Static and offender take about a second;
 midfielder about a minute and 2.5 GB of memory.  The result is cached, and
 football runs report it in their summary.json.
 """
+
+
+def _names(text: str) -> tuple[str, ...]:
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise argparse.ArgumentTypeError("expected a comma-separated list of names")
+    return names
 
 
 def _positive_int(text: str) -> int:
@@ -268,6 +289,79 @@ def build_parser() -> argparse.ArgumentParser:
     )
     opt.add_argument("--json", action="store_true", help="print the result as JSON")
 
+    rep = commands.add_parser(
+        "reproduce",
+        help="reproduce a chapter of the thesis",
+        description=REPRODUCE_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    chapters = rep.add_subparsers(dest="chapter", metavar="CHAPTER", required=True)
+    ch4 = chapters.add_parser(
+        "chapter4",
+        help="Tables 4.1-4.4 and A.1-A.4 (U-Tree criteria)",
+        description=REPRODUCE_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ch4.add_argument("--out", type=Path, required=True, help="output folder")
+    ch4.add_argument(
+        "--seeds",
+        type=_positive_int,
+        default=3,
+        help="seeds per method, opponent and threshold; default 3 (thesis 30)",
+    )
+    ch4.add_argument(
+        "--episodes",
+        type=_positive_int,
+        default=100_000,
+        help="episodes per run; default 100000 (the thesis's)",
+    )
+    ch4.add_argument(
+        "--thresholds",
+        type=_positive_int,
+        default=1,
+        help="thresholds per criterion from the best range; default 1 (thesis 10)",
+    )
+    ch4.add_argument(
+        "--opponents",
+        type=_names,
+        default="static,offender,midfielder",
+        help="comma-separated opponents; default static,offender,midfielder",
+    )
+    ch4.add_argument(
+        "--methods",
+        type=_names,
+        default="sarsa,ks,igr,uks,uigr,sands,smgr,var",
+        help="comma-separated methods; default all eight",
+    )
+    ch4.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=None,
+        help="processes running in parallel; default one per core",
+    )
+    ch4.add_argument(
+        "--sweep-points",
+        type=_positive_int,
+        default=4,
+        help="thresholds per criterion in the sweep grid; default 4",
+    )
+    ch4.add_argument(
+        "--sweep-episodes",
+        type=_positive_int,
+        default=None,
+        help="episodes per sweep run; default --episodes",
+    )
+    ch4.add_argument(
+        "--thresholds-from",
+        type=Path,
+        default=None,
+        metavar="JSON",
+        help="take thresholds from an earlier thresholds.json and skip the sweep",
+    )
+    ch4.add_argument(
+        "--keep-checkpoints", action="store_true", help="keep learner.ckpt in every main run folder"
+    )
+
     tree_cmd = commands.add_parser(
         "tree",
         help="inspect learned trees",
@@ -344,6 +438,28 @@ def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
     )
     print(format_summary(summary, out))
     return 130 if summary["interrupted"] else 0
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from broker import reproduce
+
+    plan = reproduce.Chapter4Plan(
+        out=args.out,
+        episodes=args.episodes,
+        seeds=args.seeds,
+        thresholds=args.thresholds,
+        opponents=args.opponents,
+        methods=args.methods,
+        workers=args.workers or reproduce.default_workers(),
+        sweep_points=args.sweep_points,
+        sweep_episodes=args.sweep_episodes,
+        keep_checkpoints=args.keep_checkpoints,
+    )
+    if args.thresholds_from is not None:
+        plan = reproduce.with_presets(plan, args.thresholds_from)
+    report = reproduce.run_chapter4(plan)
+    print(f"report written to {report}")
+    return 0
 
 
 def _tree_show(args: argparse.Namespace) -> int:
@@ -432,6 +548,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _optimum(args)
         if args.command == "tree":
             return _tree_show(args)
+        if args.command == "reproduce":
+            return _reproduce(args)
     except (ValueError, FileExistsError, CheckpointError) as error:
         parser.exit(2, f"swarmtree {args.command}: error: {error}\n")
     except MemoryError:

@@ -19,17 +19,30 @@ from agents.utree.learner import UTree, UTreeConfig
 from env.football.game import FootballConfig, SingleLearnerTask
 
 arrays = st.one_of(
-    hnp.arrays(np.float64, hnp.array_shapes(min_dims=0, max_dims=3, max_side=5),
-               elements=st.floats(allow_nan=False, allow_infinity=False)),
+    hnp.arrays(
+        np.float64,
+        hnp.array_shapes(min_dims=0, max_dims=3, max_side=5),
+        elements=st.floats(allow_nan=False, allow_infinity=False),
+    ),
     hnp.arrays(np.int64, hnp.array_shapes(min_dims=1, max_dims=2, max_side=6)),
     hnp.arrays(np.int32, hnp.array_shapes(min_dims=1, max_dims=2, max_side=6)),
     hnp.arrays(np.bool_, hnp.array_shapes(min_dims=1, max_dims=2, max_side=6)),
 )
-leaves = st.one_of(st.none(), st.booleans(), st.integers(-(2**63), 2**63 - 1),
-                   st.floats(allow_nan=False, allow_infinity=False), st.text(max_size=20), arrays)
-states = st.recursive(leaves, lambda inner: st.one_of(
-    st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=8), inner, max_size=4)
-), max_leaves=20)
+leaves = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(2**63), 2**63 - 1),
+    st.floats(allow_nan=False, allow_infinity=False),
+    st.text(max_size=20),
+    arrays,
+)
+states = st.recursive(
+    leaves,
+    lambda inner: st.one_of(
+        st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=8), inner, max_size=4)
+    ),
+    max_leaves=20,
+)
 
 
 def same(a, b) -> bool:
@@ -49,8 +62,13 @@ def test_round_trip(state) -> None:
 
 
 def envelope(payload: bytes, **changes) -> bytes:
-    fields = {"format": "swarmtree.checkpoint", "version": 1, "compression": "zlib",
-              "sha256": hashlib.sha256(payload).hexdigest(), "payload": payload}
+    fields = {
+        "format": "swarmtree.checkpoint",
+        "version": 1,
+        "compression": "zlib",
+        "sha256": hashlib.sha256(payload).hexdigest(),
+        "payload": payload,
+    }
     fields.update(changes)
     return msgpack.packb(fields, use_bin_type=True)
 
@@ -75,8 +93,7 @@ def zpack(obj) -> bytes:
         (envelope(zpack({"x": msgpack.ExtType(7, b"boom")})), "extension type 7"),
         (envelope(zpack({"x": {"__array__": ["<f8", [2], b"\x00" * 8]}})), "cannot hold 8 bytes"),
         (envelope(zpack({"x": {"__array__": ["O", [1], b"\x00"]}})), "dtype 'O'"),
-        (envelope(zpack({"x": {"__array__": ["<f8", [1], np.array([np.nan]).tobytes()]}})),
-         "NaN"),
+        (envelope(zpack({"x": {"__array__": ["<f8", [1], np.array([np.nan]).tobytes()]}})), "NaN"),
         (envelope(zpack([1])), "payload must be a map"),
     ],
 )
@@ -125,8 +142,12 @@ def test_restored_learner_continues_identically(kind: str) -> None:
         if kind == "sarsa":
             return Sarsa(6, SarsaConfig(), rng)
         criterion = kind.split("-")[1]
-        return UTree(9, 6, UTreeConfig(criterion=criterion, threshold=0.001 if criterion == "sands"
-                                       else 1.0), rng)
+        return UTree(
+            9,
+            6,
+            UTreeConfig(criterion=criterion, threshold=0.001 if criterion == "sands" else 1.0),
+            rng,
+        )
 
     learner, task = make(), SingleLearnerTask(config, seed=4)
     for _ in range(60):

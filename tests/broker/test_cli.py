@@ -227,14 +227,31 @@ def test_interrupted_run_keeps_what_it_learned(
     assert len((run_dir / "episodes.csv").read_text().splitlines()) == 151
 
 
-@pytest.mark.parametrize("learner", [["--learner", "sarsa"], ["--learner", "utree", "--criterion", "smgr"]])
+@pytest.mark.parametrize(
+    "learner", [["--learner", "sarsa"], ["--learner", "utree", "--criterion", "smgr"]]
+)
 def test_resumed_run_equals_the_uninterrupted_one(tmp_path: Path, learner: list[str]) -> None:
     """Done-when item 4: stopped after episode k and resumed, a run replays exactly."""
     common = ["--opponents", "offender", "--greedy-episodes", "30", "--no-progress", *learner]
     assert main(["run", "--episodes", "240", "--out", str(tmp_path / "whole"), *common]) == 0
     assert main(["run", "--episodes", "110", "--out", str(tmp_path / "first"), *common]) == 0
-    assert main(["run", "--resume", str(tmp_path / "first"), "--episodes", "130",
-                 "--out", str(tmp_path / "rest"), "--greedy-episodes", "30", "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--resume",
+                str(tmp_path / "first"),
+                "--episodes",
+                "130",
+                "--out",
+                str(tmp_path / "rest"),
+                "--greedy-episodes",
+                "30",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     whole = (tmp_path / "whole" / "episodes.csv").read_text().splitlines()
     first = (tmp_path / "first" / "episodes.csv").read_text().splitlines()
     rest = (tmp_path / "rest" / "episodes.csv").read_text().splitlines()
@@ -246,8 +263,21 @@ def test_resumed_run_equals_the_uninterrupted_one(tmp_path: Path, learner: list[
 
 
 def test_damaged_checkpoint_is_refused_with_a_clear_error(run_dir: Path) -> None:
-    assert main(["run", "--episodes", "20", "--greedy-episodes", "0", "--out", str(run_dir),
-                 "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--episodes",
+                "20",
+                "--greedy-episodes",
+                "0",
+                "--out",
+                str(run_dir),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     path = run_dir / "learner.ckpt"
     data = bytearray(path.read_bytes())
     data[len(data) // 2] ^= 0x55
@@ -264,16 +294,47 @@ def test_damaged_checkpoint_is_refused_with_a_clear_error(run_dir: Path) -> None
 
 
 def test_tree_show_prints_and_writes_dot(run_dir: Path) -> None:
-    assert main(["run", "--learner", "utree", "--criterion", "var", "--threshold", "0.0001",
-                 "--episodes", "60", "--greedy-episodes", "0", "--out", str(run_dir),
-                 "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--learner",
+                "utree",
+                "--criterion",
+                "var",
+                "--threshold",
+                "0.0001",
+                "--episodes",
+                "60",
+                "--greedy-episodes",
+                "0",
+                "--out",
+                str(run_dir),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     result = run_cli("tree", "show", str(run_dir))
     assert result.returncode == 0, result.stderr
     assert "leaves, depth" in result.stdout and "<=" in result.stdout
     dot = (run_dir / "tree.dot").read_text()
     assert dot.startswith("digraph utree {") and "->" in dot
     sarsa = run_dir.parent / "sarsa"
-    assert main(["run", "--episodes", "5", "--greedy-episodes", "0", "--out", str(sarsa),
-                 "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--episodes",
+                "5",
+                "--greedy-episodes",
+                "0",
+                "--out",
+                str(sarsa),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     result = run_cli("tree", "show", str(sarsa))
     assert result.returncode == 2 and "has no tree" in result.stderr

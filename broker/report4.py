@@ -1,0 +1,493 @@
+"""The chapter-4 report: our figures beside the thesis's, as CSV, Markdown and plots."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import platform
+from collections.abc import Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from broker import thesis
+from broker.experiment import versions
+from broker.stats import mean_ci
+from env.football import optimum, rules
+from env.football.game import FootballConfig, FootballGame
+
+if TYPE_CHECKING:
+    from broker.reproduce import Chapter4Plan, Job
+
+Results = Sequence[tuple["Job", dict[str, Any]]]
+NAMES = {
+    "sarsa": "SARSA",
+    "ks": "KS",
+    "igr": "IGR",
+    "uks": "UKS",
+    "uigr": "UIGR",
+    "sands": "SANDS",
+    "smgr": "SMGR",
+    "var": "VAR",
+}
+
+
+def _size(summary: dict[str, Any]) -> float:
+    return float(summary.get("leaves", summary.get("states", 0)))
+
+
+def _stats(values: Sequence[float]) -> tuple[float, float, int]:
+    mean, lo, hi = mean_ci(values)
+    return mean, (hi - lo) / 2, len(values)
+
+
+def _cell(
+    ours: tuple[float, float, int] | None, theirs: tuple[float, float] | None, digits: int = 2
+) -> str:
+    if ours is None:
+        text = "-"
+    elif ours[2] > 1:
+        text = f"{ours[0]:.{digits}f} ± {ours[1]:.{digits}f}"
+    else:
+        text = f"{ours[0]:.{digits}f}"
+    if theirs is not None:
+        half = f" ± {theirs[1]:g}" if theirs[1] else ""
+        text += f" ({theirs[0]:g}{half})"
+    return text
+
+
+def _group(runs: Results) -> dict[tuple[str, str], list[tuple[Job, dict[str, Any]]]]:
+    groups: dict[tuple[str, str], list[tuple[Job, dict[str, Any]]]] = {}
+    for job, summary in runs:
+        groups.setdefault((job.opponent, job.method), []).append((job, summary))
+    return groups
+
+
+def _best_threshold(items: list[tuple[Job, dict[str, Any]]]) -> float | None:
+    by_t: dict[float | None, list[float]] = {}
+    for job, summary in items:
+        by_t.setdefault(job.threshold, []).append(summary["test_actions_mean"])
+    return min(by_t, key=lambda t: float(np.mean(by_t[t])))
+
+
+def _metric(
+    items: list[tuple[Job, dict[str, Any]]], key: str, threshold: float | str | None = "all"
+) -> tuple[float, float, int] | None:
+    chosen = [s for j, s in items if threshold == "all" or j.threshold == threshold]
+    if not chosen:
+        return None
+    values = [_size(s) if key == "size" else float(s[key]) for s in chosen]
+    return _stats(values)
+
+
+def exploration_floor(
+    kinds: tuple[str, ...],
+    episodes: int,
+    test_fraction: float,
+    epsilon: float,
+    decay: float,
+    n: int = 20_000,
+    seed: int = 7,
+) -> float:
+    """Mean actions of the *optimal* policy under the test phase's epsilon-greedy.
+
+    Even a perfect learner explores during the thesis's test phase; this is the
+    figure it would reach.  Epsilon runs over its test-phase values.
+    """
+    solution = optimum.solve(kinds, keep_policy=True)
+    assert solution.policy is not None
+    game = FootballGame(FootballConfig(opponents=kinds), seed=seed)
+    rng = np.random.default_rng(seed + 1)
+    first = int(episodes * (1 - test_fraction))
+    lengths = []
+    for i in range(n):
+        eps = epsilon * decay ** (first + (episodes - first) * i / n)
+        game.reset()
+        while True:
+            action = solution.policy[game.state]
+            if rng.random() < eps:
+                action = int(rng.random() * rules.N_ACTIONS)
+            t = game.step((action,))
+            if t.terminated or t.truncated:
+                lengths.append(game.cycles)
+                break
+    return float(np.mean(lengths))
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    if not rows:
+        path.write_text("")
+        return
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def _row(job: Job, summary: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "stage": job.stage,
+        "opponent": job.opponent,
+        "method": job.method,
+        "threshold": "" if job.threshold is None else job.threshold,
+        "seed": job.seed,
+        "episodes": summary["episodes"],
+        "test_actions_mean": summary["test_actions_mean"],
+        "test_reward_mean": summary["test_reward_mean"],
+        "size": _size(summary),
+        "greedy_actions_mean": summary.get("greedy_actions_mean", ""),
+        "train_seconds": summary["train_seconds"],
+        "depth": summary.get("depth", ""),
+        "folder": str(job.out),
+    }
+
+
+def _moving(values: np.ndarray, window: int) -> np.ndarray:
+    sums = np.cumsum(np.concatenate([[0.0], values]))
+    idx = np.arange(1, len(values) + 1)
+    lo = np.maximum(idx - window, 0)
+    out: np.ndarray = (sums[idx] - sums[lo]) / (idx - lo)
+    return out
+
+
+def _figures(
+    plan: Chapter4Plan,
+    groups: dict[tuple[str, str], list[tuple[Job, dict[str, Any]]]],
+    folder: Path,
+) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder.mkdir(exist_ok=True)
+    made = []
+    for figure, column, log in (("A1_actions", "actions", True), ("A2_leaves", "size", False)):
+        fig, axes = plt.subplots(
+            1, len(plan.opponents), figsize=(5 * len(plan.opponents), 4), squeeze=False
+        )
+        for ax, opponent in zip(axes[0], plan.opponents, strict=True):
+            for method in plan.methods:
+                if column == "size" and method == "sarsa":
+                    continue
+                items = groups.get((opponent, method), [])
+                if not items:
+                    continue
+                best = _best_threshold(items)
+                curves = []
+                for job, _ in items:
+                    if job.threshold != best:
+                        continue
+                    with (job.out / "episodes.csv").open() as f:
+                        reader = csv.reader(f)
+                        header = next(reader)
+                        col = 1 if column == "actions" else 5
+                        assert header[1] == "actions"
+                        curves.append(np.array([float(r[col]) for r in reader]))
+                length = min(len(c) for c in curves)
+                mean = np.mean([c[:length] for c in curves], axis=0)
+                y = _moving(mean, max(1, length // 200)) if column == "actions" else mean
+                ax.plot(np.arange(1, length + 1), y, lw=1, label=NAMES[method])
+            ax.set_title(f"{opponent} opponents")
+            ax.set_xlabel("episode")
+            ax.set_ylabel("actions per episode" if column == "actions" else "leaves")
+            if log:
+                ax.set_yscale("log")
+            ax.legend(fontsize=7)
+        fig.tight_layout()
+        name = f"{figure}.png"
+        fig.savefig(folder / name, dpi=100)
+        plt.close(fig)
+        made.append(name)
+    return made
+
+
+def write(
+    plan: Chapter4Plan, sweep: Results, thresholds: dict[str, dict[str, list[float]]], runs: Results
+) -> Path:
+    """Write ``sweep.csv``, ``runs.csv``, figures and ``report.md`` into ``plan.out``."""
+    out = plan.out
+    _write_csv(out / "sweep.csv", [_row(j, s) for j, s in sweep])
+    _write_csv(out / "runs.csv", [_row(j, s) for j, s in runs])
+    groups = _group(runs)
+    sweep_groups = _group(sweep)
+    figures = _figures(plan, groups, out / "figures")
+    lines: list[str] = []
+    add = lines.append
+    seeds_note = f"{plan.seeds} seed{'s' if plan.seeds > 1 else ''}"
+    add("# Chapter 4 reproduction: U-Tree splitting criteria on grid football\n")
+    add(
+        f"Scale: **{plan.episodes:,} episodes per run, {seeds_note} x {plan.thresholds} "
+        f"threshold{'s' if plan.thresholds > 1 else ''} per (method, opponent)**; "
+        f"the thesis ran 100,000 episodes, 30 seeds x 10 thresholds. "
+        f"Generated {datetime.now(UTC):%Y-%m-%d %H:%M} UTC by "
+        f"`swarmtree reproduce chapter4` ({', '.join(f'{k} {v}' for k, v in versions().items())}; "
+        f"{platform.machine()}, {len(os.sched_getaffinity(0))} cores).\n"
+    )
+    add(
+        "Every figure is *ours (thesis)*: our mean ± 95% Student-t half-width over runs, "
+        "the thesis's value in brackets.\n"
+    )
+    add("## Protocol\n")
+    add(
+        "- Thesis sec. 4.6: SARSA sampling phase (alpha 0.1, gamma 0.95, epsilon 0.2 x 0.99999 "
+        "per episode), 360 samples per leaf (60 per action in the unbiased store), episodes "
+        "of at most 1,000 steps, rewards +1 / -1 / -0.01 (`ch4`)."
+    )
+    add(
+        f"- Test phase: the last 10% of each run's {plan.episodes:,} episodes, learning "
+        "continuing (as in the thesis). Greedy evaluation: 1,000 further episodes with learning "
+        "off, on random streams of their own."
+    )
+    add(
+        f"- Main seeds 0..{plan.seeds - 1}; sweep seed {plan.sweep_seed}; U-Tree: tau 0.1, "
+        "at least 10 samples per side of a split, processing after every episode."
+    )
+    add("")
+    add("## Threshold sweep\n")
+    add(
+        f"Grid: {plan.sweep_points} log-spaced thresholds per criterion over the range in "
+        "`broker/reproduce.py` (set from score scales measured on football leaves), "
+        f"{plan.sweep_episodes or plan.episodes:,} episodes, one seed. The best range is the run "
+        f"of neighbouring points within {plan.tolerance:.0%} of the best test-phase actions; "
+        "the main thresholds are the centres of equal log-space regions of it.\n"
+    )
+    add("| opponent | criterion | threshold: test actions / leaves | chosen |")
+    add("| --- | --- | --- | --- |")
+    for opponent in plan.opponents:
+        for method in plan.methods:
+            if method == "sarsa":
+                continue
+            pts = sorted(
+                sweep_groups.get((opponent, method), []), key=lambda x: x[0].threshold or 0.0
+            )
+            text = (
+                ", ".join(
+                    f"{j.threshold:g}: {s['test_actions_mean']:.2f} / {_size(s):.0f}"
+                    for j, s in pts
+                )
+                or "preset"
+            )
+            chosen = ", ".join(f"{t:g}" for t in thresholds[opponent][method])
+            add(f"| {opponent} | {NAMES[method]} | {text} | {chosen} |")
+    add("")
+    tables = (
+        (
+            "Table 4.1: biased and unbiased U-Tree, actions per episode (test phase)",
+            ("ks", "igr", "uks", "uigr"),
+            "test_actions_mean",
+            thesis.ACTIONS,
+            "all",
+            2,
+        ),
+        (
+            "Table 4.2: biased and unbiased U-Tree, leaves",
+            ("ks", "igr", "uks", "uigr"),
+            "size",
+            thesis.LEAVES,
+            "all",
+            0,
+        ),
+        (
+            "Table 4.3: actions per episode (test phase)",
+            ("sarsa", "ks", "igr", "sands", "smgr", "var"),
+            "test_actions_mean",
+            thesis.ACTIONS,
+            "all",
+            2,
+        ),
+        (
+            "Table 4.4: leaves (SARSA: states visited; thesis: all states)",
+            ("sarsa", "ks", "igr", "sands", "smgr", "var"),
+            "size",
+            thesis.LEAVES,
+            "all",
+            0,
+        ),
+        (
+            "Tables A.1/A.3: actions per episode at the best threshold",
+            METHODS_ORDER,
+            "test_actions_mean",
+            thesis.ACTIONS_BEST,
+            "best",
+            2,
+        ),
+        (
+            "Tables A.2/A.4: leaves at the best threshold",
+            METHODS_ORDER,
+            "size",
+            thesis.LEAVES_BEST,
+            "best",
+            0,
+        ),
+    )
+    for title, methods, key, reference, which, digits in tables:
+        shown = [m for m in methods if m in plan.methods]
+        if not shown:
+            continue
+        add(f"## {title}\n")
+        add("| opponents | " + " | ".join(NAMES[m] for m in shown) + " |")
+        add("| --- |" + " --- |" * len(shown))
+        for opponent in plan.opponents:
+            cells = []
+            for m in shown:
+                items = groups.get((opponent, m), [])
+                level: float | str | None = _best_threshold(items) if which == "best" else "all"
+                cells.append(_cell(_metric(items, key, level), reference[opponent].get(m), digits))
+            add(f"| {opponent} | " + " | ".join(cells) + " |")
+        add("")
+    add("## Greedy evaluation beside the exact optimum\n")
+    add(
+        "The optimum is the smallest expected number of actions per episode "
+        "(`swarmtree optimum`); the *exploration floor* is what the optimal policy itself "
+        "scores under the test phase's epsilon-greedy exploration (epsilon about 0.077): no "
+        "learner's test-phase figure can go below it. Greedy: mean ± 95% half-width over runs "
+        "(best threshold) and its ratio to the optimum.\n"
+    )
+    add(
+        "| opponents | optimum | exploration floor | "
+        + " | ".join(NAMES[m] for m in plan.methods)
+        + " |"
+    )
+    add("| --- | --- | --- |" + " --- |" * len(plan.methods))
+    greedy_best: dict[str, tuple[str, float, float]] = {}
+    optima: dict[str, float] = {}
+    floors: dict[str, float] = {}
+    for opponent in plan.opponents:
+        kinds = (opponent, opponent)
+        best = optimum.solve(kinds).expected_actions
+        optima[opponent] = best
+        floors[opponent] = exploration_floor(kinds, plan.episodes, 0.1, 0.2, 0.99999)
+        cells = []
+        for m in plan.methods:
+            items = groups.get((opponent, m), [])
+            stats = _metric(items, "greedy_actions_mean", _best_threshold(items)) if items else None
+            if stats is None:
+                cells.append("-")
+                continue
+            cells.append(f"{stats[0]:.2f} ± {stats[1]:.2f} ({stats[0] / best:.3f})")
+            if m != "sarsa" and (
+                opponent not in greedy_best or stats[0] < greedy_best[opponent][1]
+            ):
+                greedy_best[opponent] = (m, stats[0], stats[0] / best)
+        add(f"| {opponent} | {best:.3f} | {floors[opponent]:.2f} | " + " | ".join(cells) + " |")
+    add("")
+    add("## Computation time\n")
+    add("Minutes per 100,000 episodes on this machine, mean over the main runs (one core per run).")
+    add(
+        "The thesis's Figure 4.7 ranks VAR fastest, then SANDS, then SMGR, with KS and IGR "
+        "slowest.\n"
+    )
+    add("| opponents | " + " | ".join(NAMES[m] for m in plan.methods) + " |")
+    add("| --- |" + " --- |" * len(plan.methods))
+    minutes: dict[str, dict[str, float]] = {}
+    for opponent in plan.opponents:
+        cells = []
+        for m in plan.methods:
+            items = groups.get((opponent, m), [])
+            if not items:
+                cells.append("-")
+                continue
+            per = [s["train_seconds"] / s["episodes"] * 100_000 / 60 for _, s in items]
+            minutes.setdefault(opponent, {})[m] = float(np.mean(per))
+            cells.append(f"{np.mean(per):.1f}")
+        add(f"| {opponent} | " + " | ".join(cells) + " |")
+    for opponent, table in minutes.items():
+        ranked = sorted((m for m in table if m in thesis.TIME_RANKING), key=table.__getitem__)
+        add(
+            f"\n{opponent}: fastest to slowest among the thesis's five: "
+            + ", ".join(NAMES[m] for m in ranked)
+            + "."
+        )
+    add("")
+    add("## Figures\n")
+    for name in figures:
+        add(f"![{name}](figures/{name})\n")
+    add("## Targets\n")
+    add(_targets(plan, groups, greedy_best, optima, floors))
+    report = out / "report.md"
+    report.write_text("\n".join(lines) + "\n")
+    (out / "summary.json").write_text(
+        json.dumps(
+            {
+                "optimum": optima,
+                "exploration_floor": floors,
+                "best_greedy": greedy_best,
+                "thresholds": thresholds,
+                "minutes_per_100k": minutes,
+            },
+            indent=2,
+        )
+        + "\n"
+    )
+    return report
+
+
+METHODS_ORDER = ("sarsa", "ks", "igr", "uks", "uigr", "sands", "smgr", "var")
+
+
+def _targets(
+    plan: Chapter4Plan,
+    groups: dict[tuple[str, str], list[tuple[Job, dict[str, Any]]]],
+    greedy_best: dict[str, tuple[str, float, float]],
+    optima: dict[str, float],
+    floors: dict[str, float],
+) -> str:
+    lines: list[str] = []
+    add = lines.append
+    add(
+        "1. *Every U-Tree method's test-phase actions no worse than Table 4.3 (4.1 for UKS, "
+        "UIGR), with trees no larger than Table 4.4 (4.2):*\n"
+    )
+    for opponent in plan.opponents:
+        for m in plan.methods:
+            if m == "sarsa" or (opponent, m) not in groups:
+                continue
+            items = groups[(opponent, m)]
+            a = _metric(items, "test_actions_mean")
+            s = _metric(items, "size")
+            assert a is not None and s is not None
+            ta, ts = thesis.ACTIONS[opponent][m][0], thesis.LEAVES[opponent][m][0]
+            ok_a, ok_s = a[0] <= ta, s[0] <= ts
+            verdict = "met" if ok_a and ok_s else "MISSED"
+            add(
+                f"   - {opponent} {NAMES[m]}: actions {a[0]:.2f} vs {ta:g} "
+                f"({'ok' if ok_a else 'worse'}), leaves {s[0]:.0f} vs {ts:g} "
+                f"({'ok' if ok_s else 'larger'}): **{verdict}**"
+            )
+    add(
+        "\n   The exploration floor (optimal policy under the test phase's exploration) is "
+        + ", ".join(f"{o} {floors[o]:.2f}" for o in plan.opponents)
+        + ": a thesis figure below it cannot be reached by any learner under our rules.\n"
+    )
+    if "midfielder" in plan.opponents:
+        new = [m for m in ("sands", "smgr", "var") if (("midfielder", m) in groups)]
+        old = [m for m in ("ks", "igr") if (("midfielder", m) in groups)]
+        if new and old:
+            worst_new = max(
+                _metric(groups[("midfielder", m)], "test_actions_mean")[0]  # type: ignore[index]
+                for m in new
+            )
+            best_old = min(
+                _metric(groups[("midfielder", m)], "test_actions_mean")[0]  # type: ignore[index]
+                for m in old
+            )
+            add(
+                f"2. *SANDS, SMGR and VAR better than KS and IGR on midfielders:* worst of the new "
+                f"{worst_new:.2f} vs best of the old {best_old:.2f}: "
+                f"**{'met' if worst_new < best_old else 'MISSED'}**.\n"
+            )
+    add(
+        "3. *The best method's greedy evaluation within 5% of the optimum (static, offender), "
+        "15% (midfielder):*\n"
+    )
+    for opponent, (m, value, ratio) in greedy_best.items():
+        limit = 1.15 if opponent == "midfielder" else 1.05
+        add(
+            f"   - {opponent}: {NAMES[m]} {value:.2f} vs optimum {optima[opponent]:.3f} "
+            f"(x{ratio:.3f}, limit x{limit}): **{'met' if ratio <= limit else 'MISSED'}**"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,433 @@
+"""Reproductions of the thesis's experiments: many runs on several processes.
+
+``chapter4`` follows thesis sec. 4.6: every method against every opponent
+kind, 100,000 episodes per run, the last 10% the test phase with learning
+continuing.  Confidence thresholds come from a sweep, as in the thesis: each
+criterion is first run on a log-spaced grid of thresholds (one seed); the
+*best range* is the run of neighbouring grid points whose test-phase actions
+lie within ``tolerance`` of the best; it is divided into ``thresholds``
+equal regions (in log space) whose centres are the thresholds of the main
+runs, each run with every seed.
+
+Every run is an ordinary run folder under ``OUT/runs``; a run whose folder
+already holds a summary of the same configuration is not repeated, so an
+interrupted reproduction continues where it stopped.  The report is written
+by ``broker.report4``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from agents.errors import ConfigError
+from agents.utree.criteria import CRITERIA
+from agents.utree.learner import UTreeConfig
+from broker.experiment import RunConfig, train
+
+METHODS = ("sarsa", "ks", "igr", "uks", "uigr", "sands", "smgr", "var")
+OPPONENTS = ("static", "offender", "midfielder")
+
+# Log-spaced sweep ranges, set from the score scales measured on football leaves
+# (docs/results/chapter4.md, "Threshold sweep").
+SWEEP_RANGES: dict[str, tuple[float, float]] = {
+    "ks": (2.0, 8.0),
+    "uks": (2.0, 8.0),
+    "igr": (0.3, 0.95),
+    "uigr": (0.3, 0.95),
+    "sands": (0.005, 0.08),
+    "smgr": (0.05, 0.8),
+    "var": (0.002, 0.04),
+}
+MAX_EXTENSIONS = 2
+"""Grid points added beyond an edge of the sweep range when the best lies on it."""
+
+
+@dataclass(frozen=True)
+class Chapter4Plan:
+    """What ``chapter4`` runs."""
+
+    out: Path
+    """Output folder (runs, CSV, report)."""
+    episodes: int = 100_000
+    """Episodes per main run (thesis: 100,000)."""
+    seeds: int = 3
+    """Seeds per (method, opponent, threshold) in the main runs (thesis: 30)."""
+    thresholds: int = 1
+    """Thresholds per criterion taken from the best range (thesis: 10)."""
+    opponents: tuple[str, ...] = OPPONENTS
+    methods: tuple[str, ...] = METHODS
+    workers: int = 2
+    """Processes running runs in parallel."""
+    sweep_points: int = 5
+    """Grid points per criterion and opponent in the sweep."""
+    sweep_episodes: int | None = None
+    """Episodes per sweep run (default: ``episodes``)."""
+    sweep_seed: int = 1000
+    """Seed of the sweep runs (kept apart from the main seeds 0, 1, ...)."""
+    tolerance: float = 0.02
+    """Relative distance from the best test-phase actions that counts as 'best range'."""
+    preset_thresholds: dict[str, dict[str, list[float]]] = field(default_factory=dict)
+    """Thresholds per opponent and criterion that skip the sweep (from a thresholds.json)."""
+    greedy_episodes: int = 1000
+    keep_checkpoints: bool = False
+
+    def __post_init__(self) -> None:
+        bad = [m for m in self.methods if m not in METHODS]
+        if bad:
+            raise ConfigError(f"unknown methods {', '.join(bad)}; valid: {', '.join(METHODS)}")
+        bad = [o for o in self.opponents if o not in OPPONENTS]
+        if bad:
+            raise ConfigError(f"unknown opponents {', '.join(bad)}; valid: {', '.join(OPPONENTS)}")
+        for name in ("episodes", "seeds", "thresholds", "workers", "sweep_points"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
+
+
+@dataclass(frozen=True)
+class Job:
+    """One run of a reproduction."""
+
+    stage: str  # "sweep" or "main"
+    method: str
+    opponent: str
+    threshold: float | None
+    seed: int
+    config: RunConfig
+    out: Path
+    checkpoint: bool = False
+
+    @property
+    def cost(self) -> float:
+        """Rough relative cost, to start the longest runs first."""
+        base = {"static": 1.0, "offender": 1.5, "midfielder": 3.0}[self.opponent]
+        if self.method in ("ks", "uks"):
+            base *= 2.5
+        if self.method == "sarsa":
+            base *= 0.3 if self.opponent == "static" else 4.0
+        return base * self.config.episodes
+
+
+def run_config(
+    method: str,
+    opponent: str,
+    threshold: float | None,
+    seed: int,
+    episodes: int,
+    greedy_episodes: int,
+) -> RunConfig:
+    """The run configuration of a method in the thesis's chapter-4 protocol."""
+    if method == "sarsa":
+        return RunConfig(
+            opponents=opponent,
+            learner="sarsa",
+            episodes=episodes,
+            seed=seed,
+            greedy_episodes=greedy_episodes,
+        )
+    return RunConfig(
+        opponents=opponent,
+        learner="utree",
+        episodes=episodes,
+        seed=seed,
+        greedy_episodes=greedy_episodes,
+        utree=UTreeConfig(criterion=method, threshold=threshold),
+    )
+
+
+def sweep_grid(method: str, points: int) -> list[float]:
+    """Log-spaced thresholds over the method's sweep range, rounded to 3 digits."""
+    lo, hi = SWEEP_RANGES[method]
+    grid = np.geomspace(lo, hi, points) if points > 1 else np.array([math.sqrt(lo * hi)])
+    return [float(f"{t:.3g}") for t in grid]
+
+
+def _job_dir(
+    root: Path, stage: str, method: str, opponent: str, threshold: float | None, seed: int
+) -> Path:
+    label = "none" if threshold is None else f"{threshold:g}"
+    return root / "runs" / stage / opponent / method / f"t{label}-s{seed}"
+
+
+def _completed(job: Job) -> dict[str, Any] | None:
+    try:
+        meta = json.loads((job.out / "config.json").read_text())
+        summary = json.loads((job.out / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if meta.get("config") != asdict(job.config) or summary.get("interrupted"):
+        return None
+    return dict(summary)
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """Run one job (or read its earlier result); return its summary."""
+    done = _completed(job)
+    if done is not None:
+        return done
+    return train(
+        job.config,
+        job.out,
+        progress=False,
+        force=True,
+        argv=["swarmtree", "reproduce"],
+        checkpoint=job.checkpoint,
+    )
+
+
+def run_jobs(jobs: Sequence[Job], workers: int, label: str) -> list[tuple[Job, dict[str, Any]]]:
+    """Run ``jobs`` on ``workers`` processes, longest first; results in job order."""
+    results: dict[int, dict[str, Any]] = {}
+    pending = []
+    for i, job in enumerate(jobs):
+        done = _completed(job)
+        if done is not None:
+            results[i] = done
+        else:
+            pending.append(i)
+    pending.sort(key=lambda i: -jobs[i].cost)
+    bar = tqdm(total=len(jobs), initial=len(results), desc=label, unit="run", dynamic_ncols=True)
+    try:
+        if workers == 1:
+            for i in pending:
+                results[i] = run_job(jobs[i])
+                bar.update(1)
+        else:
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                futures = {pool.submit(run_job, jobs[i]): i for i in pending}
+                for future in as_completed(futures):
+                    results[futures[future]] = future.result()
+                    bar.update(1)
+    finally:
+        bar.close()
+    return [(job, results[i]) for i, job in enumerate(jobs)]
+
+
+def best_range(
+    points: Sequence[tuple[float, float]], tolerance: float
+) -> tuple[float, float, float]:
+    """From ``(threshold, test actions)`` sweep points: ``(low, high, best)``.
+
+    The best range is the run of neighbouring grid points around the best
+    whose actions lie within ``tolerance`` (relative) of the best.
+
+    Examples
+    --------
+    >>> best_range([(1.0, 12.0), (2.0, 11.1), (4.0, 11.0), (8.0, 11.5)], 0.02)
+    (2.0, 4.0, 4.0)
+    """
+    ordered = sorted(points)
+    scores = [s for _, s in ordered]
+    i = int(np.argmin(scores))
+    limit = scores[i] * (1 + tolerance)
+    lo = hi = i
+    while lo > 0 and scores[lo - 1] <= limit:
+        lo -= 1
+    while hi < len(ordered) - 1 and scores[hi + 1] <= limit:
+        hi += 1
+    return ordered[lo][0], ordered[hi][0], ordered[i][0]
+
+
+def range_thresholds(
+    low: float, high: float, best: float, count: int, grid: Sequence[float]
+) -> list[float]:
+    """``count`` thresholds: centres of equal log-space regions of ``[low, high]``.
+
+    A range of a single grid point is widened to half a grid step on each
+    side.  One threshold is the best grid point itself.
+
+    Examples
+    --------
+    >>> range_thresholds(1.0, 4.0, 2.0, 2, [1.0, 2.0, 4.0])
+    [1.41, 2.83]
+    >>> range_thresholds(2.0, 2.0, 2.0, 1, [1.0, 2.0, 4.0])
+    [2.0]
+    """
+    if count == 1:
+        return [best]
+    lo, hi = math.log(low), math.log(high)
+    if hi - lo < 1e-12:
+        step = (math.log(grid[-1]) - math.log(grid[0])) / max(len(grid) - 1, 1)
+        lo, hi = lo - step / 2, hi + step / 2
+    edges = np.linspace(lo, hi, count + 1)
+    centres = np.exp((edges[:-1] + edges[1:]) / 2)
+    return [float(f"{t:.3g}") for t in centres]
+
+
+def sweep_jobs(plan: Chapter4Plan) -> list[Job]:
+    """The sweep's runs for every criterion and opponent not given preset thresholds."""
+    episodes = plan.sweep_episodes or plan.episodes
+    jobs = []
+    for opponent in plan.opponents:
+        for method in plan.methods:
+            if method == "sarsa" or method in plan.preset_thresholds.get(opponent, {}):
+                continue
+            for t in sweep_grid(method, plan.sweep_points):
+                config = run_config(
+                    method, opponent, t, plan.sweep_seed, episodes, plan.greedy_episodes
+                )
+                jobs.append(
+                    Job(
+                        "sweep",
+                        method,
+                        opponent,
+                        t,
+                        plan.sweep_seed,
+                        config,
+                        _job_dir(plan.out, "sweep", method, opponent, t, plan.sweep_seed),
+                    )
+                )
+    return jobs
+
+
+def _edge_jobs(plan: Chapter4Plan, sweep: list[tuple[Job, dict[str, Any]]]) -> list[Job]:
+    """One more grid point beyond the edge for every sweep whose best lies on an edge."""
+    groups: dict[tuple[str, str], list[tuple[Job, dict[str, Any]]]] = {}
+    for job, summary in sweep:
+        groups.setdefault((job.opponent, job.method), []).append((job, summary))
+    extra = []
+    for (opponent, method), items in groups.items():
+        items.sort(key=lambda x: x[0].threshold or 0.0)
+        scores = [s["test_actions_mean"] for _, s in items]
+        grid = [j.threshold or 0.0 for j, _ in items]
+        if len(grid) < 2:
+            continue
+        i = int(np.argmin(scores))
+        ratio = grid[1] / grid[0]
+        if i == 0:
+            t = grid[0] / ratio
+        elif i == len(grid) - 1:
+            t = grid[-1] * ratio
+        else:
+            continue
+        t = float(f"{t:.3g}")
+        first = items[0][0]
+        config = replace(first.config, utree=replace(first.config.utree, threshold=t))
+        extra.append(
+            Job(
+                "sweep",
+                method,
+                opponent,
+                t,
+                first.seed,
+                config,
+                _job_dir(plan.out, "sweep", method, opponent, t, first.seed),
+            )
+        )
+    return extra
+
+
+def run_sweep(plan: Chapter4Plan) -> list[tuple[Job, dict[str, Any]]]:
+    """The sweep, extended past an edge of the grid (up to ``MAX_EXTENSIONS`` times)."""
+    sweep = run_jobs(sweep_jobs(plan), plan.workers, "sweep")
+    for _ in range(MAX_EXTENSIONS):
+        extra = _edge_jobs(plan, sweep)
+        if not extra:
+            break
+        sweep += run_jobs(extra, plan.workers, "sweep (edges)")
+    return sweep
+
+
+def choose_thresholds(
+    plan: Chapter4Plan, sweep: Iterable[tuple[Job, dict[str, Any]]]
+) -> dict[str, dict[str, list[float]]]:
+    """Thresholds per opponent and criterion: presets, else from the sweep."""
+    points: dict[tuple[str, str], list[tuple[float, float]]] = {}
+    for job, summary in sweep:
+        assert job.threshold is not None
+        points.setdefault((job.opponent, job.method), []).append(
+            (job.threshold, float(summary["test_actions_mean"]))
+        )
+    chosen: dict[str, dict[str, list[float]]] = {}
+    for opponent in plan.opponents:
+        for method in plan.methods:
+            if method == "sarsa":
+                continue
+            preset = plan.preset_thresholds.get(opponent, {}).get(method)
+            if preset:
+                chosen.setdefault(opponent, {})[method] = list(preset)
+                continue
+            low, high, best = best_range(points[(opponent, method)], plan.tolerance)
+            grid = sorted(t for t, _ in points[(opponent, method)])
+            chosen.setdefault(opponent, {})[method] = range_thresholds(
+                low, high, best, plan.thresholds, grid
+            )
+    return chosen
+
+
+def main_jobs(plan: Chapter4Plan, thresholds: dict[str, dict[str, list[float]]]) -> list[Job]:
+    """Every (method, opponent, threshold, seed) run of the main stage."""
+    jobs = []
+    for opponent in plan.opponents:
+        for method in plan.methods:
+            levels: list[float | None] = (
+                [None] if method == "sarsa" else list(thresholds[opponent][method])
+            )
+            for t in levels:
+                for seed in range(plan.seeds):
+                    config = run_config(
+                        method, opponent, t, seed, plan.episodes, plan.greedy_episodes
+                    )
+                    jobs.append(
+                        Job(
+                            "main",
+                            method,
+                            opponent,
+                            t,
+                            seed,
+                            config,
+                            _job_dir(plan.out, "main", method, opponent, t, seed),
+                            checkpoint=plan.keep_checkpoints,
+                        )
+                    )
+    return jobs
+
+
+def run_chapter4(plan: Chapter4Plan) -> Path:
+    """Sweep, choose thresholds, run, and write the report; return the report's path."""
+    from broker import report4
+
+    plan.out.mkdir(parents=True, exist_ok=True)
+    sweep = run_sweep(plan)
+    thresholds = choose_thresholds(plan, sweep)
+    (plan.out / "thresholds.json").write_text(json.dumps(thresholds, indent=2) + "\n")
+    runs = run_jobs(main_jobs(plan, thresholds), plan.workers, "runs")
+    return report4.write(plan, sweep, thresholds, runs)
+
+
+def default_workers() -> int:
+    """One process per core."""
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1)
+
+
+def with_presets(plan: Chapter4Plan, path: Path) -> Chapter4Plan:
+    """``plan`` taking its thresholds from a ``thresholds.json`` of an earlier reproduction."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise ConfigError(f"cannot read thresholds from {path} ({error})") from None
+    ok = isinstance(data, dict) and all(
+        isinstance(v, dict)
+        and all(
+            isinstance(t, list)
+            and t
+            and all(isinstance(x, int | float) and math.isfinite(x) for x in t)
+            for t in v.values()
+        )
+        for v in data.values()
+    )
+    if not ok:
+        raise ConfigError(f"{path}: expected {{opponent: {{criterion: [thresholds]}}}}")
+    unknown = [m for v in data.values() for m in v if m not in CRITERIA]
+    if unknown:
+        raise ConfigError(f"{path}: unknown criteria {', '.join(unknown)}")
+    return replace(plan, preset_thresholds=data)

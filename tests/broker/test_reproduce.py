@@ -1,0 +1,80 @@
+"""The chapter-4 harness at a tiny scale: sweep, thresholds, runs, report, restart."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from agents.errors import ConfigError
+from broker import reproduce
+from broker.reproduce import Chapter4Plan, best_range, range_thresholds
+
+
+def test_best_range_spans_the_points_near_the_best() -> None:
+    points = [(1.0, 20.0), (2.0, 12.1), (4.0, 12.0), (8.0, 12.2), (16.0, 13.0)]
+    assert best_range(points, 0.02) == (2.0, 8.0, 4.0)
+    assert best_range(points, 0.0) == (4.0, 4.0, 4.0)
+    assert range_thresholds(2.0, 8.0, 4.0, 3, [1.0, 2.0, 4.0, 8.0, 16.0]) == [2.52, 4.0, 6.35]
+
+
+@pytest.mark.slow
+def test_tiny_chapter4(tmp_path: Path) -> None:
+    plan = Chapter4Plan(
+        out=tmp_path,
+        episodes=120,
+        seeds=2,
+        thresholds=2,
+        opponents=("static",),
+        methods=("sarsa", "var", "ks"),
+        workers=1,
+        sweep_points=2,
+        greedy_episodes=20,
+    )
+    report = reproduce.run_chapter4(plan)
+    text = report.read_text()
+    for heading in (
+        "Threshold sweep",
+        "Table 4.3",
+        "Table 4.4",
+        "Tables A.1/A.3",
+        "Greedy evaluation beside the exact optimum",
+        "Computation time",
+        "Targets",
+    ):
+        assert heading in text
+    assert "(11.17 ± 0.02)" in text  # the thesis's VAR figure beside ours
+    with (tmp_path / "runs.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == (1 + 2 * 2) * 2  # sarsa, then 2 criteria x 2 thresholds, x 2 seeds
+    thresholds = json.loads((tmp_path / "thresholds.json").read_text())
+    assert set(thresholds["static"]) == {"var", "ks"} and len(thresholds["static"]["var"]) == 2
+    assert (tmp_path / "figures" / "A1_actions.png").exists()
+    # A second call finds every run done and repeats none.
+    summary = Path(rows[0]["folder"]) / "summary.json"
+    before = summary.stat().st_mtime_ns
+    reproduce.run_chapter4(plan)
+    assert summary.stat().st_mtime_ns == before
+
+
+def test_presets_are_validated(tmp_path: Path) -> None:
+    plan = Chapter4Plan(out=tmp_path)
+    bad = tmp_path / "t.json"
+    bad.write_text('{"static": {"gini": [1.0]}}')
+    with pytest.raises(ConfigError, match="unknown criteria gini"):
+        reproduce.with_presets(plan, bad)
+    bad.write_text('{"static": {"sands": []}}')
+    with pytest.raises(ConfigError, match="expected"):
+        reproduce.with_presets(plan, bad)
+    good = tmp_path / "g.json"
+    good.write_text('{"static": {"sands": [0.01]}}')
+    assert reproduce.with_presets(plan, good).preset_thresholds == {"static": {"sands": [0.01]}}
+
+
+def test_bad_plans_name_the_valid_choices(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="valid: sarsa, ks"):
+        Chapter4Plan(out=tmp_path, methods=("dqn",))
+    with pytest.raises(ConfigError, match="valid: static, offender, midfielder"):
+        Chapter4Plan(out=tmp_path, opponents=("intelligent",))
