@@ -343,6 +343,7 @@ def train(
     argv: list[str] | None = None,
     resume: Resumed | None = None,
     checkpoint: bool = True,
+    give_up: tuple[float, float] | None = None,
 ) -> dict[str, Any]:
     """Run ``config``, write the run folder ``out``, return the summary.
 
@@ -350,6 +351,10 @@ def train(
     ``config.episodes`` more episodes (numbered on from the checkpoint's).
     A KeyboardInterrupt stops learning after the current episode; what was
     learned so far is still evaluated and saved, marked ``interrupted``.
+    ``give_up=(fraction, actions)`` stops a run that, after ``fraction`` of its
+    episodes, still averages more than ``actions`` per episode over the last
+    1,000 (sweeps use it to skip thresholds that never learn); the summary is
+    marked ``stopped_early`` and has no greedy evaluation.
     """
     prepare_out_dir(out, force)
     seeds = streams(config.seed)
@@ -373,7 +378,7 @@ def train(
     }
     (out / "config.json").write_text(json.dumps(meta, indent=2) + "\n")
 
-    interrupted = False
+    interrupted = stopped_early = False
     t0 = time.perf_counter()
     with (
         (out / "episodes.csv").open("w", newline="") as stream,
@@ -384,6 +389,11 @@ def train(
             for i in range(config.episodes):
                 episode = run_episode(learner, task)
                 log.add(episode, learner.size, getattr(learner, "epsilon", math.nan))
+                if give_up is not None and i + 1 == int(give_up[0] * config.episodes):
+                    recent = log.actions[-1000:]
+                    if sum(recent) / len(recent) > give_up[1]:
+                        stopped_early = True
+                        break
                 if (i + 1) % 500 == 0:
                     bar.update(500)
                     recent = log.actions[-500:]
@@ -408,6 +418,7 @@ def train(
         "episodes": done,
         "first_episode": done_before + 1,
         "interrupted": interrupted,
+        "stopped_early": stopped_early,
         "steps": int(sum(log.actions)),
         "train_seconds": train_seconds,
         "steps_per_second": sum(log.actions) / train_seconds if train_seconds > 0 else None,
@@ -424,7 +435,7 @@ def train(
     test = [Episode(a, r, o, False) for a, r, o in zip(*test_log, strict=True)]
     summary.update(phase_summary("test", test))
 
-    if config.greedy_episodes and done:
+    if config.greedy_episodes and done and not stopped_early:
         eval_task = TASKS[config.task](config, seeds["eval_task"])
         eval_rng = np.random.default_rng(seeds["eval_policy"])
         greedy = [

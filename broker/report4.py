@@ -255,6 +255,10 @@ def write(
         f"of neighbouring points within {plan.tolerance:.0%} of the best test-phase actions; "
         "the main thresholds are the centres of equal log-space regions of it.\n"
     )
+    add(
+        "A run still averaging over 900 actions per episode after 20% of its episodes is "
+        "stopped (marked *stopped*); its figures cover the episodes it ran.\n"
+    )
     add("| opponent | criterion | threshold: test actions / leaves | chosen |")
     add("| --- | --- | --- | --- |")
     for opponent in plan.opponents:
@@ -267,6 +271,7 @@ def write(
             text = (
                 ", ".join(
                     f"{j.threshold:g}: {s['test_actions_mean']:.2f} / {_size(s):.0f}"
+                    + (" (stopped)" if s.get("stopped_early") else "")
                     for j, s in pts
                 )
                 or "preset"

@@ -40,14 +40,16 @@ OPPONENTS = ("static", "offender", "midfielder")
 # Log-spaced sweep ranges, set from the score scales measured on football leaves
 # (docs/results/chapter4.md, "Threshold sweep").
 SWEEP_RANGES: dict[str, tuple[float, float]] = {
-    "ks": (2.0, 8.0),
-    "uks": (2.0, 8.0),
-    "igr": (0.3, 0.95),
-    "uigr": (0.3, 0.95),
-    "sands": (0.005, 0.08),
-    "smgr": (0.05, 0.8),
-    "var": (0.002, 0.04),
+    "ks": (0.1, 4.0),
+    "uks": (0.1, 4.0),
+    "igr": (0.003, 0.8),
+    "uigr": (0.003, 0.8),
+    "sands": (0.003, 0.1),
+    "smgr": (0.02, 1.0),
+    "var": (0.001, 0.05),
 }
+GIVE_UP = (0.2, 900.0)
+"""A sweep run still averaging over 900 actions after 20% of its episodes is stopped."""
 MAX_EXTENSIONS = 2
 """Grid points added beyond an edge of the sweep range when the best lies on it."""
 
@@ -105,6 +107,7 @@ class Job:
     config: RunConfig
     out: Path
     checkpoint: bool = False
+    give_up: tuple[float, float] | None = None
 
     @property
     def cost(self) -> float:
@@ -181,6 +184,7 @@ def run_job(job: Job) -> dict[str, Any]:
         force=True,
         argv=["swarmtree", "reproduce"],
         checkpoint=job.checkpoint,
+        give_up=job.give_up,
     )
 
 
@@ -284,6 +288,7 @@ def sweep_jobs(plan: Chapter4Plan) -> list[Job]:
                         plan.sweep_seed,
                         config,
                         _job_dir(plan.out, "sweep", method, opponent, t, plan.sweep_seed),
+                        give_up=GIVE_UP,
                     )
                 )
     return jobs
@@ -321,6 +326,7 @@ def _edge_jobs(plan: Chapter4Plan, sweep: list[tuple[Job, dict[str, Any]]]) -> l
                 first.seed,
                 config,
                 _job_dir(plan.out, "sweep", method, opponent, t, first.seed),
+                give_up=GIVE_UP,
             )
         )
     return extra
