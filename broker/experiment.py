@@ -220,6 +220,28 @@ class EpisodeLog:
             self.stream.flush()
 
 
+@dataclass(frozen=True)
+class GiveUp:
+    """When a run is not worth finishing (used by sweeps)."""
+
+    after: float = 0.2
+    """Fraction of the episodes after which learning must have started."""
+    max_actions: float = 900.0
+    """...: the last 1,000 episodes must average at most this many actions."""
+    max_size: int = 30_000
+    """The learner may never hold more states or leaves than this (memory)."""
+
+    def check(self, done: int, total: int, actions: list[int], size: int) -> str:
+        """The reason to stop after ``done`` of ``total`` episodes, or ``""``."""
+        if size > self.max_size:
+            return f"over {self.max_size:,} leaves or states"
+        if done == int(self.after * total):
+            recent = actions[-1000:]
+            if sum(recent) / len(recent) > self.max_actions:
+                return f"over {self.max_actions:g} actions per episode after {done:,} episodes"
+        return ""
+
+
 CHECKPOINT = "learner.ckpt"
 
 
@@ -343,7 +365,7 @@ def train(
     argv: list[str] | None = None,
     resume: Resumed | None = None,
     checkpoint: bool = True,
-    give_up: tuple[float, float] | None = None,
+    give_up: GiveUp | None = None,
 ) -> dict[str, Any]:
     """Run ``config``, write the run folder ``out``, return the summary.
 
@@ -351,10 +373,10 @@ def train(
     ``config.episodes`` more episodes (numbered on from the checkpoint's).
     A KeyboardInterrupt stops learning after the current episode; what was
     learned so far is still evaluated and saved, marked ``interrupted``.
-    ``give_up=(fraction, actions)`` stops a run that, after ``fraction`` of its
-    episodes, still averages more than ``actions`` per episode over the last
-    1,000 (sweeps use it to skip thresholds that never learn); the summary is
-    marked ``stopped_early`` and has no greedy evaluation.
+    ``give_up`` stops runs that do not learn or whose learner outgrows a size
+    (sweeps use it to skip thresholds that never learn or explode); the
+    summary is then marked ``stopped_early`` with the reason, and has no
+    greedy evaluation.
     """
     prepare_out_dir(out, force)
     seeds = streams(config.seed)
@@ -379,6 +401,7 @@ def train(
     (out / "config.json").write_text(json.dumps(meta, indent=2) + "\n")
 
     interrupted = stopped_early = False
+    stop_reason = ""
     t0 = time.perf_counter()
     with (
         (out / "episodes.csv").open("w", newline="") as stream,
@@ -389,9 +412,9 @@ def train(
             for i in range(config.episodes):
                 episode = run_episode(learner, task)
                 log.add(episode, learner.size, getattr(learner, "epsilon", math.nan))
-                if give_up is not None and i + 1 == int(give_up[0] * config.episodes):
-                    recent = log.actions[-1000:]
-                    if sum(recent) / len(recent) > give_up[1]:
+                if give_up is not None:
+                    stop_reason = give_up.check(i + 1, config.episodes, log.actions, learner.size)
+                    if stop_reason:
                         stopped_early = True
                         break
                 if (i + 1) % 500 == 0:
@@ -419,6 +442,7 @@ def train(
         "first_episode": done_before + 1,
         "interrupted": interrupted,
         "stopped_early": stopped_early,
+        "stop_reason": stop_reason,
         "steps": int(sum(log.actions)),
         "train_seconds": train_seconds,
         "steps_per_second": sum(log.actions) / train_seconds if train_seconds > 0 else None,

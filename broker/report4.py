@@ -145,6 +145,16 @@ def _row(job: Job, summary: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def _sweep_point(job: Job, summary: dict[str, Any]) -> str:
+    label = f"{job.threshold:g}"
+    if summary.get("failed"):
+        return f"{label}: failed ({summary.get('error', '')})"
+    text = f"{label}: {summary['test_actions_mean']:.2f} / {_size(summary):.0f}"
+    if summary.get("stopped_early"):
+        text += f" (stopped: {summary.get('stop_reason', '')})"
+    return text
+
+
 def _moving(values: np.ndarray, window: int) -> np.ndarray:
     sums = np.cumsum(np.concatenate([[0.0], values]))
     idx = np.arange(1, len(values) + 1)
@@ -213,7 +223,6 @@ def write(
     _write_csv(out / "sweep.csv", [_row(j, s) for j, s in sweep])
     _write_csv(out / "runs.csv", [_row(j, s) for j, s in runs])
     groups = _group(runs)
-    sweep_groups = _group(sweep)
     figures = _figures(plan, groups, out / "figures")
     lines: list[str] = []
     add = lines.append
@@ -266,16 +275,10 @@ def write(
             if method == "sarsa":
                 continue
             pts = sorted(
-                sweep_groups.get((opponent, method), []), key=lambda x: x[0].threshold or 0.0
+                ((j, r) for j, r in sweep if (j.opponent, j.method) == (opponent, method)),
+                key=lambda x: x[0].threshold or 0.0,
             )
-            text = (
-                ", ".join(
-                    f"{j.threshold:g}: {s['test_actions_mean']:.2f} / {_size(s):.0f}"
-                    + (" (stopped)" if s.get("stopped_early") else "")
-                    for j, s in pts
-                )
-                or "preset"
-            )
+            text = "; ".join(_sweep_point(j, r) for j, r in pts) or "preset"
             chosen = ", ".join(f"{t:g}" for t in thresholds[opponent][method])
             add(f"| {opponent} | {NAMES[method]} | {text} | {chosen} |")
     add("")
@@ -408,6 +411,15 @@ def write(
             + "."
         )
     add("")
+    failed = [(j, r) for j, r in runs if r.get("failed")]
+    if failed:
+        add("## Failed runs\n")
+        for j, r in failed:
+            add(
+                f"- {j.opponent} {NAMES[j.method]} threshold {j.threshold} seed {j.seed}: "
+                f"{r.get('error')}"
+            )
+        add("")
     add("## Figures\n")
     for name in figures:
         add(f"![{name}](figures/{name})\n")

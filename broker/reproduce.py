@@ -19,10 +19,11 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing
 import os
 from collections.abc import Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field, replace
+from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +33,7 @@ from tqdm import tqdm
 from agents.errors import ConfigError
 from agents.utree.criteria import CRITERIA
 from agents.utree.learner import UTreeConfig
-from broker.experiment import RunConfig, train
+from broker.experiment import GiveUp, RunConfig, train
 
 METHODS = ("sarsa", "ks", "igr", "uks", "uigr", "sands", "smgr", "var")
 OPPONENTS = ("static", "offender", "midfielder")
@@ -48,8 +49,9 @@ SWEEP_RANGES: dict[str, tuple[float, float]] = {
     "smgr": (0.02, 1.0),
     "var": (0.001, 0.05),
 }
-GIVE_UP = (0.2, 900.0)
-"""A sweep run still averaging over 900 actions after 20% of its episodes is stopped."""
+GIVE_UP = GiveUp(after=0.2, max_actions=900.0, max_size=30_000)
+"""Sweep runs stop when still averaging over 900 actions after 20% of their episodes,
+or when their tree outgrows 30,000 leaves (20 times the thesis's largest)."""
 MAX_EXTENSIONS = 2
 """Grid points added beyond an edge of the sweep range when the best lies on it."""
 
@@ -107,7 +109,7 @@ class Job:
     config: RunConfig
     out: Path
     checkpoint: bool = False
-    give_up: tuple[float, float] | None = None
+    give_up: GiveUp | None = None
 
     @property
     def cost(self) -> float:
@@ -188,8 +190,41 @@ def run_job(job: Job) -> dict[str, Any]:
     )
 
 
+def _job_main(job: Job) -> None:
+    """Body of a job's own process: run it; on an exception leave ``<folder>.error.txt``."""
+    try:
+        run_job(job)
+    except BaseException as error:  # the parent records the failure from the file
+        _error_file(job).parent.mkdir(parents=True, exist_ok=True)
+        _error_file(job).write_text(f"{type(error).__name__}: {error}\n")
+        raise
+
+
+def _error_file(job: Job) -> Path:
+    return job.out.with_name(job.out.name + ".error.txt")
+
+
+def _failure(job: Job, exitcode: int | None) -> dict[str, Any]:
+    error = _error_file(job)
+    reason = error.read_text().strip() if error.exists() else f"process exit code {exitcode}"
+    if exitcode is not None and exitcode < 0:
+        reason += f" (killed by signal {-exitcode}; out of memory?)"
+    return {
+        "failed": True,
+        "error": reason,
+        "stopped_early": True,
+        "test_actions_mean": math.nan,
+        "episodes": 0,
+    }
+
+
 def run_jobs(jobs: Sequence[Job], workers: int, label: str) -> list[tuple[Job, dict[str, Any]]]:
-    """Run ``jobs`` on ``workers`` processes, longest first; results in job order."""
+    """Run ``jobs`` on ``workers`` processes, longest first; results in job order.
+
+    Every job runs in a process of its own, so one that crashes or is killed
+    (say, for memory) is recorded as failed and the others go on.  With one
+    worker, jobs run in this process and errors propagate.
+    """
     results: dict[int, dict[str, Any]] = {}
     pending = []
     for i, job in enumerate(jobs):
@@ -206,10 +241,22 @@ def run_jobs(jobs: Sequence[Job], workers: int, label: str) -> list[tuple[Job, d
                 results[i] = run_job(jobs[i])
                 bar.update(1)
         else:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
-                futures = {pool.submit(run_job, jobs[i]): i for i in pending}
-                for future in as_completed(futures):
-                    results[futures[future]] = future.result()
+            context = multiprocessing.get_context("fork")
+            running: dict[int, multiprocessing.process.BaseProcess] = {}
+            while pending or running:
+                while pending and len(running) < workers:
+                    i = pending.pop(0)
+                    started = context.Process(target=_job_main, args=(jobs[i],), daemon=False)
+                    started.start()
+                    running[i] = started
+                wait([p.sentinel for p in running.values()])
+                for i, process in list(running.items()):
+                    if process.exitcode is None:
+                        continue
+                    process.join()
+                    del running[i]
+                    done = _completed(jobs[i])
+                    results[i] = done if done is not None else _failure(jobs[i], process.exitcode)
                     bar.update(1)
     finally:
         bar.close()
@@ -294,6 +341,11 @@ def sweep_jobs(plan: Chapter4Plan) -> list[Job]:
     return jobs
 
 
+def sweep_score(summary: dict[str, Any]) -> float:
+    """A sweep point's score: test-phase actions; a stopped run never wins."""
+    return math.inf if summary.get("stopped_early") else float(summary["test_actions_mean"])
+
+
 def _edge_jobs(plan: Chapter4Plan, sweep: list[tuple[Job, dict[str, Any]]]) -> list[Job]:
     """One more grid point beyond the edge for every sweep whose best lies on an edge."""
     groups: dict[tuple[str, str], list[tuple[Job, dict[str, Any]]]] = {}
@@ -302,7 +354,7 @@ def _edge_jobs(plan: Chapter4Plan, sweep: list[tuple[Job, dict[str, Any]]]) -> l
     extra = []
     for (opponent, method), items in groups.items():
         items.sort(key=lambda x: x[0].threshold or 0.0)
-        scores = [s["test_actions_mean"] for _, s in items]
+        scores = [sweep_score(s) for _, s in items]
         grid = [j.threshold or 0.0 for j, _ in items]
         if len(grid) < 2:
             continue
@@ -351,7 +403,7 @@ def choose_thresholds(
     for job, summary in sweep:
         assert job.threshold is not None
         points.setdefault((job.opponent, job.method), []).append(
-            (job.threshold, float(summary["test_actions_mean"]))
+            (job.threshold, sweep_score(summary))
         )
     chosen: dict[str, dict[str, list[float]]] = {}
     for opponent in plan.opponents:

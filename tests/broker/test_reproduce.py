@@ -78,3 +78,29 @@ def test_bad_plans_name_the_valid_choices(tmp_path: Path) -> None:
         Chapter4Plan(out=tmp_path, methods=("dqn",))
     with pytest.raises(ConfigError, match="valid: static, offender, midfielder"):
         Chapter4Plan(out=tmp_path, opponents=("intelligent",))
+
+
+def test_a_crashing_run_is_recorded_and_the_others_finish(tmp_path: Path) -> None:
+    good = reproduce.Job(
+        "main",
+        "sarsa",
+        "static",
+        None,
+        0,
+        reproduce.run_config("sarsa", "static", None, 0, 30, 5),
+        tmp_path / "good",
+    )
+    blocker = tmp_path / "bad"
+    blocker.write_text("a file where the run folder should be")
+    bad = reproduce.Job(
+        "main",
+        "sarsa",
+        "static",
+        None,
+        1,
+        reproduce.run_config("sarsa", "static", None, 1, 30, 5),
+        blocker,
+    )
+    results = reproduce.run_jobs([good, bad], workers=2, label="test")
+    assert results[0][1]["episodes"] == 30 and not results[0][1].get("failed")
+    assert results[1][1]["failed"] and "not a folder" in results[1][1]["error"]
