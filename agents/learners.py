@@ -6,6 +6,7 @@ from collections.abc import Callable
 from typing import Any
 
 from agents.checkpoint import CheckpointError
+from agents.ensemble import Ensemble
 from agents.loop import Learner
 from agents.sarsa import Sarsa
 from agents.utree.learner import UTree
@@ -13,6 +14,7 @@ from agents.utree.learner import UTree
 KINDS: dict[str, Callable[[dict[str, Any]], Learner]] = {
     "sarsa": Sarsa.from_state,
     "utree": UTree.from_state,
+    "ensemble": Ensemble.from_state,
 }
 
 

@@ -112,6 +112,7 @@ def _fraction(text: str) -> float:
 
 FOOTBALL_ONLY = ("opponents", "reward_preset", "max_cycles", "intelligent_error")
 UTREE_ONLY = ("criterion", "threshold", "tau", "min_side", "capacity", "process_every")
+TREE_SETTINGS = ("tau", "min_side", "capacity", "process_every")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -244,6 +245,13 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int,
         default=None,
         help=f"episodes between processing phases; default {tree.process_every}",
+    )
+    run.add_argument(
+        "--members",
+        default=None,
+        metavar="C:T,C:T",
+        help="ensemble members as criterion:threshold, comma-separated (--learner ensemble), "
+        "e.g. sands:0.01,smgr:0.1; a threshold may be left out",
     )
     run.add_argument(
         "--resume",
@@ -391,6 +399,8 @@ def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
     given = [n for n in (*FOOTBALL_ONLY, *UTREE_ONLY) if getattr(args, n) is not None]
     resume = None
     if args.resume is not None:
+        if args.members is not None:
+            given.append("members")
         if given:
             flags = ", ".join("--" + g.replace("_", "-") for g in given)
             raise ValueError(f"{flags}: a resumed run keeps the configuration of its checkpoint")
@@ -402,11 +412,18 @@ def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
             if wrong:
                 flags = ", ".join("--" + g.replace("_", "-") for g in wrong)
                 raise ValueError(f"{flags}: only for --task football, not --task {args.task}")
-        if args.learner != "utree":
-            wrong = [n for n in given if n in UTREE_ONLY]
-            if wrong:
-                flags = ", ".join("--" + g.replace("_", "-") for g in wrong)
-                raise ValueError(f"{flags}: only for --learner utree, not --learner {args.learner}")
+        allowed = {"utree": UTREE_ONLY, "ensemble": TREE_SETTINGS}.get(args.learner, ())
+        wrong = [n for n in given if n in UTREE_ONLY and n not in allowed]
+        if wrong:
+            flags = ", ".join("--" + g.replace("_", "-") for g in wrong)
+            raise ValueError(f"{flags}: not for --learner {args.learner}")
+        if (args.members is not None) != (args.learner == "ensemble"):
+            raise ValueError("--members goes with --learner ensemble (and only with it)")
+        members: tuple[tuple[str, float | None], ...] = ()
+        if args.members is not None:
+            from agents.ensemble import parse_members
+
+            members = tuple((m.criterion, m.threshold) for m in parse_members(args.members))
         football = {k: getattr(args, k) for k in FOOTBALL_ONLY if getattr(args, k) is not None}
         tree = {k: getattr(args, k) for k in UTREE_ONLY if getattr(args, k) is not None}
         config = RunConfig(
@@ -423,6 +440,7 @@ def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 epsilon_decay=args.epsilon_decay,
             ),
             utree=UTreeConfig(**tree),
+            members=members,
             **football,
         )
     out = args.out
@@ -463,22 +481,30 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _tree_show(args: argparse.Namespace) -> int:
+    from agents.ensemble import Ensemble
     from agents.utree import render
     from agents.utree.learner import UTree
     from broker.experiment import load_run
 
     run = load_run(args.source)
-    if not isinstance(run.learner, UTree):
+    learner = run.learner
+    trees = learner.trees if isinstance(learner, Ensemble) else [learner]
+    if not all(isinstance(t, UTree) for t in trees):
         raise ValueError(f"{run.path} holds a {run.config.learner} learner, which has no tree")
-    tree = run.learner.tree
-    print(
-        f"{run.config.name}: {tree.n_leaves} leaves, depth {tree.depth()}, "
-        f"after {run.episodes} episodes"
-    )
-    print(render.text(tree, run.feature_names, run.action_names, max_depth=args.depth))
-    target = args.source / "tree.dot" if args.source.is_dir() else args.source.with_suffix(".dot")
-    target.write_text(render.dot(tree, run.feature_names, run.action_names))
-    print(f"DOT written to {target}", file=sys.stderr)
+    base = args.source / "tree" if args.source.is_dir() else args.source.with_suffix("")
+    for k, member in enumerate(trees):
+        assert isinstance(member, UTree)
+        tree = member.tree
+        label = f" member {k + 1} ({member.config.criterion})" if len(trees) > 1 else ""
+        print(
+            f"{run.config.name}{label}: {tree.n_leaves} leaves, depth {tree.depth()}, "
+            f"after {run.episodes} episodes"
+        )
+        print(render.text(tree, run.feature_names, run.action_names, max_depth=args.depth))
+        suffix = f"-{k + 1}" if len(trees) > 1 else ""
+        target = base.with_name(base.name + suffix + ".dot")
+        target.write_text(render.dot(tree, run.feature_names, run.action_names))
+        print(f"DOT written to {target}", file=sys.stderr)
     return 0
 
 

@@ -28,7 +28,7 @@ import time
 from collections import Counter
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
@@ -38,6 +38,7 @@ import numpy as np
 from tqdm import tqdm
 
 from agents.checkpoint import CheckpointError, rng_from_state, rng_state
+from agents.ensemble import Ensemble
 from agents.errors import ConfigError
 from agents.learners import restore
 from agents.loop import Episode, Learner, Task, greedy_episode, run_episode
@@ -70,7 +71,9 @@ class RunConfig:
     sarsa: SarsaConfig = field(default_factory=SarsaConfig)
     """SARSA hyper-parameters (also the sampling phase of tree learners)."""
     utree: UTreeConfig = field(default_factory=UTreeConfig)
-    """U-Tree hyper-parameters (``learner="utree"``)."""
+    """U-Tree hyper-parameters (``learner="utree"``; shared settings of ensemble members)."""
+    members: tuple[tuple[str, float | None], ...] = ()
+    """Ensemble members as ``(criterion, threshold)`` (``learner="ensemble"``)."""
     episodes: int = 100_000
     """Learning episodes."""
     seed: int = 0
@@ -93,6 +96,15 @@ class RunConfig:
             raise ConfigError(f"greedy_episodes must be >= 0, got {self.greedy_episodes}")
         if self.seed < 0:
             raise ConfigError(f"seed must be >= 0, got {self.seed}")
+        object.__setattr__(
+            self,
+            "members",
+            tuple((str(name), None if t is None else float(t)) for name, t in self.members),
+        )
+        if self.learner == "ensemble":
+            if not self.members:
+                raise ConfigError("--learner ensemble needs --members, e.g. sands:0.01,smgr:0.1")
+            self.member_configs()  # validates the criteria
         if self.task == "football":
             self.football()  # validates the game arguments
 
@@ -105,10 +117,18 @@ class RunConfig:
             intelligent_error=self.intelligent_error,
         )
 
+    def member_configs(self) -> tuple[UTreeConfig, ...]:
+        """The ensemble members' tree configurations."""
+        return tuple(replace(self.utree, criterion=c, threshold=t) for c, t in self.members)
+
     @property
     def method(self) -> str:
-        """The learner with its criterion: ``sarsa``, ``utree-sands``."""
-        return f"utree-{self.utree.criterion}" if self.learner == "utree" else self.learner
+        """The learner with its criteria: ``sarsa``, ``utree-sands``, ``ensemble-sands+var``."""
+        if self.learner == "utree":
+            return f"utree-{self.utree.criterion}"
+        if self.learner == "ensemble":
+            return "ensemble-" + "+".join(c for c, _ in self.members)
+        return self.learner
 
     @property
     def name(self) -> str:
@@ -127,6 +147,7 @@ class RunConfig:
             fields = dict(data)
             fields["sarsa"] = SarsaConfig(**fields.get("sarsa", {}))
             fields["utree"] = UTreeConfig(**fields.get("utree", {}))
+            fields["members"] = tuple(tuple(m) for m in fields.get("members", ()))
             return cls(**fields)
         except TypeError as error:
             raise ConfigError(f"invalid run configuration ({error})") from None
@@ -154,9 +175,16 @@ def _utree(config: RunConfig, task: Task, rng: np.random.Generator) -> Learner:
     return UTree(len(task.feature_names), task.n_actions, config.utree, rng, config.sarsa)
 
 
+def _ensemble(config: RunConfig, task: Task, rng: np.random.Generator) -> Learner:
+    return Ensemble(
+        len(task.feature_names), task.n_actions, config.member_configs(), rng, config.sarsa
+    )
+
+
 LEARNERS: dict[str, Callable[[RunConfig, Task, np.random.Generator], Learner]] = {
     "sarsa": _sarsa,
     "utree": _utree,
+    "ensemble": _ensemble,
 }
 
 
@@ -454,6 +482,12 @@ def train(
             threshold=learner.threshold,
             depth=learner.tree.depth(),
             splits=learner.splits,
+        )
+    if isinstance(learner, Ensemble):
+        summary.update(
+            members=[[t.config.criterion, t.threshold] for t in learner.trees],
+            member_leaves=[t.size for t in learner.trees],
+            leaves_per_tree=learner.size / len(learner.trees),
         )
     test_log = log.actions[-test_n:], log.rewards[-test_n:], log.outcomes[-test_n:]
     test = [Episode(a, r, o, False) for a, r, o in zip(*test_log, strict=True)]

@@ -136,16 +136,73 @@ class UTree:
         return self.tree.n_leaves
 
     # ------------------------------------------------------------ sampling phase
+    #
+    # begin/step/end choose actions themselves.  An ensemble chooses for all
+    # its trees and drives each through locate/start/update/finish instead.
 
     def _choose(self, leaf: int) -> int:
         return epsilon_greedy(self.tree.q[leaf].tolist(), self.epsilon, self.rng)
 
+    def locate(self, obs: Observation) -> int:
+        """The leaf of ``obs``."""
+        return self.tree.leaf(obs)
+
+    def policy(self, leaf: int, epsilon: float | None = None) -> list[float]:
+        """The epsilon-greedy action distribution in ``leaf`` (ties share the greedy mass).
+
+        ``epsilon`` defaults to the learner's current exploration rate.
+        """
+        eps = self.epsilon if epsilon is None else epsilon
+        q = self.tree.q[leaf].tolist()
+        best = max(q)
+        ties = [a for a, v in enumerate(q) if v == best]
+        probs = [eps / self.n_actions] * self.n_actions
+        for a in ties:
+            probs[a] += (1.0 - eps) / len(ties)
+        return probs
+
+    def start(self, obs: Observation, leaf: int, action: int) -> None:
+        """Begin an episode in ``leaf`` with ``action``."""
+        self._obs, self._leaf, self._action = obs, leaf, action
+
+    def update(self, reward: float, obs: Observation, leaf: int, action: int) -> None:
+        """SARSA update of the last step toward ``Q(leaf, action)``; queue its sample."""
+        target = reward + self.sarsa.gamma * self.tree.q[leaf, action]
+        self._learn(reward, target, obs, False, leaf)
+        self._obs, self._leaf, self._action = obs, leaf, action
+
+    def finish(
+        self, reward: float, obs: Observation, terminated: bool, leaf: int, action: int
+    ) -> None:
+        """Final update (bootstrapping from ``Q(leaf, action)`` unless terminated), then
+        store the episode's samples, decay epsilon and maybe process."""
+        if terminated:
+            self._learn(reward, reward, obs, True, 0)
+        else:
+            target = reward + self.sarsa.gamma * self.tree.q[leaf, action]
+            self._learn(reward, target, obs, False, leaf)
+        self._close_episode()
+
     def begin(self, obs: Observation) -> int:
         """First observation of an episode; return the first action."""
-        self._obs = obs
-        self._leaf = self.tree.leaf(obs)
-        self._action = self._choose(self._leaf)
+        leaf = self.tree.leaf(obs)
+        self.start(obs, leaf, self._choose(leaf))
         return self._action
+
+    def step(self, reward: float, obs: Observation) -> int:
+        """SARSA update on the leaves; queue the sample; return the next action."""
+        leaf = self.tree.leaf(obs)
+        action = self._choose(leaf)
+        self.update(reward, obs, leaf, action)
+        return action
+
+    def end(self, reward: float, obs: Observation, terminated: bool) -> None:
+        """Final update, store the episode's samples, decay epsilon, maybe process."""
+        if terminated:
+            self.finish(reward, obs, True, 0, 0)
+        else:
+            leaf = self.tree.leaf(obs)
+            self.finish(reward, obs, False, leaf, self._choose(leaf))
 
     def _learn(self, reward: float, target: float, obs: Observation, done: bool, leaf: int) -> None:
         q = self.tree.q
@@ -154,27 +211,22 @@ class UTree:
         self.tree.visits[self._leaf, self._action] += 1
         self.pending.append((self._leaf, self._obs, self._action, reward, obs, done, leaf))
 
-    def step(self, reward: float, obs: Observation) -> int:
-        """SARSA update on the leaves; queue the sample; return the next action."""
-        leaf = self.tree.leaf(obs)
-        action = self._choose(leaf)
-        target = reward + self.sarsa.gamma * self.tree.q[leaf, action]
-        self._learn(reward, target, obs, False, leaf)
-        self._obs, self._leaf, self._action = obs, leaf, action
-        return action
-
-    def end(self, reward: float, obs: Observation, terminated: bool) -> None:
-        """Final update, store the episode's samples, decay epsilon, maybe process."""
-        if terminated:
-            self._learn(reward, reward, obs, True, 0)
-        else:
-            leaf = self.tree.leaf(obs)
-            target = reward + self.sarsa.gamma * self.tree.q[leaf, self._choose(leaf)]
-            self._learn(reward, target, obs, False, leaf)
+    def _close_episode(self) -> None:
         store, block_of, rng = self.store, self.block_of, self.rng
         for leaf, s, a, r, s2, done, next_leaf in self.pending:
             store.add(block_of[leaf], s, a, r, s2, done, next_leaf, rng)
             self.dirty.add(leaf)
+        leaves = np.fromiter((p[0] for p in self.pending), dtype=np.int64, count=len(self.pending))
+        rewards = np.fromiter(
+            (p[3] for p in self.pending), dtype=np.float64, count=len(self.pending)
+        )
+        np.add.at(
+            self.tree.history,
+            leaves,
+            np.column_stack(
+                [rewards, np.abs(rewards), np.maximum(rewards, 0.0), np.maximum(-rewards, 0.0)]
+            ),
+        )
         self.pending.clear()
         self.epsilon *= self.sarsa.epsilon_decay
         self.episodes += 1
@@ -256,11 +308,25 @@ class UTree:
         return values
 
     def split(self, leaf: int, feature: int, threshold: float) -> tuple[int, int]:
-        """Split ``leaf`` and its samples on ``obs[feature] <= threshold``."""
+        """Split ``leaf`` and its samples on ``obs[feature] <= threshold``.
+
+        The children share the leaf's visits (per action) and reward history in
+        proportion to the samples each receives, so a region keeps its record.
+        """
         block = self.block_of[leaf]
         rows = self.store.rows(block)
         go_left = self.store.obs[rows, feature] <= threshold
         lo, hi = self.tree.split(leaf, feature, threshold)
+        tree = self.tree
+        actions = self.store.action[rows]
+        per_action = np.bincount(actions, minlength=self.n_actions)
+        left_action = np.bincount(actions[go_left], minlength=self.n_actions)
+        share = np.where(per_action > 0, left_action / np.maximum(per_action, 1), 0.5)
+        tree.visits[lo] = np.floor(tree.visits[leaf] * share).astype(np.int64)
+        tree.visits[hi] = tree.visits[leaf] - tree.visits[lo]
+        fraction = go_left.mean() if len(rows) else 0.5
+        tree.history[lo] = tree.history[leaf] * fraction
+        tree.history[hi] = tree.history[leaf] - tree.history[lo]
         left_block, right_block = self.store.split(block, go_left)
         self.block_of[leaf] = -1
         self.block_of += [left_block, right_block]

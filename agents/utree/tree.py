@@ -5,7 +5,9 @@ a leaf), ``threshold[n]`` the split value (an observation goes left when
 ``obs[feature] <= threshold``), ``left[n]``/``right[n]`` the children (-1 for a
 leaf), ``parent[n]`` (-1 for the root).  ``q[n]`` holds the node's action
 values and ``visits[n]`` how often each action was taken there; an internal
-node keeps the values it had when it was split.
+node keeps the values it had when it was split.  ``history[n]`` holds the
+sums of the rewards received there (``HISTORY``: their sum, magnitudes,
+positive part, negative part), the raw material of per-leaf expertness.
 
 Walking the tree never recurses, so a tree of any depth is safe.  The arrays
 are the state; plain-list copies of the four structure arrays serve the
@@ -22,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 _STRUCTURE = ("feature", "threshold", "left", "right", "parent")
+HISTORY = ("normal", "absolute", "positive", "negative")
 
 
 class TreeError(ValueError):
@@ -50,6 +53,7 @@ class Tree:
         self.parent = np.full(capacity, -1, dtype=np.int32)
         self.q = np.zeros((capacity, n_actions), dtype=np.float64)
         self.visits = np.zeros((capacity, n_actions), dtype=np.int64)
+        self.history = np.zeros((capacity, len(HISTORY)), dtype=np.float64)
         self._mirror()
 
     def _mirror(self) -> None:
@@ -113,16 +117,17 @@ class Tree:
             new = np.full(size, fill, dtype=old.dtype)
             new[: len(old)] = old
             setattr(self, name, new)
-        for name in ("q", "visits"):
+        for name in ("q", "visits", "history"):
             old = getattr(self, name)
-            new = np.zeros((size, self.n_actions), dtype=old.dtype)
+            new = np.zeros((size, old.shape[1]), dtype=old.dtype)
             new[: len(old)] = old
             setattr(self, name, new)
 
     def split(self, leaf: int, feature: int, threshold: float) -> tuple[int, int]:
         """Split ``leaf`` on ``obs[feature] <= threshold``; return ``(left, right)``.
 
-        Both children start from the leaf's action values, with no visits.
+        Both children start from the leaf's action values, with no visits and
+        no reward history (the learner shares those out, ``UTree.split``).
         """
         if not self.is_leaf(leaf):
             raise TreeError(f"node {leaf} is not a leaf")
@@ -171,6 +176,7 @@ class Tree:
         }
         out["q"] = self.q[:n].copy()
         out["visits"] = self.visits[:n].copy()
+        out["history"] = self.history[:n].copy()
         return out
 
     @classmethod
@@ -182,7 +188,7 @@ class Tree:
         n = len(arrays["feature"])
         tree = cls(n_features, n_actions, capacity=max(64, n))
         tree.n_nodes = n
-        for name in (*_STRUCTURE, "q", "visits"):
+        for name in (*_STRUCTURE, "q", "visits", "history"):
             getattr(tree, name)[:n] = arrays[name]
         tree._mirror()
         return tree
@@ -196,7 +202,7 @@ def validate(n_features: int, n_actions: int, arrays: dict[str, NDArray[np.gener
     node has both children or neither; features lie in range; thresholds and
     values are finite.
     """
-    need = (*_STRUCTURE, "q", "visits")
+    need = (*_STRUCTURE, "q", "visits", "history")
     missing = [name for name in need if name not in arrays]
     if missing:
         raise TreeError(f"missing tree arrays: {', '.join(missing)}")
@@ -206,10 +212,10 @@ def validate(n_features: int, n_actions: int, arrays: dict[str, NDArray[np.gener
     for name in _STRUCTURE:
         if arrays[name].shape != (n,):
             raise TreeError(f"tree array {name!r} has shape {arrays[name].shape}, expected ({n},)")
-    for name in ("q", "visits"):
-        if arrays[name].shape != (n, n_actions):
+    for name, width in (("q", n_actions), ("visits", n_actions), ("history", len(HISTORY))):
+        if arrays[name].shape != (n, width):
             raise TreeError(
-                f"tree array {name!r} has shape {arrays[name].shape}, expected ({n}, {n_actions})"
+                f"tree array {name!r} has shape {arrays[name].shape}, expected ({n}, {width})"
             )
     feature = arrays["feature"].astype(np.int64)
     left, right, parent = (arrays[k].astype(np.int64) for k in ("left", "right", "parent"))
@@ -232,7 +238,7 @@ def validate(n_features: int, n_actions: int, arrays: dict[str, NDArray[np.gener
         raise TreeError("parent links disagree with child links")
     if not np.all(np.isfinite(arrays["threshold"][inner])):
         raise TreeError("split thresholds must be finite")
-    if not np.all(np.isfinite(arrays["q"])):
-        raise TreeError("action values must be finite")
+    if not np.all(np.isfinite(arrays["q"])) or not np.all(np.isfinite(arrays["history"])):
+        raise TreeError("action values and reward histories must be finite")
     if np.any(np.asarray(arrays["visits"], dtype=np.int64) < 0):
         raise TreeError("visit counts must be non-negative")
