@@ -58,6 +58,16 @@ thresholds.json and one run folder per run.  Rerunning with the same OUT
 skips finished runs.  Flags scale it down.
 """
 
+CLASS_HELP = """\
+Combine two learned abstraction trees with CLASS (thesis sec. 5.3.2): balance
+(by similarity of the children's greedy actions) and prune each, merge them
+(the second's splits inserted into the first; leaf values blended by
+weighted strategy sharing with leaf expertness), then balance and prune the
+result.  Prints the leaf counts after every stage and writes a checkpoint
+that 'swarmtree tree show' draws and 'swarmtree run --resume' continues
+(with the first run's configuration).
+"""
+
 TREE_HELP = """\
 Print a learned tree as indented text with feature names (like the thesis's
 Figure 4.6) and write Graphviz DOT beside it (tree.dot in a run folder, or
@@ -370,6 +380,46 @@ def build_parser() -> argparse.ArgumentParser:
         "--keep-checkpoints", action="store_true", help="keep learner.ckpt in every main run folder"
     )
 
+    cls = commands.add_parser(
+        "class",
+        help="combine two learned trees (CLASS)",
+        description=CLASS_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    cls.add_argument("first", type=Path, help="run folder or checkpoint of the first tree (T1)")
+    cls.add_argument("second", type=Path, help="run folder or checkpoint of the second tree")
+    cls.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        help="checkpoint file to write (a folder gets learner.ckpt)",
+    )
+    cls.add_argument(
+        "--expertness",
+        choices=("normal", "absolute", "positive", "negative"),
+        default="absolute",
+        help="leaf expertness for merging values; default absolute",
+    )
+    cls.add_argument(
+        "--weighting",
+        choices=("all", "experts", "average"),
+        default="all",
+        help="weighted strategy sharing; default all (learning from all)",
+    )
+    cls.add_argument(
+        "--balance",
+        choices=("similarity", "depth"),
+        default="similarity",
+        help="balance factor before each pruning; default similarity",
+    )
+    cls.add_argument(
+        "--seed",
+        type=_nonnegative_int,
+        default=0,
+        help="seed of the combined learner's generator; default 0",
+    )
+    cls.add_argument("--force", action="store_true", help="overwrite --out")
+
     tree_cmd = commands.add_parser(
         "tree",
         help="inspect learned trees",
@@ -480,6 +530,65 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _class(args: argparse.Namespace) -> int:
+    from agents.classtree.pipeline import run_class
+    from agents.utree.learner import UTree
+    from broker import checkpoints
+    from broker.experiment import CHECKPOINT, load_run, run_state
+
+    runs = [load_run(args.first), load_run(args.second)]
+    for run in runs:
+        if not isinstance(run.learner, UTree):
+            raise ValueError(f"{run.path} holds a {run.config.learner} learner, not one tree")
+    if runs[0].feature_names != runs[1].feature_names:
+        raise ValueError(
+            f"the trees see different features: {runs[0].feature_names} and {runs[1].feature_names}"
+        )
+    out = args.out / CHECKPOINT if args.out.is_dir() else args.out
+    if out.exists() and not args.force:
+        raise FileExistsError(f"{out} exists; pass --force to overwrite it")
+    first, second = runs[0].learner, runs[1].learner
+    assert isinstance(first, UTree) and isinstance(second, UTree)
+    result = run_class(
+        first,
+        second,
+        expertness=args.expertness,
+        weighting=args.weighting,
+        factor=args.balance,
+        seed=args.seed,
+    )
+    st = result.stages
+    print(
+        f"first  ({runs[0].path}): {st['first']} leaves, {st['first_pruned']} after balance "
+        f"and pruning"
+    )
+    print(
+        f"second ({runs[1].path}): {st['second']} leaves, {st['second_pruned']} after balance "
+        f"and pruning"
+    )
+    print(
+        f"merged: {st['merged']} leaves, {st['merged_pruned']} after balance and pruning "
+        f"({result.reduction:.1f}% fewer)"
+    )
+
+    class _Task:  # what run_state reads of a task
+        feature_names = tuple(runs[0].feature_names)
+        action_names = tuple(runs[0].action_names)
+        np_random = runs[0].task_rng
+
+    state = run_state(runs[0].config, result.learner, _Task(), runs[0].episodes)  # type: ignore[arg-type]
+    state["class"] = {
+        "inputs": [str(r.path) for r in runs],
+        "stages": st,
+        "expertness": args.expertness,
+        "weighting": args.weighting,
+        "balance": args.balance,
+    }
+    checkpoints.save(out, state)
+    print(f"checkpoint written to {out}")
+    return 0
+
+
 def _tree_show(args: argparse.Namespace) -> int:
     from agents.ensemble import Ensemble
     from agents.utree import render
@@ -576,6 +685,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _tree_show(args)
         if args.command == "reproduce":
             return _reproduce(args)
+        if args.command == "class":
+            return _class(args)
     except (ValueError, FileExistsError, CheckpointError) as error:
         parser.exit(2, f"swarmtree {args.command}: error: {error}\n")
     except MemoryError:

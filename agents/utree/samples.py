@@ -119,6 +119,35 @@ class SampleStore:
         self.next_leaf[row] = next_leaf
         self.added[block] += 1
 
+    def load_block(
+        self,
+        block: int,
+        obs: NDArray[np.float64],
+        next_obs: NDArray[np.float64],
+        action: NDArray[np.int64],
+        reward: NDArray[np.float64],
+        done: NDArray[np.bool_],
+        next_leaf: NDArray[np.int64],
+        rng: np.random.Generator,
+    ) -> None:
+        """Fill an empty ``block`` with these samples; a list over capacity keeps a
+        uniformly random subset (in the given order)."""
+        segment = action if self.unbiased else np.zeros(len(action), dtype=np.int64)
+        for seg in range(self.segments):
+            mine = np.flatnonzero(segment == seg)
+            if len(mine) > self.per_segment:
+                mine = np.sort(rng.choice(mine, size=self.per_segment, replace=False))
+            start = block * self.capacity + seg * self.per_segment
+            target = np.arange(start, start + len(mine))
+            self.obs[target] = obs[mine]
+            self.next_obs[target] = next_obs[mine]
+            self.action[target] = action[mine]
+            self.reward[target] = reward[mine]
+            self.done[target] = done[mine]
+            self.next_leaf[target] = next_leaf[mine]
+            self.fill[block, seg] = len(mine)
+        self.added[block] = int(self.fill[block].sum())
+
     def size(self, block: int) -> int:
         """Samples held by ``block``."""
         return int(self.fill[block].sum())

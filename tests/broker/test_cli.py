@@ -338,3 +338,97 @@ def test_tree_show_prints_and_writes_dot(run_dir: Path) -> None:
     )
     result = run_cli("tree", "show", str(sarsa))
     assert result.returncode == 2 and "has no tree" in result.stderr
+
+
+def test_class_combines_two_runs_into_a_resumable_checkpoint(tmp_path: Path) -> None:
+    common = [
+        "--opponents",
+        "static",
+        "--episodes",
+        "300",
+        "--greedy-episodes",
+        "0",
+        "--no-progress",
+        "--learner",
+        "utree",
+    ]
+    assert (
+        main(
+            [
+                "run",
+                *common,
+                "--criterion",
+                "sands",
+                "--threshold",
+                "0.003",
+                "--out",
+                str(tmp_path / "a"),
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "run",
+                *common,
+                "--criterion",
+                "var",
+                "--threshold",
+                "0.001",
+                "--seed",
+                "1",
+                "--out",
+                str(tmp_path / "b"),
+            ]
+        )
+        == 0
+    )
+    out = tmp_path / "c.ckpt"
+    result = run_cli("class", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0].startswith("first") and "after balance and pruning" in lines[0]
+    assert lines[2].startswith("merged:") and "% fewer" in lines[2]
+    shown = run_cli("tree", "show", str(out))
+    assert shown.returncode == 0 and "leaves, depth" in shown.stdout
+    assert (
+        main(
+            [
+                "run",
+                "--resume",
+                str(out),
+                "--episodes",
+                "20",
+                "--greedy-episodes",
+                "0",
+                "--out",
+                str(tmp_path / "again"),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    again = json.loads((tmp_path / "again" / "summary.json").read_text())
+    assert again["first_episode"] == 301
+    refused = run_cli("class", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(out))
+    assert refused.returncode == 2 and "--force" in refused.stderr
+    assert (
+        main(
+            [
+                "run",
+                "--episodes",
+                "5",
+                "--greedy-episodes",
+                "0",
+                "--out",
+                str(tmp_path / "flat"),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    flat = run_cli(
+        "class", str(tmp_path / "a"), str(tmp_path / "flat"), "--out", str(tmp_path / "d.ckpt")
+    )
+    assert flat.returncode == 2 and "not one tree" in flat.stderr
