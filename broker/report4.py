@@ -62,7 +62,8 @@ def _cell(
 def _group(runs: Results) -> dict[tuple[str, str], list[tuple[Job, dict[str, Any]]]]:
     groups: dict[tuple[str, str], list[tuple[Job, dict[str, Any]]]] = {}
     for job, summary in runs:
-        groups.setdefault((job.opponent, job.method), []).append((job, summary))
+        if not summary.get("failed") and not summary.get("stopped_early"):
+            groups.setdefault((job.opponent, job.method), []).append((job, summary))
     return groups
 
 
@@ -70,6 +71,8 @@ def _best_threshold(items: list[tuple[Job, dict[str, Any]]]) -> float | None:
     by_t: dict[float | None, list[float]] = {}
     for job, summary in items:
         by_t.setdefault(job.threshold, []).append(summary["test_actions_mean"])
+    if not by_t:
+        return None
     return min(by_t, key=lambda t: float(np.mean(by_t[t])))
 
 
@@ -411,14 +414,14 @@ def write(
             + "."
         )
     add("")
-    failed = [(j, r) for j, r in runs if r.get("failed")]
+    failed = [(j, r) for j, r in runs if r.get("failed") or r.get("stopped_early")]
     if failed:
-        add("## Failed runs\n")
+        add("## Runs left out of the tables\n")
         for j, r in failed:
-            add(
-                f"- {j.opponent} {NAMES[j.method]} threshold {j.threshold} seed {j.seed}: "
-                f"{r.get('error')}"
+            why = r.get("error") or (
+                f"stopped after {r.get('episodes')} episodes: {r.get('stop_reason')}"
             )
+            add(f"- {j.opponent} {NAMES[j.method]} threshold {j.threshold} seed {j.seed}: {why}")
         add("")
     add("## Figures\n")
     for name in figures:

@@ -21,7 +21,7 @@ import json
 import math
 import multiprocessing
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from multiprocessing.connection import wait
 from pathlib import Path
@@ -52,8 +52,11 @@ SWEEP_RANGES: dict[str, tuple[float, float]] = {
 GIVE_UP = GiveUp(after=0.2, max_actions=900.0, max_size=30_000)
 """Sweep runs stop when still averaging over 900 actions after 20% of their episodes,
 or when their tree outgrows 30,000 leaves (20 times the thesis's largest)."""
-MAX_EXTENSIONS = 2
-"""Grid points added beyond an edge of the sweep range when the best lies on it."""
+MAX_EXTENSIONS = 3
+"""Rounds of sweep points added beyond an edge where the best lies on it, or between
+an exploding and a non-starting neighbour where every point failed."""
+MAIN_GIVE_UP = GiveUp(after=1.0, max_actions=math.inf, max_size=60_000)
+"""Main runs stop only when their tree passes 60,000 leaves (memory)."""
 
 
 @dataclass(frozen=True)
@@ -346,8 +349,17 @@ def sweep_score(summary: dict[str, Any]) -> float:
     return math.inf if summary.get("stopped_early") else float(summary["test_actions_mean"])
 
 
+def _exploded(summary: dict[str, Any]) -> bool:
+    return "leaves or states" in str(summary.get("stop_reason", ""))
+
+
 def _edge_jobs(plan: Chapter4Plan, sweep: list[tuple[Job, dict[str, Any]]]) -> list[Job]:
-    """One more grid point beyond the edge for every sweep whose best lies on an edge."""
+    """New sweep points where the sweep is not yet conclusive.
+
+    Beyond the edge when the best point lies on an edge; and, when every
+    point stopped, between the largest threshold whose tree exploded and the
+    next one (which then never started to learn), at their geometric mean.
+    """
     groups: dict[tuple[str, str], list[tuple[Job, dict[str, Any]]]] = {}
     for job, summary in sweep:
         groups.setdefault((job.opponent, job.method), []).append((job, summary))
@@ -358,15 +370,26 @@ def _edge_jobs(plan: Chapter4Plan, sweep: list[tuple[Job, dict[str, Any]]]) -> l
         grid = [j.threshold or 0.0 for j, _ in items]
         if len(grid) < 2:
             continue
-        i = int(np.argmin(scores))
-        ratio = grid[1] / grid[0]
-        if i == 0:
-            t = grid[0] / ratio
-        elif i == len(grid) - 1:
-            t = grid[-1] * ratio
+        if all(math.isinf(x) for x in scores):
+            exploded = [k for k, (_, s) in enumerate(items) if _exploded(s)]
+            if not exploded or exploded[-1] == len(items) - 1:
+                continue
+            k = exploded[-1]
+            t = math.sqrt(grid[k] * grid[k + 1])
+            if grid[k + 1] / grid[k] < 1.05:  # bisected enough
+                continue
         else:
-            continue
+            i = int(np.argmin(scores))
+            ratio = grid[1] / grid[0]
+            if i == 0:
+                t = grid[0] / ratio
+            elif i == len(grid) - 1:
+                t = grid[-1] * ratio
+            else:
+                continue
         t = float(f"{t:.3g}")
+        if t in grid:
+            continue
         first = items[0][0]
         config = replace(first.config, utree=replace(first.config.utree, threshold=t))
         extra.append(
@@ -396,7 +419,7 @@ def run_sweep(plan: Chapter4Plan) -> list[tuple[Job, dict[str, Any]]]:
 
 
 def choose_thresholds(
-    plan: Chapter4Plan, sweep: Iterable[tuple[Job, dict[str, Any]]]
+    plan: Chapter4Plan, sweep: Sequence[tuple[Job, dict[str, Any]]]
 ) -> dict[str, dict[str, list[float]]]:
     """Thresholds per opponent and criterion: presets, else from the sweep."""
     points: dict[tuple[str, str], list[tuple[float, float]]] = {}
@@ -414,8 +437,16 @@ def choose_thresholds(
             if preset:
                 chosen.setdefault(opponent, {})[method] = list(preset)
                 continue
-            low, high, best = best_range(points[(opponent, method)], plan.tolerance)
-            grid = sorted(t for t, _ in points[(opponent, method)])
+            scored = points[(opponent, method)]
+            if all(math.isinf(x) for _, x in scored):
+                # Nothing learned to the end: keep the point that got furthest before stopping.
+                scored = [
+                    (job.threshold or 0.0, float(summary.get("test_actions_mean", math.inf)))
+                    for job, summary in sweep
+                    if (job.opponent, job.method) == (opponent, method)
+                ]
+            low, high, best = best_range(scored, plan.tolerance)
+            grid = sorted(t for t, _ in scored)
             chosen.setdefault(opponent, {})[method] = range_thresholds(
                 low, high, best, plan.thresholds, grid
             )
@@ -445,6 +476,7 @@ def main_jobs(plan: Chapter4Plan, thresholds: dict[str, dict[str, list[float]]])
                             config,
                             _job_dir(plan.out, "main", method, opponent, t, seed),
                             checkpoint=plan.keep_checkpoints,
+                            give_up=MAIN_GIVE_UP,
                         )
                     )
     return jobs
