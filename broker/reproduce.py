@@ -22,7 +22,7 @@ import math
 import multiprocessing
 import os
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any
@@ -172,7 +172,11 @@ def _completed(job: Job) -> dict[str, Any] | None:
         summary = json.loads((job.out / "summary.json").read_text())
     except (OSError, ValueError):
         return None
-    if meta.get("config") != asdict(job.config) or summary.get("interrupted"):
+    try:
+        same = RunConfig.from_dict(meta["config"]) == job.config
+    except (KeyError, TypeError, ConfigError):
+        return None
+    if not same or summary.get("interrupted"):
         return None
     return dict(summary)
 
