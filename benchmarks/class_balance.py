@@ -1,0 +1,148 @@
+"""Benchmark: CLASS balance and prune against the tree size, and against Algorithm 2.
+
+Run ``python benchmarks/class_balance.py`` from the repository root.  It times
+``balance`` (similarity factor) and ``prune`` at L = 250 ... 8,000 leaves on
+two kinds of trees:
+
+* *learned*: snapshots of one U-Tree (SANDS, threshold 0.005) learning
+  against midfielders, taken as it passes each size;
+* *random*: U-Tree-like random splits over the football features;
+
+fits the exponent k of time ~ L^k (target: at most 2.5; the thesis's
+Algorithm 2 is O(L^4), its Figure 5.11), and times a direct implementation of
+Algorithm 2 (``tests/agents/classtree/reference.py``) beside ours at small L.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from agents.classtree.balance import balance, solve
+from agents.classtree.boxes import node_boxes
+from agents.classtree.prune import prune
+from agents.loop import run_episode
+from agents.utree.learner import UTree, UTreeConfig
+from agents.utree.tree import Tree
+from env.football import rules
+from env.football.game import FootballConfig, SingleLearnerTask
+from tests.agents.classtree.reference import algorithm2
+
+DOMAIN = (7, 5, 8, 5, 2, 7, 5, 7, 5)  # largest value of each midfielder feature
+
+
+def random_tree(leaves: int, seed: int) -> Tree:
+    """Random splits at k + 0.5 inside the football feature domain."""
+    rng = np.random.default_rng(seed)
+    tree = Tree(len(DOMAIN), rules.N_ACTIONS)
+    while tree.n_leaves < leaves:
+        lo, hi = node_boxes(tree)
+        leaf = int(rng.choice(tree.leaves()))
+        f = int(rng.integers(len(DOMAIN)))
+        low, high = max(lo[leaf, f], -0.5), min(hi[leaf, f], DOMAIN[f] + 0.5)
+        cuts = [c + 0.5 for c in range(DOMAIN[f]) if low < c + 0.5 < high]
+        if cuts:
+            tree.split(leaf, f, float(rng.choice(cuts)))
+    tree.q[: tree.n_nodes] = rng.normal(size=(tree.n_nodes, rules.N_ACTIONS))
+    return tree
+
+
+def learned_trees(sizes: list[int]) -> dict[int, tuple[Tree, np.ndarray]]:
+    """Snapshots (tree, leaf sample counts) of a midfielder U-Tree at each size."""
+    task = SingleLearnerTask(FootballConfig(opponents=("midfielder", "midfielder")), seed=1)
+    learner = UTree(9, 6, UTreeConfig(criterion="sands", threshold=0.005), np.random.default_rng(2))
+    snapshots: dict[int, tuple[Tree, np.ndarray]] = {}
+    pending = sorted(sizes)
+    while pending:
+        run_episode(learner, task)
+        if learner.size >= pending[0]:
+            tree = Tree.from_arrays(9, 6, learner.tree.arrays())
+            mass = np.zeros(tree.n_nodes)
+            for leaf in tree.leaves().tolist():
+                mass[leaf] = learner.store.size(learner.block_of[leaf])
+            snapshots[pending.pop(0)] = (tree, mass)
+    return snapshots
+
+
+def _fit(sizes: list[int], times: list[float]) -> float:
+    slope, _ = np.polyfit(np.log(sizes), np.log(times), 1)
+    return float(slope)
+
+
+def scaling(sizes: list[int]) -> None:
+    """The scaling table for both kinds of trees."""
+    print("## Balance and prune against the number of leaves\n")
+    print("| trees | leaves | boxes searched | balance s | prune s | depth before -> after |")
+    print("| --- | ---: | ---: | ---: | ---: | --- |")
+    fits = {}
+    start = time.perf_counter()
+    learned = learned_trees(sizes)
+    print(f"<!-- learned snapshots grown in {time.perf_counter() - start:.0f} s -->")
+    for kind in ("learned", "random"):
+        times = []
+        for size in sizes:
+            if kind == "learned":
+                tree, mass = learned[size]
+            else:
+                tree, mass = random_tree(size, seed=size), np.ones(random_tree(size, size).n_nodes)
+            t0 = time.perf_counter()
+            balanced, _ = balance(tree, mass, "similarity")
+            t1 = time.perf_counter()
+            balanced_mass = np.zeros(balanced.n_nodes)
+            balanced_mass[balanced.leaves()] = 1.0
+            prune(balanced, balanced_mass)
+            t2 = time.perf_counter()
+            lo, hi = node_boxes(tree)
+            leaves = tree.leaves()
+            memo, _ = solve(lo[leaves], hi[leaves], tree.q[leaves], mass[leaves], "similarity")
+            times.append(t1 - t0)
+            print(
+                f"| {kind} | {tree.n_leaves:,} | {len(memo):,} | {t1 - t0:.2f} | {t2 - t1:.3f} | "
+                f"{tree.depth()} -> {balanced.depth()} |"
+            )
+        fits[kind] = _fit(
+            [learned[s][0].n_leaves if kind == "learned" else s for s in sizes], times
+        )
+    print("\nFitted exponent k of balance time ~ L^k (target: at most 2.5; Algorithm 2: 4):\n")
+    for kind, k in fits.items():
+        print(f"- {kind} trees: k = {k:.2f} ({'met' if k <= 2.5 else 'MISSED'})")
+    print()
+
+
+def against_algorithm2(sizes: list[int]) -> None:
+    """Ours beside the direct Algorithm 2 on the same small trees."""
+    print("## Against a direct implementation of Algorithm 2 (same trees, same optimum)\n")
+    print("| leaves | Algorithm 2 s | ours s | ratio | same best factor |")
+    print("| ---: | ---: | ---: | ---: | --- |")
+    for size in sizes:
+        tree = random_tree(size, seed=100 + size)
+        lo, hi = node_boxes(tree)
+        leaves = tree.leaves()
+        mass = np.ones(len(leaves))
+        q = tree.q[leaves]
+        t0 = time.perf_counter()
+        reference = algorithm2(lo[leaves], hi[leaves], q, mass, "similarity")
+        t1 = time.perf_counter()
+        memo, root = solve(lo[leaves], hi[leaves], q, mass, "similarity")
+        t2 = time.perf_counter()
+        same = reference[0] == memo[root].similarity
+        print(
+            f"| {size} | {t1 - t0:.3f} | {t2 - t1:.4f} | {(t1 - t0) / (t2 - t1):,.0f} | "
+            f"{'yes' if same else 'NO'} |"
+        )
+    print()
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", default="250,500,1000,2000,4000,8000")
+    parser.add_argument("--small", default="8,12,16,20,24")
+    args = parser.parse_args()
+    against_algorithm2([int(s) for s in args.small.split(",")])
+    scaling([int(s) for s in args.sizes.split(",")])
