@@ -120,6 +120,7 @@ def against_algorithm2(sizes: list[int]) -> None:
     print("## Against a direct implementation of Algorithm 2 (same trees, same optimum)\n")
     print("| leaves | Algorithm 2 s | ours s | ratio | same best factor |")
     print("| ---: | ---: | ---: | ---: | --- |")
+    theirs, ours = [], []
     for size in sizes:
         tree = random_tree(size, seed=100 + size)
         lo, hi = node_boxes(tree)
@@ -132,17 +133,22 @@ def against_algorithm2(sizes: list[int]) -> None:
         memo, root = solve(lo[leaves], hi[leaves], q, mass, "similarity")
         t2 = time.perf_counter()
         same = reference[0] == memo[root].similarity
+        theirs.append(t1 - t0)
+        ours.append(t2 - t1)
         print(
-            f"| {size} | {t1 - t0:.3f} | {t2 - t1:.4f} | {(t1 - t0) / (t2 - t1):,.0f} | "
+            f"| {size} | {t1 - t0:.3f} | {t2 - t1:.4f} | {(t1 - t0) / (t2 - t1):,.1f} | "
             f"{'yes' if same else 'NO'} |"
         )
-    print()
+    print(
+        f"\nFitted exponents on these sizes: Algorithm 2 k = {_fit(sizes, theirs):.2f}, "
+        f"ours k = {_fit(sizes, ours):.2f}.\n"
+    )
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="250,500,1000,2000,4000,8000")
-    parser.add_argument("--small", default="8,12,16,20,24")
+    parser.add_argument("--small", default="32,64,128,256,512")
     args = parser.parse_args()
     against_algorithm2([int(s) for s in args.small.split(",")])
     scaling([int(s) for s in args.sizes.split(",")])
