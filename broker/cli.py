@@ -47,6 +47,11 @@ the configuration stored in the checkpoint.
 REPRODUCE_HELP = """\
 Reproduce the thesis's experiments with our numbers beside the thesis's.
 
+chapter5: against one intelligent opponent (ch5 rewards, epsilon 0.1):
+individual SANDS, SMGR and VAR trees, homogeneous and heterogeneous ensembles
+of two trees, and CLASS on pairs of the individually learned trees (Tables
+5.1 and 5.2, Figures 5.5-5.8).
+
 chapter4: every method (sarsa, ks, igr, uks, uigr, sands, smgr, var) against
 every opponent kind (static, offender, midfielder), 100,000 episodes per run
 with the last 10% as the test phase.  A sweep first runs each criterion on a
@@ -379,6 +384,59 @@ def build_parser() -> argparse.ArgumentParser:
     ch4.add_argument(
         "--keep-checkpoints", action="store_true", help="keep learner.ckpt in every main run folder"
     )
+    ch5 = chapters.add_parser(
+        "chapter5",
+        help="Tables 5.1-5.2 (ensembles and CLASS)",
+        description=REPRODUCE_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ch5.add_argument("--out", type=Path, required=True, help="output folder")
+    ch5.add_argument(
+        "--seeds", type=_positive_int, default=3, help="seeds per configuration; default 3"
+    )
+    ch5.add_argument(
+        "--episodes",
+        type=_positive_int,
+        default=100_000,
+        help="episodes per individual and ensemble run; default 100000",
+    )
+    ch5.add_argument(
+        "--class-episodes",
+        type=_positive_int,
+        default=30_000,
+        help="test episodes of each CLASS tree; default 30000 (the thesis's)",
+    )
+    ch5.add_argument(
+        "--criteria",
+        type=_names,
+        default="sands,smgr,var",
+        help="comma-separated criteria; default sands,smgr,var",
+    )
+    ch5.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=None,
+        help="processes running in parallel; default one per core",
+    )
+    ch5.add_argument(
+        "--sweep-points",
+        type=_positive_int,
+        default=4,
+        help="thresholds per criterion in the sweep grid; default 4",
+    )
+    ch5.add_argument(
+        "--sweep-episodes",
+        type=_positive_int,
+        default=None,
+        help="episodes per sweep run; default --episodes",
+    )
+    ch5.add_argument(
+        "--thresholds-from",
+        type=Path,
+        default=None,
+        metavar="JSON",
+        help="take two thresholds per criterion from an earlier thresholds.json",
+    )
 
     cls = commands.add_parser(
         "class",
@@ -510,6 +568,24 @@ def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
 
 def _reproduce(args: argparse.Namespace) -> int:
     from broker import reproduce
+
+    if args.chapter == "chapter5":
+        from broker import reproduce5
+
+        plan5 = reproduce5.Chapter5Plan(
+            out=args.out,
+            episodes=args.episodes,
+            seeds=args.seeds,
+            workers=args.workers or reproduce.default_workers(),
+            sweep_points=args.sweep_points,
+            sweep_episodes=args.sweep_episodes,
+            class_episodes=args.class_episodes,
+            criteria=args.criteria,
+        )
+        if args.thresholds_from is not None:
+            plan5 = reproduce5.with_presets(plan5, args.thresholds_from)
+        print(f"report written to {reproduce5.run_chapter5(plan5)}")
+        return 0
 
     plan = reproduce.Chapter4Plan(
         out=args.out,

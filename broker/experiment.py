@@ -489,9 +489,13 @@ def train(
             member_leaves=[t.size for t in learner.trees],
             leaves_per_tree=learner.size / len(learner.trees),
         )
-    test_log = log.actions[-test_n:], log.rewards[-test_n:], log.outcomes[-test_n:]
-    test = [Episode(a, r, o, False) for a, r, o in zip(*test_log, strict=True)]
-    summary.update(phase_summary("test", test))
+    episodes = [
+        Episode(a, r, o, False)
+        for a, r, o in zip(log.actions, log.rewards, log.outcomes, strict=True)
+    ]
+    summary.update(phase_summary("test", episodes[-test_n:] if test_n else []))
+    summary.update(phase_summary("learn", episodes[: done - test_n]))
+    summary.update(phase_summary("all", episodes))
 
     if config.greedy_episodes and done and not stopped_early:
         eval_task = TASKS[config.task](config, seeds["eval_task"])

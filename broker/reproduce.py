@@ -31,9 +31,10 @@ import numpy as np
 from tqdm import tqdm
 
 from agents.errors import ConfigError
+from agents.sarsa import SarsaConfig
 from agents.utree.criteria import CRITERIA
 from agents.utree.learner import UTreeConfig
-from broker.experiment import GiveUp, RunConfig, train
+from broker.experiment import GiveUp, Resumed, RunConfig, load_run, run_state, train
 
 METHODS = ("sarsa", "ks", "igr", "uks", "uigr", "sands", "smgr", "var")
 OPPONENTS = ("static", "offender", "midfielder")
@@ -87,14 +88,20 @@ class Chapter4Plan:
     """Thresholds per opponent and criterion that skip the sweep (from a thresholds.json)."""
     greedy_episodes: int = 1000
     keep_checkpoints: bool = False
+    reward_preset: str = "ch4"
+    """Rewards of every run (chapter 5: ``ch5``)."""
+    epsilon: float = 0.2
+    """Initial exploration rate (chapter 5: 0.1)."""
 
     def __post_init__(self) -> None:
         bad = [m for m in self.methods if m not in METHODS]
         if bad:
             raise ConfigError(f"unknown methods {', '.join(bad)}; valid: {', '.join(METHODS)}")
-        bad = [o for o in self.opponents if o not in OPPONENTS]
+        bad = [o for o in self.opponents if o not in (*OPPONENTS, "intelligent")]
         if bad:
-            raise ConfigError(f"unknown opponents {', '.join(bad)}; valid: {', '.join(OPPONENTS)}")
+            raise ConfigError(
+                f"unknown opponents {', '.join(bad)}; valid: {', '.join(OPPONENTS)}, intelligent"
+            )
         for name in ("episodes", "seeds", "thresholds", "workers", "sweep_points"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
@@ -113,11 +120,15 @@ class Job:
     out: Path
     checkpoint: bool = False
     give_up: GiveUp | None = None
+    class_inputs: tuple[Path, Path] | None = None
+    """Run folders to combine by CLASS first; the run then continues the result."""
 
     @property
     def cost(self) -> float:
         """Rough relative cost, to start the longest runs first."""
-        base = {"static": 1.0, "offender": 1.5, "midfielder": 3.0}[self.opponent]
+        base = {"static": 1.0, "offender": 1.5, "midfielder": 3.0}.get(self.opponent, 2.0)
+        if self.config.learner == "ensemble":
+            base *= len(self.config.members)
         if self.method in ("ks", "uks"):
             base *= 2.5
         if self.method == "sarsa":
@@ -132,8 +143,11 @@ def run_config(
     seed: int,
     episodes: int,
     greedy_episodes: int,
+    reward_preset: str = "ch4",
+    epsilon: float = 0.2,
 ) -> RunConfig:
-    """The run configuration of a method in the thesis's chapter-4 protocol."""
+    """The run configuration of a method in the thesis's protocol (ch. 4 by default)."""
+    sarsa = SarsaConfig(epsilon=epsilon)
     if method == "sarsa":
         return RunConfig(
             opponents=opponent,
@@ -141,6 +155,8 @@ def run_config(
             episodes=episodes,
             seed=seed,
             greedy_episodes=greedy_episodes,
+            reward_preset=reward_preset,
+            sarsa=sarsa,
         )
     return RunConfig(
         opponents=opponent,
@@ -148,6 +164,8 @@ def run_config(
         episodes=episodes,
         seed=seed,
         greedy_episodes=greedy_episodes,
+        reward_preset=reward_preset,
+        sarsa=sarsa,
         utree=UTreeConfig(criterion=method, threshold=threshold),
     )
 
@@ -186,7 +204,11 @@ def run_job(job: Job) -> dict[str, Any]:
     done = _completed(job)
     if done is not None:
         return done
-    return train(
+    resume = None
+    stages: dict[str, Any] = {}
+    if job.class_inputs is not None:
+        resume, stages = _class_start(job)
+    summary = train(
         job.config,
         job.out,
         progress=False,
@@ -194,7 +216,37 @@ def run_job(job: Job) -> dict[str, Any]:
         argv=["swarmtree", "reproduce"],
         checkpoint=job.checkpoint,
         give_up=job.give_up,
+        resume=resume,
     )
+    if stages:
+        summary["class"] = stages
+        (job.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def _class_start(job: Job) -> tuple[Resumed, dict[str, Any]]:
+    """CLASS on the job's two input runs, saved in its folder; the run to resume."""
+    from agents.classtree.pipeline import run_class
+    from agents.utree.learner import UTree
+    from broker import checkpoints
+
+    assert job.class_inputs is not None
+    job.out.mkdir(parents=True, exist_ok=True)
+    path = job.out / "class.ckpt"
+    first, second = (load_run(p) for p in job.class_inputs)
+    assert isinstance(first.learner, UTree) and isinstance(second.learner, UTree)
+    result = run_class(first.learner, second.learner, seed=job.seed)
+    stages = {**result.stages, "reduction": result.reduction}
+
+    class _Task:
+        feature_names = tuple(first.feature_names)
+        action_names = tuple(first.action_names)
+        np_random = first.task_rng
+
+    state = run_state(first.config, result.learner, _Task(), first.episodes)  # type: ignore[arg-type]
+    state["class"] = stages
+    checkpoints.save(path, state)
+    return load_run(path), stages
 
 
 def _job_main(job: Job) -> None:
@@ -331,7 +383,14 @@ def sweep_jobs(plan: Chapter4Plan) -> list[Job]:
                 continue
             for t in sweep_grid(method, plan.sweep_points):
                 config = run_config(
-                    method, opponent, t, plan.sweep_seed, episodes, plan.greedy_episodes
+                    method,
+                    opponent,
+                    t,
+                    plan.sweep_seed,
+                    episodes,
+                    plan.greedy_episodes,
+                    plan.reward_preset,
+                    plan.epsilon,
                 )
                 jobs.append(
                     Job(
@@ -468,7 +527,14 @@ def main_jobs(plan: Chapter4Plan, thresholds: dict[str, dict[str, list[float]]])
             for t in levels:
                 for seed in range(plan.seeds):
                     config = run_config(
-                        method, opponent, t, seed, plan.episodes, plan.greedy_episodes
+                        method,
+                        opponent,
+                        t,
+                        seed,
+                        plan.episodes,
+                        plan.greedy_episodes,
+                        plan.reward_preset,
+                        plan.epsilon,
                     )
                     jobs.append(
                         Job(

@@ -152,3 +152,35 @@ LEAVES_BEST: dict[str, dict[str, Figure]] = {
 
 # Figure 4.7 gives computation times only as a chart: its ranking, fastest first.
 TIME_RANKING = ("var", "sands", "smgr", "ks", "igr")
+
+
+# Chapter 5 (one intelligent opponent, ch5 rewards).  Table 5.1: per method,
+# (leaves per tree, actions learning, actions test, reward learning, reward test,
+#  score ratio learning, score ratio test).
+TABLE_5_1: dict[str, tuple[float, float, float, float, float, float, float]] = {
+    "sands": (1723, 136.4, 43.2, 0.679, 0.894, 3.2, 13.9),
+    "smgr": (1665, 123.6, 36.9, 0.718, 0.931, 4.3, 18.3),
+    "var": (1827, 179.2, 54.7, 0.663, 0.919, 3.3, 17.9),
+    "individual": (1738, 146.4, 44.9, 0.687, 0.915, 3.6, 16.7),
+    "sands-sands": (1660, 42.8, 22.3, 0.798, 0.919, 5.0, 15.7),
+    "smgr-smgr": (1729, 57.2, 23.9, 0.801, 0.942, 5.5, 22.1),
+    "var-var": (1864, 61.5, 23.5, 0.784, 0.912, 4.7, 14.0),
+    "homogeneous": (1751, 53.8, 23.2, 0.794, 0.924, 5.1, 17.3),
+    "sands-smgr": (1666, 37.5, 21.4, 0.862, 0.956, 7.5, 27.3),
+    "sands-var": (1740, 45.5, 21.2, 0.787, 0.920, 4.7, 15.4),
+    "smgr-var": (1780, 40.1, 21.4, 0.837, 0.943, 6.4, 22.8),
+    "heterogeneous": (1729, 41.0, 21.3, 0.829, 0.940, 6.2, 21.9),
+}
+
+# Table 5.2: CLASS on pairs of individually learned trees: (leaves after merge,
+# after pruning, reduction %, actions, reward, score ratio) over 30,000 test episodes.
+TABLE_5_2: dict[str, tuple[float, float, float, float, float, float]] = {
+    "sands-sands": (4551, 2244, 50.7, 37.2, 0.904, 17.6),
+    "smgr-smgr": (4629, 2254, 51.3, 32.9, 0.952, 30.3),
+    "var-var": (4281, 2033, 52.5, 45.7, 0.929, 22.8),
+    "homogeneous": (4487, 2177, 51.5, 38.6, 0.928, 23.6),
+    "sands-smgr": (6794, 3175, 53.3, 33.6, 0.940, 25.4),
+    "sands-var": (5584, 2454, 56.1, 39.5, 0.921, 20.1),
+    "smgr-var": (7507, 2964, 60.5, 36.9, 0.941, 26.1),
+    "heterogeneous": (6628, 2864, 56.6, 36.7, 0.934, 23.9),
+}

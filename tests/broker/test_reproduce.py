@@ -77,7 +77,7 @@ def test_bad_plans_name_the_valid_choices(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="valid: sarsa, ks"):
         Chapter4Plan(out=tmp_path, methods=("dqn",))
     with pytest.raises(ConfigError, match="valid: static, offender, midfielder"):
-        Chapter4Plan(out=tmp_path, opponents=("intelligent",))
+        Chapter4Plan(out=tmp_path, opponents=("goalie",))
 
 
 def test_a_crashing_run_is_recorded_and_the_others_finish(tmp_path: Path) -> None:
@@ -104,3 +104,30 @@ def test_a_crashing_run_is_recorded_and_the_others_finish(tmp_path: Path) -> Non
     results = reproduce.run_jobs([good, bad], workers=2, label="test")
     assert results[0][1]["episodes"] == 30 and not results[0][1].get("failed")
     assert results[1][1]["failed"] and "not a folder" in results[1][1]["error"]
+
+
+@pytest.mark.slow
+def test_tiny_chapter5(tmp_path: Path) -> None:
+    from broker import reproduce5
+
+    plan = reproduce5.Chapter5Plan(
+        out=tmp_path,
+        episodes=150,
+        seeds=1,
+        workers=2,
+        class_episodes=40,
+        criteria=("sands", "var"),
+        greedy_episodes=10,
+        preset_thresholds={"sands": [0.002, 0.01], "var": [0.001, 0.004]},
+    )
+    text = reproduce5.run_chapter5(plan).read_text()
+    for heading in ("Table 5.1", "Table 5.2", "Figures 5.5 to 5.8", "Targets"):
+        assert heading in text
+    assert "(1723)" in text and "(4551)" in text  # the thesis's SANDS figures beside ours
+    with (tmp_path / "runs.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    stages = sorted(r["stage"] for r in rows)
+    # 2 criteria x 2 thresholds individually; 2 homogeneous + 1 heterogeneous pair, each
+    # as an ensemble and as CLASS
+    assert stages == ["class"] * 3 + ["ensemble"] * 3 + ["main"] * 4
+    assert all(r["merged"] for r in rows if r["stage"] == "class")
