@@ -10,7 +10,7 @@ import argparse
 import dataclasses
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from datetime import datetime
 from pathlib import Path
 from typing import Any, NoReturn
@@ -95,34 +95,26 @@ def _names(text: str) -> tuple[str, ...]:
     return names
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
+def _number(
+    kind: type[int] | type[float], low: float, high: float, label: str
+) -> Callable[[str], Any]:
+    """An argparse type accepting a ``kind`` number in ``[low, high]``."""
+
+    def parse(text: str) -> Any:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {label}, got {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"expected {label}, got {value}")
+        return value
+
+    return parse
 
 
-def _nonnegative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
-    return value
-
-
-def _fraction(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}") from None
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {value}")
-    return value
+_positive_int = _number(int, 1, float("inf"), "a positive integer")
+_nonnegative_int = _number(int, 0, float("inf"), "an integer >= 0")
+_fraction = _number(float, 0.0, 1.0, "a number in [0, 1]")
 
 
 FOOTBALL_ONLY = ("opponents", "reward_preset", "max_cycles", "intelligent_error")
@@ -524,7 +516,8 @@ def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
         wrong = [n for n in given if n in UTREE_ONLY and n not in allowed]
         if wrong:
             flags = ", ".join("--" + g.replace("_", "-") for g in wrong)
-            raise ValueError(f"{flags}: not for --learner {args.learner}")
+            hint = "--learner utree" if args.learner == "sarsa" else "--members"
+            raise ValueError(f"{flags}: not for --learner {args.learner} (see {hint})")
         if (args.members is not None) != (args.learner == "ensemble"):
             raise ValueError("--members goes with --learner ensemble (and only with it)")
         members: tuple[tuple[str, float | None], ...] = ()

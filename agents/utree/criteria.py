@@ -295,6 +295,33 @@ def _action_stats(
     return _ActionStats(left_n / safe_tot, right_n / safe_tot, mu1, mu2, mu, has1, has2, present)
 
 
+def _per_action(
+    x: FloatArray,
+    actions: IntArray,
+    values: FloatArray,
+    params: CriterionParams,
+    fallback: FloatArray,
+    segments: IntArray | None,
+) -> tuple[_Groups, _ActionStats]:
+    leaves = _leaves(len(x), segments, fallback)
+    g = _group(x, leaves.seg, leaves.size, params.min_side)
+    return g, _action_stats(g, leaves, actions, values, params.n_actions)
+
+
+def _policies(
+    x: FloatArray,
+    actions: IntArray,
+    values: FloatArray,
+    params: CriterionParams,
+    fallback: FloatArray,
+    segments: IntArray | None,
+) -> tuple[_Groups, _ActionStats, tuple[FloatArray, FloatArray, FloatArray]]:
+    """Per-action statistics and the softmax policies of the leaf and both sides."""
+    g, st = _per_action(x, actions, values, params, fallback, segments)
+    tau = params.tau
+    return g, st, (_softmax(st.mu, tau), _softmax(st.mu1, tau), _softmax(st.mu2, tau))
+
+
 def sands(
     x: FloatArray,
     actions: IntArray,
@@ -309,12 +336,7 @@ def sands(
     without samples on a side takes the leaf's mean on that side.  Only
     actions with samples in the leaf enter the maximum.
     """
-    leaves = _leaves(len(x), segments, fallback)
-    g = _group(x, leaves.seg, leaves.size, params.min_side)
-    st = _action_stats(g, leaves, actions, values, params.n_actions)
-    pi = _softmax(st.mu, params.tau)
-    pi1 = _softmax(st.mu1, params.tau)
-    pi2 = _softmax(st.mu2, params.tau)
+    g, st, (pi, pi1, pi2) = _policies(x, actions, values, params, fallback, segments)
     per_action = (pi1 - pi) * st.mu1 * st.rho1 + (pi2 - pi) * st.mu2 * st.rho2
     per_action = np.where(st.present, per_action, -np.inf)
     return _candidates(g, per_action.max(axis=-1, initial=-np.inf))
@@ -335,12 +357,7 @@ def smgr(
     action enters the maximum only if both sides hold some of its samples
     (otherwise its split information, the denominator, is zero).
     """
-    leaves = _leaves(len(x), segments, fallback)
-    g = _group(x, leaves.seg, leaves.size, params.min_side)
-    st = _action_stats(g, leaves, actions, values, params.n_actions)
-    pi = _softmax(st.mu, params.tau)
-    pi1 = _softmax(st.mu1, params.tau)
-    pi2 = _softmax(st.mu2, params.tau)
+    g, st, (pi, pi1, pi2) = _policies(x, actions, values, params, fallback, segments)
     both = st.has1 & st.has2
     with np.errstate(invalid="ignore", divide="ignore"):
         gain = -pi * np.log(pi) + st.rho1 * pi1 * np.log(pi1) + st.rho2 * pi2 * np.log(pi2)
@@ -362,9 +379,7 @@ def var(
     The reduction of the variance of each action's sample values; an action
     with samples on one side only contributes zero.
     """
-    leaves = _leaves(len(x), segments, fallback)
-    g = _group(x, leaves.seg, leaves.size, params.min_side)
-    st = _action_stats(g, leaves, actions, values, params.n_actions)
+    g, st = _per_action(x, actions, values, params, fallback, segments)
     reduction = st.rho1 * st.rho2 * (st.mu1 - st.mu2) ** 2
     return _candidates(g, reduction.max(axis=-1, initial=-np.inf))
 
