@@ -148,10 +148,6 @@ class Ensemble:
                 votes[a] += p
         return greedy(votes, rng)
 
-    def describe(self) -> dict[str, Any]:
-        """Members' configurations and sizes, for reports."""
-        return {"learner": "ensemble", "members": [t.describe() for t in self.trees]}
-
     def state(self) -> dict[str, Any]:
         """The whole ensemble as checkpoint values (between episodes)."""
         return {

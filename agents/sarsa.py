@@ -120,10 +120,6 @@ class Sarsa:
             return int(rng.random() * self.n_actions)
         return greedy(self.table.q[row].tolist(), rng)
 
-    def describe(self) -> dict[str, Any]:
-        """Configuration and size, for reports."""
-        return {"learner": "sarsa", **asdict(self.config), "states": self.size}
-
     def state(self) -> dict[str, Any]:
         """The whole learner as checkpoint values (between episodes)."""
         keys = self.table.keys()

@@ -333,17 +333,6 @@ class UTree:
         self.splits += 1
         return lo, hi
 
-    def describe(self) -> dict[str, Any]:
-        """Configuration and size, for reports."""
-        return {
-            "learner": "utree",
-            **asdict(self.config),
-            "threshold": self.threshold,
-            "leaves": self.size,
-            "depth": self.tree.depth(),
-            "splits": self.splits,
-        }
-
     # ------------------------------------------------------------ checkpoints
 
     def state(self) -> dict[str, Any]:
