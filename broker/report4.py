@@ -356,7 +356,9 @@ def write(
         "(`swarmtree optimum`); the *exploration floor* is what the optimal policy itself "
         "scores under the test phase's epsilon-greedy exploration (epsilon about 0.077): no "
         "learner's test-phase figure can go below it. Greedy: mean ± 95% half-width over runs "
-        "(best threshold) and its ratio to the optimum.\n"
+        "(best threshold), its ratio to the optimum, and how many greedy episodes (of all runs) "
+        "never scored: a greedy policy over abstract states can loop for ever where its action "
+        "leaves the leaf unchanged, and each such episode counts 1,000 actions.\n"
     )
     add(
         "| opponents | optimum | exploration floor | "
@@ -379,7 +381,14 @@ def write(
             if stats is None:
                 cells.append("-")
                 continue
-            cells.append(f"{stats[0]:.2f} ± {stats[1]:.2f} ({stats[0] / best:.3f})")
+            level = _best_threshold(items)
+            stuck = sum(
+                s.get("greedy_outcomes", {}).get("none", 0)
+                for j, s in items
+                if j.threshold == level
+            )
+            note = f", {stuck} never scored" if stuck else ""
+            cells.append(f"{stats[0]:.2f} ± {stats[1]:.2f} (x{stats[0] / best:.3f}{note})")
             if m != "sarsa" and (
                 opponent not in greedy_best or stats[0] < greedy_best[opponent][1]
             ):
