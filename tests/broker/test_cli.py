@@ -120,7 +120,10 @@ def test_existing_run_is_not_overwritten(run_dir: Path) -> None:
         ),
         (["run", "--learner", "dqn"], "choose from 'ensemble', 'sarsa', 'utree'"),
         (["run", "--criterion", "gini"], "choose from 'ks', 'igr', 'uks', 'uigr', 'sands'"),
-        (["run", "--criterion", "sands"], "--criterion: not for --learner sarsa (see --learner utree)"),
+        (
+            ["run", "--criterion", "sands"],
+            "--criterion: not for --learner sarsa (see --learner utree)",
+        ),
         (["tree", "show", "/nonexistent"], "no such checkpoint"),
         (["run", "--episodes", "0"], "expected a positive integer"),
         (["run", "--alpha", "2"], r"expected a number in [0, 1]"),
@@ -438,8 +441,25 @@ def test_class_combines_two_runs_into_a_resumable_checkpoint(tmp_path: Path) -> 
 def test_run_works_with_every_criterion(tmp_path: Path, criterion: str) -> None:
     """Done-when item 3 (issue 3): each criterion runs on its default threshold."""
     out = tmp_path / criterion
-    assert main(["run", "--learner", "utree", "--criterion", criterion, "--episodes", "60",
-                 "--greedy-episodes", "5", "--out", str(out), "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--learner",
+                "utree",
+                "--criterion",
+                criterion,
+                "--episodes",
+                "60",
+                "--greedy-episodes",
+                "5",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     summary = json.loads((out / "summary.json").read_text())
     assert summary["criterion"] == criterion and summary["leaves"] >= 1
     header = (out / "episodes.csv").read_text().splitlines()[0].split(",")
