@@ -510,19 +510,25 @@ class CriterionSpec:
     unbiased: bool
     """True: the per-action sample store (thesis sec. 4.4.3); False: one list."""
     default_threshold: float
-    """Confidence threshold used when none is given (see ``docs/results``)."""
+    """Confidence threshold used when none is given (see ``CRITERIA``)."""
 
 
+# Default thresholds come from the chapter-4 sweep (docs/results/chapter4/sweep.csv:
+# 50,000 football episodes, seed 1000, ch4 rewards): for each criterion the sweep
+# point that learned best over the three opponents together.  KS, UKS, IGR and UIGR
+# learn only against static opponents at any threshold the sweep tried (against
+# moving ones their trees either never leave the root or explode), so theirs are
+# inside their best static range.
 CRITERIA: dict[str, CriterionSpec] = {
     spec.name: spec
     for spec in (
-        CriterionSpec("ks", ks, unbiased=False, default_threshold=2.0),
-        CriterionSpec("igr", igr, unbiased=False, default_threshold=0.1),
-        CriterionSpec("uks", ks, unbiased=True, default_threshold=2.0),
-        CriterionSpec("uigr", igr, unbiased=True, default_threshold=0.1),
-        CriterionSpec("sands", sands, unbiased=True, default_threshold=0.002),
-        CriterionSpec("smgr", smgr, unbiased=True, default_threshold=0.05),
-        CriterionSpec("var", var, unbiased=True, default_threshold=0.0005),
+        CriterionSpec("ks", ks, unbiased=False, default_threshold=0.1),
+        CriterionSpec("igr", igr, unbiased=False, default_threshold=0.0121),
+        CriterionSpec("uks", ks, unbiased=True, default_threshold=0.1),
+        CriterionSpec("uigr", igr, unbiased=True, default_threshold=0.0121),
+        CriterionSpec("sands", sands, unbiased=True, default_threshold=0.003),
+        CriterionSpec("smgr", smgr, unbiased=True, default_threshold=0.141),
+        CriterionSpec("var", var, unbiased=True, default_threshold=0.00266),
     )
 }
 
