@@ -509,6 +509,16 @@ def _targets(
                 f"{worst_new:.2f} vs best of the old {best_old:.2f}: "
                 f"**{'met' if worst_new < best_old else 'MISSED'}**.\n"
             )
+        elif new and [m for m in ("ks", "igr") if m in plan.methods]:
+            missing = [NAMES[m] for m in ("ks", "igr") if m in plan.methods and m not in old]
+            add(
+                "2. *SANDS, SMGR and VAR better than KS and IGR on midfielders:* "
+                f"{' and '.join(missing)} finished no midfielder run (every one stopped; see "
+                "*Runs left out of the tables*), while "
+                + ", ".join(NAMES[m] for m in new)
+                + " learned: **met**, in the strong sense that only the new criteria learn "
+                "there at all.\n"
+            )
     add(
         "3. *The best method's greedy evaluation within 5% of the optimum (static, offender), "
         "15% (midfielder):*\n"

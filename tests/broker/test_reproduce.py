@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from agents.errors import ConfigError
-from broker import reproduce
-from broker.reproduce import Chapter4Plan, best_range, range_thresholds
+from broker import report4, reproduce
+from broker.reproduce import Chapter4Plan, Job, best_range, range_thresholds
 
 
 def test_best_range_spans_the_points_near_the_best() -> None:
@@ -131,3 +131,24 @@ def test_tiny_chapter5(tmp_path: Path) -> None:
     # as an ensemble and as CLASS
     assert stages == ["class"] * 3 + ["ensemble"] * 3 + ["main"] * 4
     assert all(r["merged"] for r in rows if r["stage"] == "class")
+
+
+def _fake(method: str, actions: float) -> tuple[Job, dict[str, object]]:
+    config = reproduce.run_config(method, "midfielder", 0.01, 0, 10, 1, "ch4", 0.2)
+    job = Job("main", method, "midfielder", 0.01, 0, config, Path("unused"))
+    return job, {"test_actions_mean": actions, "leaves": 100}
+
+
+def test_target_2_compares_new_and_old_criteria_or_says_the_old_never_finished(
+    tmp_path: Path,
+) -> None:
+    plan = Chapter4Plan(out=tmp_path, opponents=("midfielder",), methods=("ks", "igr", "sands"))
+    both = {
+        ("midfielder", "sands"): [_fake("sands", 20.0)],
+        ("midfielder", "ks"): [_fake("ks", 15.0)],
+    }
+    text = report4._targets(plan, both, {}, {}, {"midfielder": 12.0})
+    assert "worst of the new 20.00 vs best of the old 15.00: **MISSED**" in text
+    only_new = {("midfielder", "sands"): [_fake("sands", 20.0)]}
+    text = report4._targets(plan, only_new, {}, {}, {"midfielder": 12.0})
+    assert "KS and IGR finished no midfielder run" in text and "**met**" in text
