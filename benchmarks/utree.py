@@ -142,9 +142,15 @@ def _replay(learner: Any, episodes: list[Episode]) -> float:
     return (time.perf_counter() - start) / n
 
 
+MAX_TRAIN_LEAVES = 10_000
+
+
 def step_table(train_episodes: int) -> None:
     """One learner step, U-Tree against SARSA, on the same midfielder transitions."""
-    print(f"## One learner step (trained {train_episodes:,} midfielder episodes first)\n")
+    print(
+        f"## One learner step (trained {train_episodes:,} midfielder episodes first, "
+        f"or until {MAX_TRAIN_LEAVES:,} leaves)\n"
+    )
     steps = _trajectory(200_000)
     task = SingleLearnerTask(FootballConfig(opponents=("midfielder", "midfielder")), seed=1)
     sarsa = Sarsa(6, SarsaConfig(), np.random.default_rng(0))
@@ -158,6 +164,8 @@ def step_table(train_episodes: int) -> None:
         tree = UTree(9, 6, UTreeConfig(criterion=criterion), np.random.default_rng(0))
         for _ in range(train_episodes):
             run_episode(tree, task)
+            if tree.size >= MAX_TRAIN_LEAVES:  # KS explodes against midfielders
+                break
         tree.config = UTreeConfig(criterion=criterion, process_every=10**9)  # steps only
         cost = _replay(tree, steps)
         verdict = "met" if cost <= 3 * anchor else "MISSED"
