@@ -376,6 +376,12 @@ def build_parser() -> argparse.ArgumentParser:
     ch4.add_argument(
         "--keep-checkpoints", action="store_true", help="keep learner.ckpt in every main run folder"
     )
+    ch4.add_argument(
+        "--report-only",
+        action="store_true",
+        help="write the report from the main runs finished so far (the sweep must be "
+        "complete); start no main run",
+    )
     ch5 = chapters.add_parser(
         "chapter5",
         help="Tables 5.1-5.2 (ensembles and CLASS)",
@@ -591,6 +597,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         sweep_points=args.sweep_points,
         sweep_episodes=args.sweep_episodes,
         keep_checkpoints=args.keep_checkpoints,
+        report_only=args.report_only,
     )
     if args.thresholds_from is not None:
         plan = reproduce.with_presets(plan, args.thresholds_from)

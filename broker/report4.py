@@ -137,12 +137,12 @@ def _row(job: Job, summary: dict[str, Any]) -> dict[str, Any]:
         "method": job.method,
         "threshold": "" if job.threshold is None else job.threshold,
         "seed": job.seed,
-        "episodes": summary["episodes"],
-        "test_actions_mean": summary["test_actions_mean"],
-        "test_reward_mean": summary["test_reward_mean"],
+        "episodes": summary.get("episodes", ""),
+        "test_actions_mean": summary.get("test_actions_mean", ""),
+        "test_reward_mean": summary.get("test_reward_mean", ""),
         "size": _size(summary),
         "greedy_actions_mean": summary.get("greedy_actions_mean", ""),
-        "train_seconds": summary["train_seconds"],
+        "train_seconds": summary.get("train_seconds", ""),
         "depth": summary.get("depth", ""),
         "folder": str(job.out),
     }
@@ -239,6 +239,12 @@ def write(
         f"`swarmtree reproduce chapter4` ({', '.join(f'{k} {v}' for k, v in versions().items())}; "
         f"{platform.machine()}, {len(os.sched_getaffinity(0))} cores).\n"
     )
+    not_run = sum(1 for _, s in runs if str(s.get("error", "")).startswith("not run"))
+    if not_run:
+        add(
+            f"**{len(runs) - not_run} of the {len(runs)} planned main runs finished**; the "
+            f"other {not_run} are listed under *Runs left out of the tables*.\n"
+        )
     add(
         "Every figure is *ours (thesis)*: our mean ± 95% Student-t half-width over runs, "
         "the thesis's value in brackets.\n"

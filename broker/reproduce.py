@@ -57,7 +57,9 @@ MAX_EXTENSIONS = 3
 """Rounds of sweep points added beyond an edge where the best lies on it, or between
 an exploding and a non-starting neighbour where every point failed."""
 MAIN_GIVE_UP = GiveUp(after=1.0, max_actions=math.inf, max_size=60_000)
-"""Main runs stop only when their tree passes 60,000 leaves (memory)."""
+"""Main U-Tree runs stop only when their tree passes 60,000 leaves (memory).  Flat
+SARSA runs never stop: its table of visited states (about 3 million against
+midfielders) is the anchor and fits in memory."""
 
 
 @dataclass(frozen=True)
@@ -88,6 +90,8 @@ class Chapter4Plan:
     """Thresholds per opponent and criterion that skip the sweep (from a thresholds.json)."""
     greedy_episodes: int = 1000
     keep_checkpoints: bool = False
+    report_only: bool = False
+    """Write the report from the main runs finished so far; run nothing new."""
     reward_preset: str = "ch4"
     """Rewards of every run (chapter 5: ``ch5``)."""
     epsilon: float = 0.2
@@ -546,7 +550,7 @@ def main_jobs(plan: Chapter4Plan, thresholds: dict[str, dict[str, list[float]]])
                             config,
                             _job_dir(plan.out, "main", method, opponent, t, seed),
                             checkpoint=plan.keep_checkpoints,
-                            give_up=MAIN_GIVE_UP,
+                            give_up=None if method == "sarsa" else MAIN_GIVE_UP,
                         )
                     )
     return jobs
@@ -560,8 +564,26 @@ def run_chapter4(plan: Chapter4Plan) -> Path:
     sweep = run_sweep(plan)
     thresholds = choose_thresholds(plan, sweep)
     (plan.out / "thresholds.json").write_text(json.dumps(thresholds, indent=2) + "\n")
-    runs = run_jobs(main_jobs(plan, thresholds), plan.workers, "runs")
+    jobs = main_jobs(plan, thresholds)
+    runs = finished_jobs(jobs) if plan.report_only else run_jobs(jobs, plan.workers, "runs")
     return report4.write(plan, sweep, thresholds, runs)
+
+
+def finished_jobs(jobs: Sequence[Job]) -> list[tuple[Job, dict[str, Any]]]:
+    """Each job with its summary if it has finished, else marked as not run."""
+    out = []
+    for job in jobs:
+        summary = _completed(job)
+        if summary is None:
+            summary = {
+                "failed": True,
+                "error": "not run (report written with --report-only)",
+                "stopped_early": True,
+                "test_actions_mean": math.nan,
+                "episodes": 0,
+            }
+        out.append((job, summary))
+    return out
 
 
 def default_workers() -> int:

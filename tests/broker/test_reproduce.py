@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -57,6 +58,18 @@ def test_tiny_chapter4(tmp_path: Path) -> None:
     before = summary.stat().st_mtime_ns
     reproduce.run_chapter4(plan)
     assert summary.stat().st_mtime_ns == before
+    # --report-only: an unfinished run is reported as not run, and not started.
+    summary.unlink()
+    text = reproduce.run_chapter4(replace(plan, report_only=True)).read_text()
+    assert "**9 of the 10 planned main runs finished**" in text
+    assert "not run (report written with --report-only)" in text
+    assert not summary.exists()
+
+
+def test_flat_sarsa_main_runs_never_give_up(tmp_path: Path) -> None:
+    plan = Chapter4Plan(out=tmp_path, opponents=("midfielder",), methods=("sarsa", "var"))
+    jobs = reproduce.main_jobs(plan, {"midfielder": {"var": [0.01]}})
+    assert {j.method: j.give_up for j in jobs} == {"sarsa": None, "var": reproduce.MAIN_GIVE_UP}
 
 
 def test_presets_are_validated(tmp_path: Path) -> None:
