@@ -435,6 +435,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="JSON",
         help="take two thresholds per criterion from an earlier thresholds.json",
     )
+    ch5.add_argument(
+        "--report-only",
+        action="store_true",
+        help="write the report from the runs finished so far (the sweep must be "
+        "complete); start no other run",
+    )
 
     cls = commands.add_parser(
         "class",
@@ -580,6 +586,7 @@ def _reproduce(args: argparse.Namespace) -> int:
             sweep_episodes=args.sweep_episodes,
             class_episodes=args.class_episodes,
             criteria=args.criteria,
+            report_only=args.report_only,
         )
         if args.thresholds_from is not None:
             plan5 = reproduce5.with_presets(plan5, args.thresholds_from)

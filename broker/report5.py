@@ -252,6 +252,13 @@ def write(
         f"({', '.join(f'{k} {v}' for k, v in versions().items())}; {platform.machine()}, "
         f"{len(os.sched_getaffinity(0))} cores).\n"
     )
+    everything = [*individual, *combined]
+    not_run = sum(1 for _, s in everything if str(s.get("error", "")).startswith("not run"))
+    if not_run:
+        add(
+            f"**{len(everything) - not_run} of the {len(everything)} planned runs finished**; "
+            f"the other {not_run} are listed under *Runs left out*.\n"
+        )
     add("Every figure is *ours (thesis)*: our mean ± 95% Student-t half-width over runs.\n")
     add("## Protocol\n")
     add(

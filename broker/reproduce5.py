@@ -34,6 +34,7 @@ from broker.reproduce import (
     Chapter4Plan,
     Job,
     choose_thresholds,
+    finished_jobs,
     main_jobs,
     run_jobs,
     run_sweep,
@@ -59,6 +60,9 @@ class Chapter5Plan:
     greedy_episodes: int = 1000
     preset_thresholds: dict[str, list[float]] = field(default_factory=dict)
     """Two thresholds per criterion that skip the sweep."""
+    report_only: bool = False
+    """Write the report from the runs finished so far; start no individual,
+    ensemble or CLASS run (the sweep must be complete)."""
 
     def __post_init__(self) -> None:
         bad = [c for c in self.criteria if c not in CRITERIA5]
@@ -126,8 +130,9 @@ def run_chapter5(plan: Chapter5Plan) -> Path:
     (plan.out / "thresholds.json").write_text(
         json.dumps({"intelligent": thresholds}, indent=2) + "\n"
     )
-    individual = run_jobs(
-        main_jobs(sweep_plan, {"intelligent": thresholds}), plan.workers, "individual"
+    jobs = main_jobs(sweep_plan, {"intelligent": thresholds})
+    individual = (
+        finished_jobs(jobs) if plan.report_only else run_jobs(jobs, plan.workers, "individual")
     )
     better: dict[str, float] = {}
     for c in plan.criteria:
@@ -168,7 +173,11 @@ def run_chapter5(plan: Chapter5Plan) -> Path:
                     class_inputs=(folder[(c1, t1, seed)], folder[(c2, t2, seed)]),
                 )
             )
-    combined = run_jobs(jobs, plan.workers, "ensembles and CLASS")
+    combined = (
+        finished_jobs(jobs)
+        if plan.report_only
+        else run_jobs(jobs, plan.workers, "ensembles and CLASS")
+    )
     return report5.write(plan, sweep, thresholds, better, individual, combined)
 
 

@@ -144,6 +144,13 @@ def test_tiny_chapter5(tmp_path: Path) -> None:
     # as an ensemble and as CLASS
     assert stages == ["class"] * 3 + ["ensemble"] * 3 + ["main"] * 4
     assert all(r["merged"] for r in rows if r["stage"] == "class")
+    # --report-only: an unfinished run is reported as not run, and not started.
+    summary = Path(next(r["folder"] for r in rows if r["stage"] == "class")) / "summary.json"
+    summary.unlink()
+    text = reproduce5.run_chapter5(replace(plan, report_only=True)).read_text()
+    assert "**9 of the 10 planned runs finished**" in text
+    assert "not run (report written with --report-only)" in text
+    assert not summary.exists()
 
 
 def _fake(method: str, actions: float) -> tuple[Job, dict[str, object]]:
