@@ -194,6 +194,11 @@ def _figures(
     return made
 
 
+def _number(value: Any) -> float:
+    """``value`` as a float, NaN for a missing one (a score ratio with no goal conceded)."""
+    return math.nan if value is None else float(value)
+
+
 def write(
     plan: Chapter5Plan,
     sweep: Results,
@@ -274,7 +279,8 @@ def write(
     add(
         "- Individual runs: each criterion at the two thresholds taken from its best range "
         "(sweep below), every seed. Homogeneous ensembles pair a criterion's two thresholds; "
-        "heterogeneous ensembles pair two criteria, each at its better threshold."
+        "heterogeneous ensembles pair two criteria, each at its better threshold (higher "
+        "test-phase reward)."
     )
     add(
         "- CLASS: the same pairs, built from the individually learned trees of the same seed: "
@@ -290,6 +296,26 @@ def write(
         )
         + ".\n"
     )
+    add("## Threshold sweep\n")
+    add(
+        f"One seed, {plan.sweep_episodes or plan.episodes:,} episodes per point, log-spaced "
+        "grid widened past an edge where the best lies (as in chapter 4). The sweep maximises "
+        "the test-phase reward, not minimises actions: against this opponent the shortest "
+        "episodes belong to learners that never learn, whose opponent scores fast.\n"
+    )
+    add("| criterion | threshold: test reward / score ratio / leaves |")
+    add("| --- | --- |")
+    for c in plan.criteria:
+        points = sorted(
+            ((j, r) for j, r in sweep if j.method == c), key=lambda x: x[0].threshold or 0.0
+        )
+        text = "; ".join(
+            f"{j.threshold:g}: {r.get('test_reward_mean', math.nan):.3f} / "
+            f"{_number(r.get('test_score_ratio')):.2f} / {r.get('leaves', 0)}"
+            for j, r in points
+        )
+        add(f"| {NAMES[c]} | {text or 'preset'} |")
+    add("")
     add("## Table 5.1: individual and ensemble learning\n")
     lines += _table(
         groups51,

@@ -96,6 +96,11 @@ class Chapter4Plan:
     """Rewards of every run (chapter 5: ``ch5``)."""
     epsilon: float = 0.2
     """Initial exploration rate (chapter 5: 0.1)."""
+    sweep_metric: str = "actions"
+    """What the sweep minimises: test-phase ``actions`` per episode (chapter 4,
+    where every episode ends with the learner's score or the step limit) or
+    minus the test-phase ``reward`` (chapter 5, where short episodes can mean
+    the opponent scoring fast)."""
 
     def __post_init__(self) -> None:
         bad = [m for m in self.methods if m not in METHODS]
@@ -106,6 +111,8 @@ class Chapter4Plan:
             raise ConfigError(
                 f"unknown opponents {', '.join(bad)}; valid: {', '.join(OPPONENTS)}, intelligent"
             )
+        if self.sweep_metric not in ("actions", "reward"):
+            raise ConfigError(f"sweep_metric {self.sweep_metric!r}; valid: actions, reward")
         for name in ("episodes", "seeds", "thresholds", "workers", "sweep_points"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
@@ -342,7 +349,7 @@ def best_range(
     ordered = sorted(points)
     scores = [s for _, s in ordered]
     i = int(np.argmin(scores))
-    limit = scores[i] * (1 + tolerance)
+    limit = scores[i] + tolerance * abs(scores[i])
     lo = hi = i
     while lo > 0 and scores[lo - 1] <= limit:
         lo -= 1
@@ -411,9 +418,18 @@ def sweep_jobs(plan: Chapter4Plan) -> list[Job]:
     return jobs
 
 
-def sweep_score(summary: dict[str, Any]) -> float:
-    """A sweep point's score: test-phase actions; a stopped run never wins."""
-    return math.inf if summary.get("stopped_early") else float(summary["test_actions_mean"])
+def sweep_score(summary: dict[str, Any], metric: str = "actions") -> float:
+    """A sweep point's score, smaller being better: test-phase actions, or minus the
+    test-phase reward; a stopped run never wins."""
+    if summary.get("stopped_early"):
+        return math.inf
+    return _raw_score(summary, metric)
+
+
+def _raw_score(summary: dict[str, Any], metric: str) -> float:
+    if metric == "reward":
+        return -float(summary.get("test_reward_mean", -math.inf))
+    return float(summary.get("test_actions_mean", math.inf))
 
 
 def _exploded(summary: dict[str, Any]) -> bool:
@@ -433,7 +449,7 @@ def _edge_jobs(plan: Chapter4Plan, sweep: list[tuple[Job, dict[str, Any]]]) -> l
     extra = []
     for (opponent, method), items in groups.items():
         items.sort(key=lambda x: x[0].threshold or 0.0)
-        scores = [sweep_score(s) for _, s in items]
+        scores = [sweep_score(s, plan.sweep_metric) for _, s in items]
         grid = [j.threshold or 0.0 for j, _ in items]
         if len(grid) < 2:
             continue
@@ -493,7 +509,7 @@ def choose_thresholds(
     for job, summary in sweep:
         assert job.threshold is not None
         points.setdefault((job.opponent, job.method), []).append(
-            (job.threshold, sweep_score(summary))
+            (job.threshold, sweep_score(summary, plan.sweep_metric))
         )
     chosen: dict[str, dict[str, list[float]]] = {}
     for opponent in plan.opponents:
@@ -508,7 +524,7 @@ def choose_thresholds(
             if all(math.isinf(x) for _, x in scored):
                 # Nothing learned to the end: keep the point that got furthest before stopping.
                 scored = [
-                    (job.threshold or 0.0, float(summary.get("test_actions_mean", math.inf)))
+                    (job.threshold or 0.0, _raw_score(summary, plan.sweep_metric))
                     for job, summary in sweep
                     if (job.opponent, job.method) == (opponent, method)
                 ]

@@ -88,6 +88,7 @@ class Chapter5Plan:
             keep_checkpoints=True,
             reward_preset="ch5",
             epsilon=0.1,
+            sweep_metric="reward",
         )
 
 
@@ -139,8 +140,8 @@ def run_chapter5(plan: Chapter5Plan) -> Path:
         by_t: dict[float, list[float]] = {}
         for job, summary in individual:
             if job.method == c and not summary.get("failed") and job.threshold is not None:
-                by_t.setdefault(job.threshold, []).append(summary["test_actions_mean"])
-        better[c] = min(by_t, key=lambda t: float(np.mean(by_t[t]))) if by_t else thresholds[c][0]
+                by_t.setdefault(job.threshold, []).append(summary["test_reward_mean"])
+        better[c] = max(by_t, key=lambda t: float(np.mean(by_t[t]))) if by_t else thresholds[c][0]
     folder = {(j.method, j.threshold, j.seed): j.out for j, _ in individual}
     config_of = {(j.method, j.threshold, j.seed): j.config for j, _ in individual}
     jobs = []

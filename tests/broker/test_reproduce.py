@@ -172,3 +172,17 @@ def test_target_2_compares_new_and_old_criteria_or_says_the_old_never_finished(
     only_new = {("midfielder", "sands"): [_fake("sands", 20.0)]}
     text = report4._targets(plan, only_new, {}, {}, {"midfielder": 12.0})
     assert "KS and IGR finished no midfielder run" in text and "**met**" in text
+
+
+def test_chapter5_sweeps_for_reward_not_for_short_episodes() -> None:
+    # Against the intelligent opponent a learner that never learns has the shortest
+    # episodes (the opponent scores fast); the reward tells the learners apart.
+    learned = {"test_actions_mean": 33.8, "test_reward_mean": 0.805}
+    idle = {"test_actions_mean": 32.2, "test_reward_mean": -0.103}
+    assert reproduce.sweep_score(idle) < reproduce.sweep_score(learned)
+    assert reproduce.sweep_score(learned, "reward") < reproduce.sweep_score(idle, "reward")
+    # The best range works on negative scores too (minus a positive reward).
+    assert best_range([(1.0, -0.80), (2.0, -0.79), (4.0, 0.1)], 0.02) == (1.0, 2.0, 1.0)
+    from broker import reproduce5
+
+    assert reproduce5.Chapter5Plan(out=Path("unused")).sweep_plan().sweep_metric == "reward"
