@@ -209,7 +209,10 @@ def _figures(
             ax.set_ylabel("actions per episode" if column == "actions" else "leaves")
             if log:
                 ax.set_yscale("log")
-            ax.legend(fontsize=7)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7)
+            else:
+                ax.text(0.5, 0.5, "no finished run", ha="center", transform=ax.transAxes)
         fig.tight_layout()
         name = f"{figure}.png"
         fig.savefig(folder / name, dpi=100)

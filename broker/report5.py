@@ -186,7 +186,10 @@ def _figures(
             ax.set_ylabel(ylabel)
             if key == "actions":
                 ax.set_yscale("log")
-            ax.legend(fontsize=7)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7)
+            else:
+                ax.text(0.5, 0.5, "no finished run", ha="center", transform=ax.transAxes)
         fig.tight_layout()
         fig.savefig(folder / f"{name}.png", dpi=100)
         plt.close(fig)
