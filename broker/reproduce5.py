@@ -4,8 +4,9 @@ One intelligent opponent (error 0.4), ``ch5`` rewards, epsilon starting at
 0.1, 360 samples per leaf (60 per action).  Stages:
 
 1. a threshold sweep for SANDS, SMGR and VAR against the intelligent
-   opponent (as in chapter 4), keeping *two* thresholds from each best range
-   (a homogeneous pair needs two thresholds of one criterion);
+   opponent (as in chapter 4, but maximising the test-phase reward), keeping
+   *two* thresholds from each best range (a homogeneous pair needs two
+   thresholds of one criterion);
 2. individual runs: each criterion at both thresholds, every seed;
 3. ensembles of two trees: homogeneous pairs (one criterion, its two
    thresholds) and heterogeneous pairs (two criteria, each at its better
