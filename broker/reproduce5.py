@@ -171,7 +171,8 @@ def run_chapter5(plan: Chapter5Plan) -> Path:
                     None,
                     seed,
                     replace(first, episodes=plan.class_episodes),
-                    plan.out / "runs" / "class" / label / f"s{seed}",
+                    # The config names only the first input: key the folder by both.
+                    plan.out / "runs" / "class" / label / f"t{t1:g}-{t2:g}-s{seed}",
                     class_inputs=(folder[(c1, t1, seed)], folder[(c2, t2, seed)]),
                 )
             )
