@@ -242,7 +242,7 @@ def write(
         f"`swarmtree reproduce chapter4` ({', '.join(f'{k} {v}' for k, v in versions().items())}; "
         f"{platform.machine()}, {len(os.sched_getaffinity(0))} cores).\n"
     )
-    not_run = sum(1 for _, s in runs if str(s.get("error", "")).startswith("not run"))
+    not_run = sum(1 for _, s in runs if s.get("not_run"))
     if not_run:
         add(
             f"**{len(runs) - not_run} of the {len(runs)} planned main runs finished**; the "

@@ -261,7 +261,7 @@ def write(
         f"{len(os.sched_getaffinity(0))} cores).\n"
     )
     everything = [*individual, *combined]
-    not_run = sum(1 for _, s in everything if str(s.get("error", "")).startswith("not run"))
+    not_run = sum(1 for _, s in everything if s.get("not_run"))
     if not_run:
         add(
             f"**{len(everything) - not_run} of the {len(everything)} planned runs finished**; "

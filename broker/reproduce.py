@@ -279,8 +279,14 @@ def _failure(job: Job, exitcode: int | None) -> dict[str, Any]:
     reason = error.read_text().strip() if error.exists() else f"process exit code {exitcode}"
     if exitcode is not None and exitcode < 0:
         reason += f" (killed by signal {-exitcode}; out of memory?)"
+    return no_result(reason)
+
+
+def no_result(reason: str, not_run: bool = False) -> dict[str, Any]:
+    """The summary of a run that produced none: it failed, or (``not_run``) never started."""
     return {
         "failed": True,
+        "not_run": not_run,
         "error": reason,
         "stopped_early": True,
         "test_actions_mean": math.nan,
@@ -587,19 +593,8 @@ def run_chapter4(plan: Chapter4Plan) -> Path:
 
 def finished_jobs(jobs: Sequence[Job]) -> list[tuple[Job, dict[str, Any]]]:
     """Each job with its summary if it has finished, else marked as not run."""
-    out = []
-    for job in jobs:
-        summary = _completed(job)
-        if summary is None:
-            summary = {
-                "failed": True,
-                "error": "not run (report written with --report-only)",
-                "stopped_early": True,
-                "test_actions_mean": math.nan,
-                "episodes": 0,
-            }
-        out.append((job, summary))
-    return out
+    not_run = no_result("not run (report written with --report-only)", not_run=True)
+    return [(job, _completed(job) or dict(not_run)) for job in jobs]
 
 
 def default_workers() -> int:

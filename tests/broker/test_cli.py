@@ -441,25 +441,8 @@ def test_class_combines_two_runs_into_a_resumable_checkpoint(tmp_path: Path) -> 
 def test_run_works_with_every_criterion(tmp_path: Path, criterion: str) -> None:
     """Done-when item 3 (issue 3): each criterion runs on its default threshold."""
     out = tmp_path / criterion
-    assert (
-        main(
-            [
-                "run",
-                "--learner",
-                "utree",
-                "--criterion",
-                criterion,
-                "--episodes",
-                "60",
-                "--greedy-episodes",
-                "5",
-                "--out",
-                str(out),
-                "--no-progress",
-            ]
-        )
-        == 0
-    )
+    argv = f"run --learner utree --criterion {criterion} --episodes 60 --greedy-episodes 5"
+    assert main([*argv.split(), "--out", str(out), "--no-progress"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["criterion"] == criterion and summary["leaves"] >= 1
     header = (out / "episodes.csv").read_text().splitlines()[0].split(",")
