@@ -115,11 +115,20 @@ def _number(
 _positive_int = _number(int, 1, float("inf"), "a positive integer")
 _nonnegative_int = _number(int, 0, float("inf"), "an integer >= 0")
 _fraction = _number(float, 0.0, 1.0, "a number in [0, 1]")
+_nonnegative_float = _number(float, 0.0, float("inf"), "a number >= 0")
 
 
 FOOTBALL_ONLY = ("opponents", "reward_preset", "max_cycles", "intelligent_error")
-UTREE_ONLY = ("criterion", "threshold", "tau", "min_side", "capacity", "process_every")
-TREE_SETTINGS = ("tau", "min_side", "capacity", "process_every")
+UTREE_ONLY = (
+    "criterion",
+    "threshold",
+    "tau",
+    "min_side",
+    "capacity",
+    "process_every",
+    "tie_tolerance",
+)
+TREE_SETTINGS = ("tau", "min_side", "capacity", "process_every", "tie_tolerance")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -252,6 +261,14 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int,
         default=None,
         help=f"episodes between processing phases; default {tree.process_every}",
+    )
+    run.add_argument(
+        "--tie-tolerance",
+        type=_nonnegative_float,
+        default=None,
+        help="action values within this of a leaf's best count as tied in the greedy choice "
+        f"(0: exact ties, as the thesis); e.g. 0.005 escapes the no-op trap; "
+        f"default {tree.tie_tolerance}",
     )
     run.add_argument(
         "--members",

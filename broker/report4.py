@@ -59,6 +59,59 @@ def _cell(
     return text
 
 
+NEVER_LEARNED = 0.1
+"""A run *never learned to score* when fewer than this share of its test episodes scored."""
+
+
+def never_learned(summary: dict[str, Any]) -> bool:
+    """Whether a finished run scored in under ``NEVER_LEARNED`` of its test episodes."""
+    n = int(summary.get("test_episodes") or 0)
+    scored = int(summary.get("test_outcomes", {}).get("learner_left", 0))
+    return n > 0 and scored < NEVER_LEARNED * n
+
+
+def _never_learned_section(
+    plan: Chapter4Plan, groups: dict[tuple[str, str], list[tuple[Job, dict[str, Any]]]]
+) -> list[str]:
+    """Per (opponent, method): runs that never learned, and Table 4.3 over the others."""
+    lines = ["## Runs that never learned to score\n"]
+    lines.append(
+        f"A finished run whose learner scored in under {NEVER_LEARNED:.0%} of its test-phase "
+        "episodes. The usual cause is the *no-op trap* (docs/results/README.md): before any "
+        "goal is found every action value drifts to the no-reward fixed point "
+        "-0.01 / (1 - 0.95) = -0.2, an action that leaves the state unchanged (Put without the "
+        "ball, a move into a wall) approaches it from above, and exact greedy repeats it for "
+        "good; such runs count 1,000 actions per episode and dominate any mean they enter. "
+        "Cells: *trapped of finished*, then the test-phase actions of the others.\n"
+    )
+    shown = [m for m in plan.methods if m != "sarsa"]
+    lines.append("| opponents | " + " | ".join(NAMES[m] for m in shown) + " |")
+    lines.append("| --- |" + " --- |" * len(shown))
+    listed: list[str] = []
+    for opponent in plan.opponents:
+        cells = []
+        for m in shown:
+            items = groups.get((opponent, m), [])
+            if not items:
+                cells.append("-")
+                continue
+            trapped = [(j, s) for j, s in items if never_learned(s)]
+            rest = _metric([x for x in items if not never_learned(x[1])], "test_actions_mean")
+            text = f"{len(trapped)} of {len(items)}"
+            if trapped and rest is not None:
+                text += f"; others {_cell(rest, None)}"
+            cells.append(text)
+            listed += [
+                f"- {opponent} {NAMES[m]} threshold {j.threshold:g} seed {j.seed}: scored in "
+                f"{s.get('test_outcomes', {}).get('learner_left', 0):,} of "
+                f"{s['test_episodes']:,} test episodes"
+                for j, s in trapped
+            ]
+        lines.append(f"| {opponent} | " + " | ".join(cells) + " |")
+    lines += ["", *listed, ""] if listed else [""]
+    return lines
+
+
 def _group(runs: Results) -> dict[tuple[str, str], list[tuple[Job, dict[str, Any]]]]:
     groups: dict[tuple[str, str], list[tuple[Job, dict[str, Any]]]] = {}
     for job, summary in runs:
@@ -404,6 +457,7 @@ def write(
                 greedy_best[opponent] = (m, stats[0], stats[0] / best)
         add(f"| {opponent} | {best:.3f} | {floors[opponent]:.2f} | " + " | ".join(cells) + " |")
     add("")
+    lines += _never_learned_section(plan, groups)
     add("## Computation time\n")
     add("Minutes per 100,000 episodes on this machine, mean over the main runs (one core per run).")
     add(

@@ -46,12 +46,21 @@ class UTreeConfig:
     """Equal-width bins of the sample values for IGR and UIGR."""
     process_every: int = 1
     """Episodes between processing phases (thesis: 1)."""
+    tie_tolerance: float = 0.0
+    """Action values within this of a leaf's best count as tied for the greedy
+    choice (thesis: 0, exact ties only).  A small tolerance keeps the sampling
+    phase out of the *no-op trap* (docs/results/README.md): before any reward is
+    found, every value drifts to the no-reward fixed point ``step / (1 - gamma)``,
+    and an action that leaves the state unchanged approaches it from above, so
+    exact greedy repeats it for good."""
 
     def __post_init__(self) -> None:
         if self.criterion not in CRITERIA:
             raise ConfigError(f"unknown criterion {self.criterion!r}; valid: {', '.join(CRITERIA)}")
         if self.threshold is not None and not np.isfinite(self.threshold):
             raise ConfigError(f"threshold must be a finite number, got {self.threshold!r}")
+        if not (np.isfinite(self.tie_tolerance) and self.tie_tolerance >= 0):
+            raise ConfigError(f"tie_tolerance must be a number >= 0, got {self.tie_tolerance!r}")
         if not self.tau > 0:
             raise ConfigError(f"tau must be positive, got {self.tau!r}")
         for name in ("min_side", "capacity", "igr_bins", "process_every"):
@@ -140,8 +149,17 @@ class UTree:
     # begin/step/end choose actions themselves.  An ensemble chooses for all
     # its trees and drives each through locate/start/update/finish instead.
 
+    def _values(self, leaf: int) -> list[float]:
+        """The leaf's action values, those within ``tie_tolerance`` of the best raised to it."""
+        q: list[float] = self.tree.q[leaf].tolist()
+        tolerance = self.config.tie_tolerance
+        if tolerance:
+            best = max(q)
+            q = [best if v >= best - tolerance else v for v in q]
+        return q
+
     def _choose(self, leaf: int) -> int:
-        return epsilon_greedy(self.tree.q[leaf].tolist(), self.epsilon, self.rng)
+        return epsilon_greedy(self._values(leaf), self.epsilon, self.rng)
 
     def locate(self, obs: Observation) -> int:
         """The leaf of ``obs``."""
@@ -153,7 +171,7 @@ class UTree:
         ``epsilon`` defaults to the learner's current exploration rate.
         """
         eps = self.epsilon if epsilon is None else epsilon
-        q = self.tree.q[leaf].tolist()
+        q = self._values(leaf)
         best = max(q)
         ties = [a for a, v in enumerate(q) if v == best]
         probs = [eps / self.n_actions] * self.n_actions

@@ -127,6 +127,14 @@ def test_existing_run_is_not_overwritten(run_dir: Path) -> None:
         (["tree", "show", "/nonexistent"], "no such checkpoint"),
         (["run", "--episodes", "0"], "expected a positive integer"),
         (["run", "--alpha", "2"], r"expected a number in [0, 1]"),
+        (
+            ["run", "--learner", "utree", "--tie-tolerance", "-1"],
+            "--tie-tolerance: expected a number >= 0, got -1.0",
+        ),
+        (
+            ["run", "--learner", "utree", "--tie-tolerance", "inf"],
+            "tie_tolerance must be a number >= 0, got inf",
+        ),
         (["run", "--task", "taxi", "--opponents", "offender"], "only for --task football"),
         (
             ["optimum", "--opponents", "intelligent"],

@@ -174,6 +174,20 @@ def test_target_2_compares_new_and_old_criteria_or_says_the_old_never_finished(
     assert "KS and IGR finished no midfielder run" in text and "**met**" in text
 
 
+def test_runs_that_never_learned_are_counted_and_listed(tmp_path: Path) -> None:
+    plan = Chapter4Plan(out=tmp_path, opponents=("midfielder",), methods=("sarsa", "ks"))
+    items = []
+    for seed, (scored, actions) in enumerate([(900, 20.0), (800, 30.0), (0, 1000.0)]):
+        job, summary = _fake("ks", actions)
+        summary.update(test_episodes=1000, test_outcomes={"learner_left": scored})
+        items.append((replace(job, seed=seed), summary))
+    text = "\n".join(report4._never_learned_section(plan, {("midfielder", "ks"): items}))
+    assert "| midfielder | 1 of 3; others 25.00 ± " in text
+    assert "- midfielder KS threshold 0.01 seed 2: scored in 0 of 1,000 test episodes" in text
+    assert report4.never_learned({"test_episodes": 100, "test_outcomes": {"learner_left": 9}})
+    assert not report4.never_learned({"test_episodes": 100, "test_outcomes": {"learner_left": 10}})
+
+
 def test_chapter5_sweeps_for_reward_not_for_short_episodes() -> None:
     # Against the intelligent opponent a learner that never learns has the shortest
     # episodes (the opponent scores fast); the reward tells the learners apart.

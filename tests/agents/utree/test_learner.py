@@ -139,8 +139,34 @@ def test_children_start_from_the_parent_values_and_share_its_samples() -> None:
         ({"tau": 0.0}, "tau must be positive"),
         ({"min_side": 200}, "leaves no split"),
         ({"process_every": 0}, "positive integer"),
+        ({"tie_tolerance": -0.1}, "tie_tolerance must be a number >= 0"),
+        ({"tie_tolerance": float("nan")}, "tie_tolerance must be a number >= 0"),
     ],
 )
 def test_bad_config(kwargs, message: str) -> None:
     with pytest.raises(ConfigError, match=message):
         UTreeConfig(**kwargs)
+
+
+def trapped_leaf(tolerance: float) -> UTree:
+    """A one-leaf tree whose values sit at the no-reward fixed point -0.01 / (1 - 0.95):
+    the no-op (action 5) just above it, as SARSA leaves a self-loop, the rest just below."""
+    learner = UTree(3, 6, UTreeConfig(tie_tolerance=tolerance), np.random.default_rng(0))
+    learner.tree.q[0] = [-0.2001, -0.2003, -0.2002, -0.2001, -0.2004, -0.19999]
+    learner.epsilon = 0.0
+    return learner
+
+
+def test_exact_greedy_repeats_the_no_op_at_the_fixed_point() -> None:
+    learner = trapped_leaf(0.0)
+    assert {learner._choose(0) for _ in range(200)} == {5}
+    assert learner.policy(0) == [0.0] * 5 + [1.0]
+
+
+def test_a_tie_tolerance_shares_the_greedy_choice_among_near_ties() -> None:
+    learner = trapped_leaf(0.005)
+    assert {learner._choose(0) for _ in range(200)} == set(range(6))
+    assert learner.policy(0) == pytest.approx([1 / 6] * 6)
+    learner.tree.q[0, 2] = 0.5  # a real difference is not a tie
+    assert {learner._choose(0) for _ in range(50)} == {2}
+    assert learner.greedy((1, 1, 1), np.random.default_rng(0)) == 2
