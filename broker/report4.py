@@ -77,7 +77,8 @@ def _never_learned_section(
     lines = ["## Runs that never learned to score\n"]
     lines.append(
         f"A finished run whose learner scored in under {NEVER_LEARNED:.0%} of its test-phase "
-        "episodes. The usual cause is the *no-op trap* (docs/results/README.md): before any "
+        "episodes. The cause traced in such a run (static KS, seed 2) is the *no-op trap* "
+        "(docs/results/README.md): before any "
         "goal is found every action value drifts to the no-reward fixed point "
         "-0.01 / (1 - 0.95) = -0.2, an action that leaves the state unchanged (Put without the "
         "ball, a move into a wall) approaches it from above, and exact greedy repeats it for "
