@@ -14,6 +14,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 
+def legend_or_note(ax: Any) -> None:
+    """A legend on ``ax``, or a "no finished run" note when nothing was plotted."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
+    else:
+        ax.text(0.5, 0.5, "no finished run", ha="center", transform=ax.transAxes)
+
+
 def moving_average(values: Sequence[float], window: int) -> NDArray[np.float64]:
     """Trailing mean over ``window`` values (shorter at the start).
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from broker import thesis
 from broker.experiment import versions
+from broker.plots import legend_or_note
 from broker.stats import mean_ci
 from env.football import optimum, rules
 from env.football.game import FootballConfig, FootballGame
@@ -96,8 +97,11 @@ def _never_learned_section(
             if not items:
                 cells.append("-")
                 continue
-            trapped = [(j, s) for j, s in items if never_learned(s)]
-            rest = _metric([x for x in items if not never_learned(x[1])], "test_actions_mean")
+            trapped: list[tuple[Job, dict[str, Any]]] = []
+            learned: list[tuple[Job, dict[str, Any]]] = []
+            for item in items:
+                (trapped if never_learned(item[1]) else learned).append(item)
+            rest = _metric(learned, "test_actions_mean")
             text = f"{len(trapped)} of {len(items)}"
             if trapped and rest is not None:
                 text += f"; others {_cell(rest, None)}"
@@ -263,10 +267,7 @@ def _figures(
             ax.set_ylabel("actions per episode" if column == "actions" else "leaves")
             if log:
                 ax.set_yscale("log")
-            if ax.get_legend_handles_labels()[0]:
-                ax.legend(fontsize=7)
-            else:
-                ax.text(0.5, 0.5, "no finished run", ha="center", transform=ax.transAxes)
+            legend_or_note(ax)
         fig.tight_layout()
         name = f"{figure}.png"
         fig.savefig(folder / name, dpi=100)

@@ -16,6 +16,7 @@ import numpy as np
 
 from broker import thesis
 from broker.experiment import versions
+from broker.plots import legend_or_note
 from broker.stats import mean_ci
 
 if TYPE_CHECKING:
@@ -186,10 +187,7 @@ def _figures(
             ax.set_ylabel(ylabel)
             if key == "actions":
                 ax.set_yscale("log")
-            if ax.get_legend_handles_labels()[0]:
-                ax.legend(fontsize=7)
-            else:
-                ax.text(0.5, 0.5, "no finished run", ha="center", transform=ax.transAxes)
+            legend_or_note(ax)
         fig.tight_layout()
         fig.savefig(folder / f"{name}.png", dpi=100)
         plt.close(fig)
