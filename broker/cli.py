@@ -127,8 +127,16 @@ UTREE_ONLY = (
     "capacity",
     "process_every",
     "tie_tolerance",
+    "value_resolution",
 )
-TREE_SETTINGS = ("tau", "min_side", "capacity", "process_every", "tie_tolerance")
+TREE_SETTINGS = (
+    "tau",
+    "min_side",
+    "capacity",
+    "process_every",
+    "tie_tolerance",
+    "value_resolution",
+)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -269,6 +277,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="action values within this of a leaf's best count as tied in the greedy choice "
         f"(0: exact ties, as the thesis); e.g. 0.005 escapes the no-op trap; "
         f"default {tree.tie_tolerance}",
+    )
+    run.add_argument(
+        "--value-resolution",
+        type=_nonnegative_float,
+        default=None,
+        help="KS, UKS, IGR, UIGR: sample values closer than this count as equal "
+        f"(0: every difference, as the thesis); e.g. 0.01 stops splits on rounding noise; "
+        f"default {tree.value_resolution}",
     )
     run.add_argument(
         "--members",

@@ -63,6 +63,12 @@ class CriterionParams:
     bins: int = 10
     """IGR: sample values are binned into this many equal-width bins spanning
     the leaf's smallest to largest value (one bin when they are all equal)."""
+    resolution: float = 0.0
+    """KS and IGR: the smallest difference of sample values that counts (0: every
+    difference, as the thesis).  KS ranks the values rounded to multiples of it;
+    IGR's bins are never narrower than it.  Both statistics are otherwise blind to
+    the size of a difference, so values that differ by rounding noise (1e-6) look
+    as distinct as values a goal apart (docs/results/README.md, *Splits on noise*)."""
 
 
 class Candidates(NamedTuple):
@@ -417,10 +423,13 @@ def ks(
     (the largest distance between the two empirical distribution functions,
     as ``scipy.stats.ks_2samp``): its asymptotic distribution is Kolmogorov's,
     so thresholds read as significance levels (1.36: 5%, 1.63: 1%, 1.95: 0.1%).
-    Actions are ignored.
+    Actions are ignored.  With ``params.resolution`` the values are first
+    rounded to multiples of it.
     """
     leaves = _leaves(len(x), segments, fallback)
     g = _group(x, leaves.seg, leaves.size, params.min_side)
+    if params.resolution > 0:
+        values = np.round(values / params.resolution)
     ranks, u = _dense_ranks(values, leaves.seg)
     seg = np.zeros(g.m, dtype=np.int64) if leaves.seg is None else leaves.seg
     per_seg = np.bincount(seg * u + ranks, minlength=leaves.n_seg * u).astype(np.int32)
@@ -443,13 +452,20 @@ def _entropy_bits(counts: FloatArray, total: FloatArray) -> FloatArray:
     return result
 
 
-def value_bins(values: FloatArray, bins: int, segments: IntArray | None = None) -> IntArray:
+def value_bins(
+    values: FloatArray, bins: int, segments: IntArray | None = None, resolution: float = 0.0
+) -> IntArray:
     """Equal-width bin of each value over its segment's ``[min, max]`` (IGR's discretisation).
+
+    A bin is at least ``resolution`` wide: values that all lie within less than
+    it of their segment's smallest share bin 0.
 
     Examples
     --------
     >>> value_bins(np.array([0.0, 0.05, 0.5, 1.0]), 10).tolist()
     [0, 0, 5, 9]
+    >>> value_bins(np.array([0.0, 0.05, 0.5, 1.0]), 10, resolution=0.4).tolist()
+    [0, 0, 1, 2]
     """
     if segments is None:
         low, high = np.array([values.min()]), np.array([values.max()])
@@ -461,7 +477,7 @@ def value_bins(values: FloatArray, bins: int, segments: IntArray | None = None) 
         high = np.full(n, -np.inf)
         np.minimum.at(low, seg, values)
         np.maximum.at(high, seg, values)
-    span = (high - low)[seg]
+    span = np.maximum((high - low)[seg], bins * resolution)
     with np.errstate(invalid="ignore", divide="ignore"):
         scaled = np.where(span > 0, (values - low[seg]) / np.where(span > 0, span, 1.0) * bins, 0.0)
     return np.minimum(scaled.astype(np.int64), bins - 1)
@@ -483,7 +499,7 @@ def igr(
     leaves = _leaves(len(x), segments, fallback)
     g = _group(x, leaves.seg, leaves.size, params.min_side)
     seg = np.zeros(g.m, dtype=np.int64) if leaves.seg is None else leaves.seg
-    bins = value_bins(values, params.bins, leaves.seg)
+    bins = value_bins(values, params.bins, leaves.seg, params.resolution)
     total = _per_segment(seg, leaves.n_seg, bins, params.bins)
     left = _prefix(g, _per_group(g, bins, params.bins)).astype(np.float64)
     right = total[g.segment] - left

@@ -53,6 +53,9 @@ class UTreeConfig:
     found, every value drifts to the no-reward fixed point ``step / (1 - gamma)``,
     and an action that leaves the state unchanged approaches it from above, so
     exact greedy repeats it for good."""
+    value_resolution: float = 0.0
+    """KS, UKS, IGR, UIGR: sample values closer than this count as equal
+    (thesis: 0).  See ``CriterionParams.resolution``."""
 
     def __post_init__(self) -> None:
         if self.criterion not in CRITERIA:
@@ -61,6 +64,10 @@ class UTreeConfig:
             raise ConfigError(f"threshold must be a finite number, got {self.threshold!r}")
         if not (np.isfinite(self.tie_tolerance) and self.tie_tolerance >= 0):
             raise ConfigError(f"tie_tolerance must be a number >= 0, got {self.tie_tolerance!r}")
+        if not (np.isfinite(self.value_resolution) and self.value_resolution >= 0):
+            raise ConfigError(
+                f"value_resolution must be a number >= 0, got {self.value_resolution!r}"
+            )
         if not self.tau > 0:
             raise ConfigError(f"tau must be positive, got {self.tau!r}")
         for name in ("min_side", "capacity", "igr_bins", "process_every"):
@@ -125,7 +132,11 @@ class UTree:
         self.rng = rng
         self.threshold = config.resolved_threshold
         self.params = CriterionParams(
-            n_actions=n_actions, tau=config.tau, min_side=config.min_side, bins=config.igr_bins
+            n_actions=n_actions,
+            tau=config.tau,
+            min_side=config.min_side,
+            bins=config.igr_bins,
+            resolution=config.value_resolution,
         )
         self.tree = Tree(n_features, n_actions)
         self.store = SampleStore(n_features, n_actions, config.capacity, spec.unbiased)

@@ -135,6 +135,14 @@ def test_existing_run_is_not_overwritten(run_dir: Path) -> None:
             ["run", "--learner", "utree", "--tie-tolerance", "inf"],
             "tie_tolerance must be a number >= 0, got inf",
         ),
+        (
+            ["run", "--learner", "utree", "--value-resolution", "-0.5"],
+            "--value-resolution: expected a number >= 0, got -0.5",
+        ),
+        (
+            ["run", "--learner", "sarsa", "--value-resolution", "0.01"],
+            "--value-resolution: not for --learner sarsa",
+        ),
         (["run", "--task", "taxi", "--opponents", "offender"], "only for --task football"),
         (
             ["optimum", "--opponents", "intelligent"],

@@ -343,3 +343,22 @@ def test_inputs_are_not_mutated(name: str) -> None:
     )
     for before, after in zip(copies, (x, a, v, fb), strict=True):
         np.testing.assert_array_equal(before, after)
+
+
+@pytest.mark.parametrize("name", ["ks", "igr"])
+def test_a_value_resolution_ignores_noise_but_keeps_real_differences(name: str) -> None:
+    """KS and IGR are blind to the size of a difference: a feature that shifts the
+    values by 1e-6 scores as high as one that shifts them by 1.  With a resolution
+    of 0.01 the noise-sized shift scores nothing and the real one keeps its score."""
+    x, actions, _ = deciding_leaf(per_action=False)
+    step = np.where(x[:, 1] <= 3, 1.0, 0.0)
+    noise = -0.2 + 1e-6 * step  # the no-reward fixed point, split by rounding noise
+    spec = CRITERIA[name]
+
+    def best(v: np.ndarray, resolution: float) -> float:
+        params = CriterionParams(n_actions=2, resolution=resolution)
+        return float(spec.score(x, actions, v, params, np.zeros(2)).score.max())
+
+    assert best(noise, 0.0) == pytest.approx(best(step, 0.0))
+    assert best(noise, 0.01) == 0.0
+    assert best(step, 0.01) == pytest.approx(best(step, 0.0))

@@ -141,6 +141,7 @@ def test_children_start_from_the_parent_values_and_share_its_samples() -> None:
         ({"process_every": 0}, "positive integer"),
         ({"tie_tolerance": -0.1}, "tie_tolerance must be a number >= 0"),
         ({"tie_tolerance": float("nan")}, "tie_tolerance must be a number >= 0"),
+        ({"value_resolution": -0.01}, "value_resolution must be a number >= 0"),
     ],
 )
 def test_bad_config(kwargs, message: str) -> None:
