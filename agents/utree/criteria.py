@@ -29,7 +29,9 @@ for SANDS, SMGR, VAR and IGR, against the thesis's O(m^2) (eq. 4.7, 4.16).  KS
 needs both sides' value distributions at every candidate: a cumulative
 histogram over the u distinct sample values per group, O(m log m + g u) for g
 distinct feature values, which is O(m log m) for the small integer features
-of the football task and O(m^2) for continuous features.
+of the football task and O(m^2) for continuous features.  Up to
+``KS_DENSE_CELLS`` it is one matrix; beyond, one row streamed over the groups
+(O(u) memory, a few numpy calls per group).
 
 Registered names: ``ks``, ``igr`` (biased sample store), ``uks``, ``uigr``
 (the same statistics on the unbiased per-action store), ``sands``, ``smgr``,
@@ -434,14 +436,71 @@ def ks(
     seg = np.zeros(g.m, dtype=np.int64) if leaves.seg is None else leaves.seg
     per_seg = np.bincount(seg * u + ranks, minlength=leaves.n_seg * u).astype(np.int32)
     total_cdf = np.cumsum(per_seg.reshape(leaves.n_seg, u), axis=1, dtype=np.int32)  # T(v)
-    left_cdf = np.cumsum(_prefix(g, _per_group(g, ranks, u)), axis=1, dtype=np.int32)  # C_k(v)
-    k = g.n_left.astype(np.int32)[:, None]
-    m = leaves.size[g.segment].astype(np.int32)[:, None]
-    # |m C - k T| <= m^2 fits int32 for leaves under 46,000 samples; divide once per row.
-    walk = np.abs(m * left_cdf - k * total_cdf[g.segment]).max(axis=1, initial=0)
-    kf, mf = k[:, 0].astype(np.float64), m[:, 0].astype(np.float64)
-    stat = walk / (kf * (mf - kf))
+    if len(g.bound) * u > KS_DENSE_CELLS:
+        walk = _ks_walk_streaming(g, ranks, u, total_cdf, seg, leaves.size)
+    else:
+        left_cdf = np.cumsum(_prefix(g, _per_group(g, ranks, u)), axis=1, dtype=np.int32)  # C_k
+        k32 = g.n_left.astype(np.int32)[:, None]
+        m32 = leaves.size[g.segment].astype(np.int32)[:, None]
+        # |m C - k T| <= m^2 fits int32 for leaves under 46,000 samples.
+        walk = np.abs(m32 * left_cdf - k32 * total_cdf[g.segment]).max(axis=1, initial=0)
+    kf, mf = g.n_left.astype(np.float64), leaves.size[g.segment].astype(np.float64)
+    stat = walk / (kf * (mf - kf))  # divide once per candidate
     return _candidates(g, np.sqrt(kf * (mf - kf) / mf) * stat)
+
+
+KS_DENSE_CELLS = 1 << 22
+"""KS lays out ``candidates x distinct values`` as one matrix up to this many
+cells (about 16 MB per int32 temporary), and streams over the groups beyond."""
+
+
+def _ks_walk_streaming(
+    g: _Groups,
+    ranks: IntArray,
+    u: int,
+    total_cdf: NDArray[np.int32],
+    seg: IntArray,
+    seg_size: IntArray,
+) -> NDArray[np.int64]:
+    """``max_v |m C_k(v) - k T(v)|`` at every boundary, one group at a time.
+
+    Keeps one length-``u`` row ``f = m C - k T`` per (feature, segment) block and
+    updates it as each group of equal feature values moves to the left side:
+    ``f[r:] += m`` per sample of rank ``r``, ``f -= T`` per sample.  O(u) memory
+    and O(g u) work for g groups, against the dense matrix's O(c u) memory; the
+    same exact integers, so the same scores.
+    """
+    walk = np.zeros(len(g.bound), dtype=np.int64)
+    candidate = np.full(g.n_groups, -1, dtype=np.int64)
+    candidate[g.bound] = np.arange(len(g.bound))
+    f = np.zeros(u, dtype=np.int64)
+    total = np.zeros(u, dtype=np.int64)
+    for j in range(g.d):
+        key = g.key[j]
+        order = np.argsort(key, kind="stable")
+        lo, hi = int(key[order[0]]), int(key[order[-1]]) + 1
+        counts = np.bincount(key - lo, minlength=hi - lo)
+        starts = np.concatenate([[0], np.cumsum(counts)])
+        sorted_ranks = ranks[order]
+        seg_of_group = seg[order[starts[:-1]]]  # of this feature's groups
+        size = 0
+        for q in range(lo, hi):
+            i = q - lo
+            if g.start[q] == q:  # a new (feature, segment) block: nothing on the left yet
+                f[:] = 0
+                total[:] = total_cdf[seg_of_group[i]]
+                size = int(seg_size[seg_of_group[i]])
+            a, b = int(starts[i]), int(starts[i + 1])
+            if b - a == 1:
+                f[int(sorted_ranks[a]) :] += size
+                f -= total
+            else:
+                hist = np.bincount(sorted_ranks[a:b], minlength=u)
+                f += size * np.cumsum(hist) - (b - a) * total
+            c = candidate[q]
+            if c >= 0:
+                walk[c] = max(int(f.max()), -int(f.min()))
+    return walk
 
 
 def _entropy_bits(counts: FloatArray, total: FloatArray) -> FloatArray:

@@ -128,12 +128,30 @@ def igr_slow(actions, values, left, params, fallback):
     return gain / split
 
 
-SLOW = {"sands": sands_slow, "smgr": smgr_slow, "var": var_slow, "ks": ks_slow, "igr": igr_slow}
+def ks_streaming(*args, **kwargs):
+    """KS forced onto its streaming path (large continuous leaves take it)."""
+    dense = criteria.KS_DENSE_CELLS
+    criteria.KS_DENSE_CELLS = -1
+    try:
+        return criteria.ks(*args, **kwargs)
+    finally:
+        criteria.KS_DENSE_CELLS = dense
+
+
+SLOW = {
+    "sands": sands_slow,
+    "smgr": smgr_slow,
+    "var": var_slow,
+    "ks": ks_slow,
+    "ks-streaming": ks_slow,
+    "igr": igr_slow,
+}
 FAST = {
     "sands": criteria.sands,
     "smgr": criteria.smgr,
     "var": criteria.var,
     "ks": criteria.ks,
+    "ks-streaming": ks_streaming,
     "igr": criteria.igr,
 }
 
@@ -362,3 +380,26 @@ def test_a_value_resolution_ignores_noise_but_keeps_real_differences(name: str) 
     assert best(noise, 0.0) == pytest.approx(best(step, 0.0))
     assert best(noise, 0.01) == 0.0
     assert best(step, 0.01) == pytest.approx(best(step, 0.0))
+
+
+def test_ks_streaming_equals_dense_on_a_large_continuous_leaf() -> None:
+    """The path large leaves take (checked to be taken) gives the dense matrix's
+    scores exactly, on several leaves at once with one feature continuous."""
+    rng = np.random.default_rng(7)
+    m = 4000
+    x = np.column_stack([rng.normal(size=m), rng.integers(0, 5, m)])
+    actions, values = rng.integers(0, 6, m), rng.normal(size=m)
+    params = CriterionParams(n_actions=6)
+    segments = rng.integers(0, 3, m)
+    fallback = np.zeros((3, 6))
+    streamed = criteria.ks(x, actions, values, params, fallback, segments=segments)
+    u = max(np.unique(values[segments == s]).size for s in range(3))
+    assert len(streamed.score) * u > criteria.KS_DENSE_CELLS
+    dense_cells = criteria.KS_DENSE_CELLS
+    criteria.KS_DENSE_CELLS = 1 << 62
+    try:
+        dense = criteria.ks(x, actions, values, params, fallback, segments=segments)
+    finally:
+        criteria.KS_DENSE_CELLS = dense_cells
+    for a, b in zip(dense, streamed, strict=True):
+        np.testing.assert_array_equal(a, b)
