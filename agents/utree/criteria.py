@@ -471,6 +471,8 @@ def _ks_walk_streaming(
     same exact integers, so the same scores.
     """
     walk = np.zeros(len(g.bound), dtype=np.int64)
+    if len(g.bound) == 0:
+        return walk
     candidate = np.full(g.n_groups, -1, dtype=np.int64)
     candidate[g.bound] = np.arange(len(g.bound))
     f = np.zeros(u, dtype=np.int64)

@@ -54,9 +54,8 @@ def main() -> None:
                 same = load_run(run).config == config
             except (OSError, ValueError):
                 same = False
-            if same:
-                s = json.loads((run / "summary.json").read_text())
-            else:
+            s = json.loads((run / "summary.json").read_text()) if same else {}
+            if not s or s.get("interrupted"):
                 s = train(config, run, progress=False, force=True, give_up=MAIN_GIVE_UP)
             finished = not s.get("stopped_early")
             with open(run / "episodes.csv", newline="") as handle:
