@@ -119,16 +119,6 @@ _nonnegative_float = _number(float, 0.0, float("inf"), "a number >= 0")
 
 
 FOOTBALL_ONLY = ("opponents", "reward_preset", "max_cycles", "intelligent_error")
-UTREE_ONLY = (
-    "criterion",
-    "threshold",
-    "tau",
-    "min_side",
-    "capacity",
-    "process_every",
-    "tie_tolerance",
-    "value_resolution",
-)
 TREE_SETTINGS = (
     "tau",
     "min_side",
@@ -137,6 +127,8 @@ TREE_SETTINGS = (
     "tie_tolerance",
     "value_resolution",
 )
+"""U-Tree settings an ensemble's members share."""
+UTREE_ONLY = ("criterion", "threshold", *TREE_SETTINGS)
 
 
 class _Parser(argparse.ArgumentParser):

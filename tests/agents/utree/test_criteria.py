@@ -128,14 +128,22 @@ def igr_slow(actions, values, left, params, fallback):
     return gain / split
 
 
-def ks_streaming(*args, **kwargs):
-    """KS forced onto its streaming path (large continuous leaves take it)."""
-    dense = criteria.KS_DENSE_CELLS
-    criteria.KS_DENSE_CELLS = -1
-    try:
-        return criteria.ks(*args, **kwargs)
-    finally:
-        criteria.KS_DENSE_CELLS = dense
+def ks_with_dense_cells(cells: int):
+    """KS with ``KS_DENSE_CELLS`` set to ``cells`` for the call (-1: always stream)."""
+
+    def score(*args, **kwargs):
+        saved = criteria.KS_DENSE_CELLS
+        criteria.KS_DENSE_CELLS = cells
+        try:
+            return criteria.ks(*args, **kwargs)
+        finally:
+            criteria.KS_DENSE_CELLS = saved
+
+    return score
+
+
+ks_streaming = ks_with_dense_cells(-1)
+"""KS forced onto its streaming path (large continuous leaves take it)."""
 
 
 SLOW = {
@@ -395,11 +403,6 @@ def test_ks_streaming_equals_dense_on_a_large_continuous_leaf() -> None:
     streamed = criteria.ks(x, actions, values, params, fallback, segments=segments)
     u = max(np.unique(values[segments == s]).size for s in range(3))
     assert len(streamed.score) * u > criteria.KS_DENSE_CELLS
-    dense_cells = criteria.KS_DENSE_CELLS
-    criteria.KS_DENSE_CELLS = 1 << 62
-    try:
-        dense = criteria.ks(x, actions, values, params, fallback, segments=segments)
-    finally:
-        criteria.KS_DENSE_CELLS = dense_cells
+    dense = ks_with_dense_cells(1 << 62)(x, actions, values, params, fallback, segments=segments)
     for a, b in zip(dense, streamed, strict=True):
         np.testing.assert_array_equal(a, b)
