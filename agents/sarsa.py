@@ -7,7 +7,8 @@ visited observation, updated on-policy,
 
 with ``r`` alone as the target on termination; on truncation the target still
 bootstraps from the next state (the episode was cut, not ended).  Epsilon is
-multiplied by ``epsilon_decay`` after every episode.
+multiplied by ``epsilon_decay`` after every episode (or, with
+``epsilon_decay_per="step"``, after every step).
 """
 
 from __future__ import annotations
@@ -23,6 +24,9 @@ from agents.loop import Observation
 from agents.policy import epsilon_greedy, greedy
 from agents.table import StateTable
 
+DECAY_UNITS = ("episode", "step")
+"""What epsilon's decay counts (``SarsaConfig.epsilon_decay_per``)."""
+
 
 @dataclass(frozen=True)
 class SarsaConfig:
@@ -35,9 +39,20 @@ class SarsaConfig:
     epsilon: float = 0.2
     """Initial exploration rate."""
     epsilon_decay: float = 0.99999
-    """Factor applied to epsilon after each episode."""
+    """Factor applied to epsilon after each episode (or step, see ``epsilon_decay_per``)."""
+    epsilon_decay_per: str = "episode"
+    """When epsilon decays, one of ``DECAY_UNITS``: after every ``"episode"`` (the
+    thesis's text: "decayed by 0.99999 after each episode") or after every
+    ``"step"`` (every action taken; a reading under which the thesis's
+    test-phase figures could lie below the exploration floor of the per-episode
+    rule, docs/results/README.md)."""
 
     def __post_init__(self) -> None:
+        if self.epsilon_decay_per not in DECAY_UNITS:
+            raise ConfigError(
+                f"unknown epsilon_decay_per {self.epsilon_decay_per!r}; "
+                f"valid: {', '.join(DECAY_UNITS)}"
+            )
         for name, low, high in (
             ("alpha", 0.0, 1.0),
             ("gamma", 0.0, 1.0),
@@ -75,6 +90,7 @@ class Sarsa:
         self.episodes = 0
         self._row = 0
         self._action = 0
+        self._step_decay = config.epsilon_decay if config.epsilon_decay_per == "step" else 1.0
 
     @property
     def size(self) -> int:
@@ -99,10 +115,12 @@ class Sarsa:
         old = q[self._row, self._action]
         q[self._row, self._action] = old + cfg.alpha * (reward + cfg.gamma * q[row, action] - old)
         self._row, self._action = row, action
+        self.epsilon *= self._step_decay
         return action
 
     def end(self, reward: float, obs: Observation, terminated: bool) -> None:
-        """Update from the final transition; decay epsilon."""
+        """Update from the final transition; decay epsilon (once: per episode, or for
+        the episode's last step)."""
         target = reward
         if not terminated:
             row = self.table.row(obs)

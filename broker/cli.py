@@ -16,9 +16,9 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from agents.checkpoint import CheckpointError
-from agents.sarsa import SarsaConfig
-from agents.utree.criteria import CRITERIA
-from agents.utree.learner import UTreeConfig
+from agents.sarsa import DECAY_UNITS, SarsaConfig
+from agents.utree.criteria import CRITERIA, IGR_VALUES
+from agents.utree.learner import EXAMINE, UTreeConfig
 
 DESCRIPTION = """\
 swarmtree: hierarchical reinforcement learning under resource constraints.
@@ -126,6 +126,9 @@ TREE_SETTINGS = (
     "process_every",
     "tie_tolerance",
     "value_resolution",
+    "examine",
+    "igr_values",
+    "igr_bins",
 )
 """U-Tree settings an ensemble's members share."""
 UTREE_ONLY = ("criterion", "threshold", *TREE_SETTINGS)
@@ -222,7 +225,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--epsilon-decay",
         type=_fraction,
         default=defaults.epsilon_decay,
-        help=f"epsilon factor after each episode; default {defaults.epsilon_decay}",
+        help=f"epsilon factor after each episode (or step); default {defaults.epsilon_decay}",
+    )
+    run.add_argument(
+        "--epsilon-decay-per",
+        choices=DECAY_UNITS,
+        default=defaults.epsilon_decay_per,
+        help="apply --epsilon-decay after every episode (the thesis's text) or every step; "
+        f"default {defaults.epsilon_decay_per}",
     )
     tree = UTreeConfig()
     run.add_argument(
@@ -277,6 +287,27 @@ def build_parser() -> argparse.ArgumentParser:
         help="KS, UKS, IGR, UIGR: sample values closer than this count as equal "
         f"(0: every difference, as the thesis); e.g. 0.01 stops splits on rounding noise; "
         f"default {tree.value_resolution}",
+    )
+    run.add_argument(
+        "--examine",
+        choices=EXAMINE,
+        default=None,
+        help="U-Tree processing phase: all leaves (the thesis; leaves whose samples and "
+        "sample values did not change are skipped, which gives the same result) or only "
+        f"those that gained samples (cheaper, inexact); default {tree.examine}",
+    )
+    run.add_argument(
+        "--igr-values",
+        choices=IGR_VALUES,
+        default=None,
+        help="IGR, UIGR: sample values in equal-width bins (--igr-bins) or one class per "
+        f"distinct value (eq. 4.4 as written); default {tree.igr_values}",
+    )
+    run.add_argument(
+        "--igr-bins",
+        type=_positive_int,
+        default=None,
+        help=f"IGR, UIGR: equal-width bins of the sample values; default {tree.igr_bins}",
     )
     run.add_argument(
         "--members",
@@ -397,6 +428,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="JSON",
         help="take thresholds from an earlier thresholds.json and skip the sweep",
+    )
+    ch4.add_argument(
+        "--epsilon-decay-per",
+        choices=DECAY_UNITS,
+        default="episode",
+        help="decay epsilon after every episode (the thesis's text) or every step "
+        "(a reading tested against Table 4.3); default episode",
     )
     ch4.add_argument(
         "--keep-checkpoints", action="store_true", help="keep learner.ckpt in every main run folder"
@@ -576,6 +614,7 @@ def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 gamma=args.gamma,
                 epsilon=args.epsilon,
                 epsilon_decay=args.epsilon_decay,
+                epsilon_decay_per=args.epsilon_decay_per,
             ),
             utree=UTreeConfig(**tree),
             members=members,
@@ -630,6 +669,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         sweep_episodes=args.sweep_episodes,
         keep_checkpoints=args.keep_checkpoints,
         report_only=args.report_only,
+        epsilon_decay_per=args.epsilon_decay_per,
     )
     if args.thresholds_from is not None:
         plan = reproduce.with_presets(plan, args.thresholds_from)

@@ -65,7 +65,7 @@ class RunConfig:
     max_cycles: int = 1000
     """Football steps before truncation."""
     intelligent_error: float = 0.4
-    """Football: the intelligent opponent's probability of a random action."""
+    """Football: the intelligent opponent's probability of a wrong action."""
     learner: str = "sarsa"
     """Key of ``LEARNERS``."""
     sarsa: SarsaConfig = field(default_factory=SarsaConfig)

@@ -96,6 +96,8 @@ class Chapter4Plan:
     """Rewards of every run (chapter 5: ``ch5``)."""
     epsilon: float = 0.2
     """Initial exploration rate (chapter 5: 0.1)."""
+    epsilon_decay_per: str = "episode"
+    """Epsilon decays after every ``episode`` (thesis) or every ``step``."""
     sweep_metric: str = "actions"
     """What the sweep minimises: test-phase ``actions`` per episode (chapter 4,
     where every episode ends with the learner's score or the step limit) or
@@ -156,9 +158,10 @@ def run_config(
     greedy_episodes: int,
     reward_preset: str = "ch4",
     epsilon: float = 0.2,
+    epsilon_decay_per: str = "episode",
 ) -> RunConfig:
     """The run configuration of a method in the thesis's protocol (ch. 4 by default)."""
-    sarsa = SarsaConfig(epsilon=epsilon)
+    sarsa = SarsaConfig(epsilon=epsilon, epsilon_decay_per=epsilon_decay_per)
     if method == "sarsa":
         return RunConfig(
             opponents=opponent,
@@ -408,6 +411,7 @@ def sweep_jobs(plan: Chapter4Plan) -> list[Job]:
                     plan.greedy_episodes,
                     plan.reward_preset,
                     plan.epsilon,
+                    plan.epsilon_decay_per,
                 )
                 jobs.append(
                     Job(
@@ -561,6 +565,7 @@ def main_jobs(plan: Chapter4Plan, thresholds: dict[str, dict[str, list[float]]])
                         plan.greedy_episodes,
                         plan.reward_preset,
                         plan.epsilon,
+                        plan.epsilon_decay_per,
                     )
                     jobs.append(
                         Job(

@@ -27,7 +27,8 @@ wraps them.  Where the thesis is ambiguous, these are the decisions:
 * Scripted players: static never moves; offender picks Left or Right
   uniformly; midfielder Left, Right, Up or Down uniformly; none of these
   picks or puts.  Intelligent: with probability ``intelligent_error`` a
-  uniformly random one of the six actions, otherwise its greedy action: Pick
+  *wrong* action (thesis 5.4), drawn uniformly from the five actions other
+  than its intended one; otherwise its intended (greedy) action: Pick
   when the free ball is on its cell, a step toward its target goal (the left
   goal, as in the thesis) while it holds the ball, else a step toward the
   ball (toward its holder when the learner holds it).  A step moves along the
@@ -69,7 +70,9 @@ default 1000.  ``intelligent_error``: default 0.4.  ``render_mode``:
 ``"human"`` (prints text), ``"ansi"`` (returns text), ``"rgb_array"``.
 
 ## Version History
-* v0: initial version.
+* v0: initial version.  The intelligent player's error was first drawn from all
+  six actions, the intended one included (so it erred 5/6 of ``intelligent_error``);
+  since swarmtree 0.2 it always picks one of the other five, as the thesis says.
 
 Examples
 --------

@@ -7,9 +7,14 @@ visits, history) as it is:
 * ``depth``: the inverse of the mass-weighted average leaf depth, i.e. the
   smallest ``sum_leaves mass * depth`` (search-efficient trees);
 * ``similarity``: the number of internal nodes whose two children have the
-  same greedy action (a node's values are its leaves' values weighted by
-  mass, eq. 5.1), so that pruning can fold them; ties go to the smaller
-  depth cost.
+  same greedy action, so that pruning can fold them; ties go to the smaller
+  depth cost.  A leaf's greedy action is that of its own action values ("the
+  greedy action of a leaf is easily specified from its action-values"); an
+  internal node's values are its leaves' values weighted by their mass (eq.
+  5.1), or their plain mean when none of its leaves holds a sample (eq. 5.1
+  has no weights then).  Either way a node's values depend only on which
+  leaves it covers, not on the sub-tree's shape, so the memoised search below
+  is exact.
 
 The thesis combines boxes bottom-up over all pairs of sub-results, O(L^4)
 (its Figure 5.11).  Here a memoised search starts from the root box: a box's
@@ -19,7 +24,8 @@ cut is kept.  Only boxes reachable by valid cuts are visited, and a box's
 cuts are found by one sort per feature.  The walk uses an explicit stack.
 
 ``mass`` is the number of samples per leaf (the thesis estimates
-``P(S_i | S)`` by sample fractions); leaves without samples weigh zero.
+``P(S_i | S)`` by sample fractions); leaves without samples weigh zero in
+their ancestors' values.
 """
 
 from __future__ import annotations
@@ -45,7 +51,13 @@ class _Solved:
     similarity: int
     cost: float
     mass: float
-    qsum: FloatArray
+    qsum: FloatArray  # mass-weighted sum of the leaves' values
+    count: int  # leaves covered
+    usum: FloatArray  # plain sum of the leaves' values
+
+    def greedy(self) -> int:
+        """The greedy action of the box's values (eq. 5.1; see the module docstring)."""
+        return int(np.argmax(self.qsum if self.mass > 0 else self.usum))
 
 
 def _key(lo: FloatArray, hi: FloatArray) -> tuple[bytes, bytes]:
@@ -95,7 +107,7 @@ def solve(
         if len(members) == 1:
             leaf = int(members[0])
             memo[key] = _Solved(
-                None, None, None, 0, 0.0, float(weight[leaf]), q[leaf] * weight[leaf]
+                None, None, None, 0, 0.0, float(weight[leaf]), q[leaf] * weight[leaf], 1, q[leaf]
             )
             continue
         if cuts is None:
@@ -121,9 +133,19 @@ def solve(
             ls, rs = memo[lk], memo[rk]
             mass_sum = ls.mass + rs.mass
             cost = ls.cost + rs.cost + mass_sum
-            agree = int(np.argmax(ls.qsum) == np.argmax(rs.qsum))
+            agree = int(ls.greedy() == rs.greedy())
             similarity = ls.similarity + rs.similarity + agree
-            candidate = _Solved((f, a), lk, rk, similarity, cost, mass_sum, ls.qsum + rs.qsum)
+            candidate = _Solved(
+                (f, a),
+                lk,
+                rk,
+                similarity,
+                cost,
+                mass_sum,
+                ls.qsum + rs.qsum,
+                ls.count + rs.count,
+                ls.usum + rs.usum,
+            )
             if best is None or _better(candidate, best, factor):
                 best = candidate
         assert best is not None
@@ -141,8 +163,9 @@ def balance(tree: Tree, mass: FloatArray, factor: str = "similarity") -> tuple[T
     """A tree of the same partition maximising ``factor``; and old leaf -> new leaf.
 
     ``mass`` holds the samples of each node of ``tree`` (only leaves are read).
-    Internal nodes get eq. 5.1 values (their leaves' values weighted by mass),
-    and the sums of their leaves' visits and history.
+    Internal nodes get eq. 5.1 values (their leaves' values weighted by mass;
+    the plain mean when none has mass), and the sums of their leaves' visits
+    and history.
     """
     leaves = tree.leaves()
     lo_all, hi_all = node_boxes(tree)
@@ -175,14 +198,21 @@ def balance(tree: Tree, mass: FloatArray, factor: str = "similarity") -> tuple[T
         node_of_key.append((left, solved.left))
         order.append((node, [left, right]))
     mass_of = np.zeros(out.n_nodes)
+    count_of = np.zeros(out.n_nodes)
+    qsum = np.zeros((out.n_nodes, tree.n_actions))
+    usum = np.zeros((out.n_nodes, tree.n_actions))
     for old, new in enumerate(mapping):
         if new >= 0:
-            mass_of[new] = mass[old]
+            mass_of[new], count_of[new] = mass[old], 1.0
+            qsum[new], usum[new] = tree.q[old] * mass[old], tree.q[old]
     for node, (left, right) in reversed(order):  # children before parents
-        m1, m2 = mass_of[left], mass_of[right]
-        w1, w2 = (0.5, 0.5) if m1 + m2 == 0 else (m1 / (m1 + m2), m2 / (m1 + m2))
-        out.q[node] = w1 * out.q[left] + w2 * out.q[right]
+        mass_of[node] = mass_of[left] + mass_of[right]
+        count_of[node] = count_of[left] + count_of[right]
+        qsum[node] = qsum[left] + qsum[right]
+        usum[node] = usum[left] + usum[right]
+        out.q[node] = (
+            qsum[node] / mass_of[node] if mass_of[node] > 0 else usum[node] / count_of[node]
+        )
         out.visits[node] = out.visits[left] + out.visits[right]
         out.history[node] = out.history[left] + out.history[right]
-        mass_of[node] = m1 + m2
     return out, mapping

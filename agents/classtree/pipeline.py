@@ -167,5 +167,6 @@ def _learner(template: UTree, tree: Tree, samples: Samples, rng: np.random.Gener
             rng,
         )
     learner.block_of = block_of
+    learner.reindex()
     learner.dirty = set(tree.leaves().tolist())
     return learner

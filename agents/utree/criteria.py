@@ -63,8 +63,16 @@ class CriterionParams:
     min_side: int = 10
     """Fewest samples (all actions together) a side of a split may hold."""
     bins: int = 10
-    """IGR: sample values are binned into this many equal-width bins spanning
-    the leaf's smallest to largest value (one bin when they are all equal)."""
+    """IGR with ``igr_values="bins"``: sample values are binned into this many
+    equal-width bins spanning the leaf's smallest to largest value (one bin when
+    they are all equal)."""
+    igr_values: str = "bins"
+    """IGR's discretisation of the sample values, one of ``IGR_VALUES``:
+    ``"bins"``, ``bins`` equal-width bins per leaf (the chapter-4 reproduction's
+    numbers); ``"distinct"``, every distinct value its own class, eq. 4.4 taken
+    literally (with ``resolution``, values rounded to multiples of it first).
+    Literal eq. 4.4 is degenerate on real-valued samples: when all values
+    differ, every split scores 1."""
     resolution: float = 0.0
     """KS and IGR: the smallest difference of sample values that counts (0: every
     difference, as the thesis).  KS ranks the values rounded to multiples of it;
@@ -127,6 +135,7 @@ class _Groups(NamedTuple):
     feature: IntArray  # (c,)
     n_left: IntArray  # (c,)
     threshold: FloatArray  # (c,)
+    order: IntArray  # (d, m) samples of each feature row in sorted (segment, value) order
 
 
 def _sort_rows(xt: FloatArray, seg: IntArray | None) -> IntArray:
@@ -163,6 +172,7 @@ def _group(x: FloatArray, seg: IntArray | None, seg_size: IntArray, min_side: in
             none,
             none,
             np.zeros(0),
+            np.zeros((d, m), dtype=np.int64),
         )
     xt = np.ascontiguousarray(x.T)
     order = _sort_rows(xt, seg)
@@ -205,14 +215,51 @@ def _group(x: FloatArray, seg: IntArray | None, seg_size: IntArray, min_side: in
         feature,
         prefix[bound],
         threshold,
+        order,
     )
+
+
+SCAN_CELLS = 1 << 22
+"""Most cells of the padded array one chunk of ``_block_cumsum`` fills at once."""
+
+
+def _block_cumsum(
+    g: _Groups, per_group: NDArray[np.generic]
+) -> tuple[FloatArray, IntArray, IntArray]:
+    """Cumulative sums of ``per_group`` rows within each block, each block on its own.
+
+    Returns ``(sums, block, offset)``: ``sums[block[k], offset[k]]`` is the sum over
+    group k and the groups before it in its block.  Every block is summed in its
+    own row of a padded array, so its sums are the same bits whatever else is
+    scored in the same call (a cumulative sum over the whole batch would round
+    each block differently in different company, and break exact ties between
+    features, x and ball_x, say, by that noise).
+    """
+    n = len(per_group)
+    offset = np.arange(n) - g.start
+    block = np.cumsum(offset == 0) - 1
+    n_blocks = int(block[-1]) + 1 if n else 0
+    length = int(offset.max()) + 1 if n else 0
+    width = per_group.shape[1:]
+    sums = np.zeros((n_blocks, length, *width))
+    sums[block, offset] = per_group
+    cells = max(1, length * int(np.prod(width)))
+    chunk = max(1, SCAN_CELLS // cells)
+    for lo in range(0, n_blocks, chunk):
+        np.cumsum(sums[lo : lo + chunk], axis=1, out=sums[lo : lo + chunk])
+    return sums, block, offset
 
 
 def _prefix(g: _Groups, per_group: NDArray[np.generic]) -> NDArray[np.generic]:
     """Sums of ``per_group`` rows over the groups of each boundary's block up to it.
 
-    Keeps the input's dtype (integer counts stay exact).
+    Keeps the input's dtype: integer counts stay exact; float sums are taken block
+    by block (``_block_cumsum``), so they do not depend on the other leaves scored
+    in the same call.
     """
+    if per_group.dtype.kind == "f":
+        sums, block, offset = _block_cumsum(g, per_group)
+        return sums[block[g.bound], offset[g.bound]]
     cum = np.cumsum(per_group, axis=0, dtype=per_group.dtype)
     out = cum[g.bound]
     first = g.start[g.bound]
@@ -544,6 +591,71 @@ def value_bins(
     return np.minimum(scaled.astype(np.int64), bins - 1)
 
 
+IGR_VALUES = ("bins", "distinct")
+"""IGR's discretisations of the sample values (``CriterionParams.igr_values``)."""
+
+
+def _xlog2x(c: NDArray[np.floating]) -> FloatArray:
+    out: FloatArray = np.where(c > 0, c * np.log2(np.where(c > 0, c, 1.0)), 0.0)
+    return out
+
+
+def _igr_distinct(g: _Groups, leaves: _Leaves, values: FloatArray, resolution: float) -> FloatArray:
+    """Gain ratios with every distinct value its own class (eq. 4.4 taken literally).
+
+    ``n H(side) = n log2 n - sum_v c_v log2 c_v``.  The sum over the classes of a
+    prefix of the sorted samples is accumulated sample by sample: the k-th
+    sample of class v in its block adds ``f(k+1) - f(k)`` with ``f(c) = c log2 c``
+    (a suffix likewise, with k counted from the block's end), so every boundary
+    costs one subtraction of prefix sums, not a pass over the classes.
+    """
+    m, d = g.m, g.d
+    if len(g.bound) == 0:
+        return np.zeros(0)
+    seg = np.zeros(m, dtype=np.int64) if leaves.seg is None else leaves.seg
+    v = np.round(values / resolution) if resolution > 0 else values
+    labels, u = _dense_ranks(v, leaves.seg)
+    klass = seg * u + labels  # (segment, class): unique over the batch
+    total = np.bincount(klass, minlength=leaves.n_seg * u)
+    sorted_class = klass[g.order]  # (d, m)
+    by_class = np.argsort(sorted_class, axis=1, kind="stable")
+    ranked = np.take_along_axis(sorted_class, by_class, axis=1)
+    new_run = np.ones((d, m), dtype=bool)
+    new_run[:, 1:] = ranked[:, 1:] != ranked[:, :-1]
+    pos = np.broadcast_to(np.arange(m), (d, m))
+    run_start = np.maximum.accumulate(np.where(new_run, pos, 0), axis=1)
+    before = np.empty((d, m), dtype=np.int64)  # same-class samples earlier in the row
+    np.put_along_axis(before, by_class, pos - run_start, axis=1)
+    after = total[sorted_class] - before - 1
+    grow_left = _xlog2x(before + 1.0) - _xlog2x(before.astype(np.float64))
+    grow_right = _xlog2x(after + 1.0) - _xlog2x(after.astype(np.float64))
+    # Per-group sums (samples back in their original order, so a group's sum is
+    # the same whatever else is scored), then per-block scans.
+    unsorted = np.empty((2, d, m))
+    np.put_along_axis(unsorted[0], g.order, grow_left, axis=1)
+    np.put_along_axis(unsorted[1], g.order, grow_right, axis=1)
+    key = g.key.ravel()
+    per_group = np.column_stack(
+        [np.bincount(key, weights=unsorted[k].ravel(), minlength=g.n_groups) for k in (0, 1)]
+    )
+    sums, block, offset = _block_cumsum(g, per_group)
+    at = sums[block[g.bound], offset[g.bound]]
+    s_left = at[:, 0]
+    s_right = sums[block[g.bound], -1, 1] - at[:, 1]  # padding adds zeros: -1 is the total
+    size = leaves.size[g.segment]
+    n = size.astype(np.float64)
+    n1 = g.n_left.astype(np.float64)
+    n2 = n - n1
+    s_total = np.bincount(
+        np.repeat(np.arange(leaves.n_seg), u), weights=_xlog2x(total.astype(np.float64))
+    )[g.segment]
+    h = np.log2(n) - s_total / n
+    side = (_xlog2x(n1) - s_left + _xlog2x(n2) - s_right) / n
+    split_info = -(n1 / n) * np.log2(n1 / n) - (n2 / n) * np.log2(n2 / n)
+    ratio: FloatArray = (h - side) / split_info
+    return ratio
+
+
 def igr(
     x: FloatArray,
     actions: IntArray,
@@ -552,13 +664,21 @@ def igr(
     fallback: FloatArray,
     segments: IntArray | None = None,
 ) -> Candidates:
-    """Information gain ratio of the binned sample values (thesis eq. 4.4 to 4.6).
+    """Information gain ratio of the discretised sample values (thesis eq. 4.4 to 4.6).
 
-    Values are discretised by ``value_bins`` into ``params.bins`` equal-width
-    bins per leaf; entropies in bits.  Actions are ignored.
+    ``params.igr_values`` says how values become classes: ``"bins"``,
+    ``value_bins`` into ``params.bins`` equal-width bins per leaf; ``"distinct"``,
+    one class per distinct value, as eq. 4.4 is written.  Entropies in bits.
+    Actions are ignored.
     """
+    if params.igr_values not in IGR_VALUES:
+        raise ValueError(
+            f"unknown igr_values {params.igr_values!r}; valid: {', '.join(IGR_VALUES)}"
+        )
     leaves = _leaves(len(x), segments, fallback)
     g = _group(x, leaves.seg, leaves.size, params.min_side)
+    if params.igr_values == "distinct":
+        return _candidates(g, _igr_distinct(g, leaves, values, params.resolution))
     seg = np.zeros(g.m, dtype=np.int64) if leaves.seg is None else leaves.seg
     bins = value_bins(values, params.bins, leaves.seg, params.resolution)
     total = _per_segment(seg, leaves.n_seg, bins, params.bins)

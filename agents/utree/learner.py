@@ -23,9 +23,18 @@ from agents.errors import ConfigError
 from agents.loop import Observation
 from agents.policy import epsilon_greedy, greedy
 from agents.sarsa import SarsaConfig
-from agents.utree.criteria import CRITERIA, CriterionParams, CriterionSpec, get_criterion
+from agents.utree.criteria import (
+    CRITERIA,
+    IGR_VALUES,
+    CriterionParams,
+    CriterionSpec,
+    get_criterion,
+)
 from agents.utree.samples import SampleStore
 from agents.utree.tree import Tree, TreeError
+
+EXAMINE = ("all", "changed")
+"""Rules for the leaves a processing phase examines (``UTreeConfig.examine``)."""
 
 
 @dataclass(frozen=True)
@@ -43,7 +52,19 @@ class UTreeConfig:
     capacity: int = 360
     """Samples per leaf (thesis: 360, i.e. 60 per action in the unbiased store)."""
     igr_bins: int = 10
-    """Equal-width bins of the sample values for IGR and UIGR."""
+    """Equal-width bins of the sample values for IGR and UIGR (``igr_values="bins"``)."""
+    igr_values: str = "bins"
+    """IGR and UIGR: ``"bins"`` (``igr_bins`` equal-width bins of the sample values
+    per leaf; the chapter-4 reproduction's setting) or ``"distinct"`` (one class
+    per distinct value, eq. 4.4 as written; degenerate on real values, every
+    split scoring 1, unless ``value_resolution`` rounds them)."""
+    examine: str = "all"
+    """Which leaves a processing phase examines, one of ``EXAMINE``: ``"all"``
+    (thesis: "this procedure is repeated for all leaves"; every leaf with enough
+    samples is scored, or is skipped only when nothing it is scored on changed
+    since its last examination, which gives the same result) or ``"changed"``
+    (only leaves that gained samples; cheaper and inexact: a leaf's sample values
+    ``r + gamma max Q(s')`` move as the values of other leaves move)."""
     process_every: int = 1
     """Episodes between processing phases (thesis: 1)."""
     tie_tolerance: float = 0.0
@@ -68,6 +89,12 @@ class UTreeConfig:
             raise ConfigError(
                 f"value_resolution must be a number >= 0, got {self.value_resolution!r}"
             )
+        if self.igr_values not in IGR_VALUES:
+            raise ConfigError(
+                f"unknown igr_values {self.igr_values!r}; valid: {', '.join(IGR_VALUES)}"
+            )
+        if self.examine not in EXAMINE:
+            raise ConfigError(f"unknown examine {self.examine!r}; valid: {', '.join(EXAMINE)}")
         if not self.tau > 0:
             raise ConfigError(f"tau must be positive, got {self.tau!r}")
         for name in ("min_side", "capacity", "igr_bins", "process_every"):
@@ -136,14 +163,28 @@ class UTree:
             tau=config.tau,
             min_side=config.min_side,
             bins=config.igr_bins,
+            igr_values=config.igr_values,
             resolution=config.value_resolution,
         )
         self.tree = Tree(n_features, n_actions)
-        self.store = SampleStore(n_features, n_actions, config.capacity, spec.unbiased)
+        self.store = SampleStore(
+            n_features,
+            n_actions,
+            config.capacity,
+            spec.unbiased,
+            track_refs=config.examine == "all",
+        )
         self.block_of: list[int] = [self.store.allocate()]
+        self.owner: dict[int, int] = {self.block_of[0]: 0}
+        """Sample block -> the leaf that owns it (the inverse of ``block_of``)."""
+        self.vmax: dict[int, float] = {0: 0.0}
+        """Leaf -> its largest action value when last examined (``examine="all"``)."""
         self.dirty: set[int] = {0}
         self.pending: list[Pending] = []
         self.epsilon = self.sarsa.epsilon
+        self._step_decay = (
+            self.sarsa.epsilon_decay if self.sarsa.epsilon_decay_per == "step" else 1.0
+        )
         self.episodes = 0
         self.splits = 0
         self._obs: Observation = ()
@@ -199,6 +240,7 @@ class UTree:
         target = reward + self.sarsa.gamma * self.tree.q[leaf, action]
         self._learn(reward, target, obs, False, leaf)
         self._obs, self._leaf, self._action = obs, leaf, action
+        self.epsilon *= self._step_decay
 
     def finish(
         self, reward: float, obs: Observation, terminated: bool, leaf: int, action: int
@@ -268,15 +310,51 @@ class UTree:
 
     # ------------------------------------------------------------ processing phase
 
-    def process(self) -> int:
-        """Examine every dirty leaf; return the number of splits made.
+    def affected(self) -> set[int]:
+        """Leaves whose sample values may have moved since they were last examined.
 
-        All dirty leaves are scored in one call of the criterion (``segments``),
-        then each leaf whose best candidate beats the threshold is split on it
-        (ties: the smaller feature, then the smaller threshold).
+        A sample's value ``r + gamma max_b Q(leaf(s'), b)`` moves only when the
+        largest action value of the leaf under its cached ``next_leaf`` moves.
+        Values change only in leaves that were visited, and every visited leaf
+        is dirty; so the dirty leaves whose largest value differs from the one
+        they had when last examined are the only sources, and the store's
+        reverse index (``SampleStore.refs``) names the blocks whose samples point
+        at them or at an ancestor (a cached ``next_leaf`` split since).
+        """
+        dirty = list(self.dirty)
+        if not dirty:
+            return set()
+        now = self.tree.q[dirty].max(axis=1).tolist()
+        vmax, refs, owner = self.vmax, self.store.refs, self.owner
+        parent = self.tree.parent
+        seen: set[int] = set()
+        out: set[int] = set()
+        for leaf, value in zip(dirty, now, strict=True):
+            if vmax.get(leaf) == value:
+                continue
+            vmax[leaf] = value
+            node = leaf
+            while node >= 0 and node not in seen:
+                seen.add(node)
+                for block in refs.get(node, ()):
+                    out.add(owner[block])
+                node = int(parent[node])
+        return out
+
+    def process(self) -> int:
+        """Examine the leaves (``config.examine``); return the number of splits made.
+
+        ``"all"``: every leaf whose samples or sample values changed since it was
+        last examined (``affected``): scoring the others again would repeat
+        their last verdict, no split, so this is the thesis's "all leaves".
+        ``"changed"``: the leaves that gained samples (and new leaves) only.
+        The leaves are scored in one call of the criterion (``segments``), then
+        each leaf whose best candidate beats the threshold is split on it (ties:
+        the smaller feature, then the smaller threshold).
         """
         store, block_of = self.store, self.block_of
-        leaves = sorted(self.dirty)
+        examined = self.dirty | self.affected() if self.config.examine == "all" else self.dirty
+        leaves = sorted(examined)
         self.dirty = set()
         blocks = [block_of[leaf] for leaf in leaves]
         store.added[blocks] = 0
@@ -329,7 +407,7 @@ class UTree:
         if stale.any():
             fresh = tree.leaves_of(store.next_obs[rows[stale]], next_leaf[stale])
             next_leaf[stale] = fresh
-            store.next_leaf[rows[stale]] = fresh
+            store.retarget(rows[stale], fresh)
         bootstrap = tree.q[next_leaf].max(axis=1)
         values: np.ndarray = store.reward[rows] + self.sarsa.gamma * np.where(
             store.done[rows], 0.0, bootstrap
@@ -359,8 +437,22 @@ class UTree:
         left_block, right_block = self.store.split(block, go_left)
         self.block_of[leaf] = -1
         self.block_of += [left_block, right_block]
+        del self.owner[block]
+        self.owner[left_block], self.owner[right_block] = lo, hi
+        self.vmax[lo] = self.vmax[hi] = float(tree.q[leaf].max())  # children copy the values
+        self.vmax.pop(leaf, None)
         self.splits += 1
         return lo, hi
+
+    def reindex(self) -> None:
+        """Rebuild what is derived from ``block_of`` and the store: the block owners,
+        the reverse index, and the examined values (taken as the current ones)."""
+        self.owner = {b: leaf for leaf, b in enumerate(self.block_of) if b >= 0}
+        leaves = self.tree.leaves()
+        self.vmax = dict(
+            zip(leaves.tolist(), self.tree.q[leaves].max(axis=1).tolist(), strict=True)
+        )
+        self.store.refs = self.store.refs_from_rows() if self.store.track_refs else {}
 
     # ------------------------------------------------------------ checkpoints
 
@@ -378,17 +470,30 @@ class UTree:
             "store": self.store.arrays(),
             "block_of": np.array(self.block_of, dtype=np.int64),
             "dirty": np.array(sorted(self.dirty), dtype=np.int64),
+            "vmax": self._vmax_array(),
             "epsilon": self.epsilon,
             "episodes": self.episodes,
             "splits": self.splits,
             "rng": rng_state(self.rng),
         }
 
+    def _vmax_array(self) -> np.ndarray:
+        out = np.zeros(self.tree.n_nodes)
+        for leaf, value in self.vmax.items():
+            out[leaf] = value
+        return out
+
     @classmethod
     def from_state(cls, state: dict[str, Any]) -> UTree:
-        """Rebuild a learner from ``state()``; ``CheckpointError`` if it is invalid."""
+        """Rebuild a learner from ``state()``; ``CheckpointError`` if it is invalid.
+
+        A checkpoint written before ``examine`` existed continues with the rule
+        it was learned with, ``"changed"``.
+        """
         try:
-            config = UTreeConfig(**require(state, "config", dict))
+            fields = dict(require(state, "config", dict))
+            fields.setdefault("examine", "changed")
+            config = UTreeConfig(**fields)
             sarsa = SarsaConfig(**require(state, "sarsa", dict))
         except (TypeError, ConfigError) as error:
             raise CheckpointError(f"invalid U-Tree configuration ({error})") from None
@@ -427,6 +532,12 @@ class UTree:
         if np.any(dirty < 0) or np.any(dirty >= tree.n_nodes) or not np.all(leaves[dirty]):
             raise CheckpointError("nodes marked for examination must be leaves")
         learner.block_of = block_of.tolist()
+        learner.reindex()
+        if "vmax" in state:
+            vmax = require(state, "vmax", np.ndarray)
+            if vmax.shape != (tree.n_nodes,) or vmax.dtype.kind != "f":
+                raise CheckpointError("examined values must be one number per node")
+            learner.vmax = {leaf: float(vmax[leaf]) for leaf in learner.vmax}
         learner.dirty = set(dirty.tolist())
         learner.epsilon = float(require(state, "epsilon", (float, int)))
         learner.episodes = require(state, "episodes", int)

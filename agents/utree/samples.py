@@ -11,6 +11,12 @@ Besides the transition, a row caches ``next_leaf``, the leaf that ``s'`` fell
 in when the sample was stored (or was last valued).  Trees only grow, so the
 current leaf of ``s'`` lies below the cached one: valuing a sample descends
 from there instead of from the root.
+
+With ``track_refs`` the store also keeps the reverse of that cache, ``refs``:
+for every node, the blocks holding non-terminal samples whose cached
+``next_leaf`` is that node, with their counts.  A sample's value
+``r + gamma max Q(s')`` can only change when the values of the leaf under its
+cached node change, so ``refs`` tells a learner which leaves to re-examine.
 """
 
 from __future__ import annotations
@@ -38,7 +44,12 @@ class SampleStore:
     """
 
     def __init__(
-        self, n_features: int, n_actions: int, capacity: int = 360, unbiased: bool = True
+        self,
+        n_features: int,
+        n_actions: int,
+        capacity: int = 360,
+        unbiased: bool = True,
+        track_refs: bool = False,
     ) -> None:
         if unbiased and capacity % n_actions:
             raise ValueError(
@@ -52,6 +63,9 @@ class SampleStore:
         self.capacity = self.per_segment * self.segments
         self.n_blocks = 0
         self.free: list[int] = []
+        self.track_refs = track_refs
+        self.refs: dict[int, dict[int, int]] = {}
+        """node -> {block: non-terminal samples of the block whose next_leaf is node}."""
         self._allocate_arrays(4)
 
     def _allocate_arrays(self, blocks: int) -> None:
@@ -108,9 +122,14 @@ class SampleStore:
         if n < self.per_segment:
             slot = n
             self.fill[block, segment] = n + 1
+            row = block * self.capacity + segment * self.per_segment + slot
         else:
             slot = int(rng.random() * self.per_segment)
-        row = block * self.capacity + segment * self.per_segment + slot
+            row = block * self.capacity + segment * self.per_segment + slot
+            if self.track_refs and not self.done[row]:
+                self._unref(int(self.next_leaf[row]), block, 1)
+        if self.track_refs and not done:
+            self._ref(next_leaf, block, 1)
         self.obs[row] = obs
         self.next_obs[row] = next_obs
         self.action[row] = action
@@ -146,6 +165,8 @@ class SampleStore:
             self.done[target] = done[mine]
             self.next_leaf[target] = next_leaf[mine]
             self.fill[block, seg] = len(mine)
+            if self.track_refs:
+                self._ref_rows(target, block)
         self.added[block] = int(self.fill[block].sum())
 
     def size(self, block: int) -> int:
@@ -180,9 +201,64 @@ class SampleStore:
                     array = getattr(self, name)
                     array[target] = array[mine]
                 self.fill[child, seg] = len(mine)
+                if self.track_refs:
+                    self._ref_rows(target, child)
             children.append(child)
+        if self.track_refs:
+            self._unref_rows(rows, block)
         self.release(block)
         return children[0], children[1]
+
+    # ------------------------------------------------------------ reverse index
+
+    def _ref(self, node: int, block: int, count: int) -> None:
+        entry = self.refs.get(node)
+        if entry is None:
+            self.refs[node] = {block: count}
+        else:
+            entry[block] = entry.get(block, 0) + count
+
+    def _unref(self, node: int, block: int, count: int) -> None:
+        entry = self.refs[node]
+        left = entry[block] - count
+        if left:
+            entry[block] = left
+        else:
+            del entry[block]
+            if not entry:
+                del self.refs[node]
+
+    def _counts(self, rows: NDArray[np.int64]) -> tuple[list[int], list[int]]:
+        live = rows[~self.done[rows]]
+        nodes, counts = np.unique(self.next_leaf[live], return_counts=True)
+        return nodes.tolist(), counts.tolist()
+
+    def _ref_rows(self, rows: NDArray[np.int64], block: int) -> None:
+        for node, count in zip(*self._counts(rows), strict=True):
+            self._ref(node, block, count)
+
+    def _unref_rows(self, rows: NDArray[np.int64], block: int) -> None:
+        for node, count in zip(*self._counts(rows), strict=True):
+            self._unref(node, block, count)
+
+    def retarget(self, rows: NDArray[np.int64], next_leaf: NDArray[np.int64]) -> None:
+        """Set the cached ``next_leaf`` of ``rows`` (keeping ``refs`` in step)."""
+        if self.track_refs:
+            blocks = rows // self.capacity
+            for block in np.unique(blocks).tolist():
+                self._unref_rows(rows[blocks == block], block)
+        self.next_leaf[rows] = next_leaf
+        if self.track_refs:
+            for block in np.unique(blocks).tolist():
+                self._ref_rows(rows[blocks == block], block)
+
+    def refs_from_rows(self) -> dict[int, dict[int, int]]:
+        """``refs`` computed afresh from the rows (what ``refs`` must equal)."""
+        out: dict[int, dict[int, int]] = {}
+        for block in range(self.n_blocks):
+            for node, count in zip(*self._counts(self.rows(block)), strict=True):
+                out.setdefault(node, {})[block] = count
+        return out
 
     # ------------------------------------------------------------ arrays
 
@@ -232,3 +308,4 @@ class SampleStore:
         )
         for name in _ROW_ARRAYS:
             getattr(self, name)[rows] = arrays[name]
+        self.refs = self.refs_from_rows() if self.track_refs else {}

@@ -83,7 +83,8 @@ class FootballConfig:
     max_cycles: int = 1000
     """Steps after which the episode is truncated."""
     intelligent_error: float = 0.4
-    """Probability that an intelligent player takes a uniformly random action."""
+    """Probability that an intelligent player takes a wrong action (uniform over the
+    five actions other than its intended one, thesis sec. 5.4)."""
     n_learners: int = field(default=1, repr=False)
     """Learning players (the PettingZoo agents); one for now."""
 

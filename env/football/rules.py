@@ -152,11 +152,20 @@ def intelligent_greedy(state: State, player: int) -> int:
 
 @lru_cache(maxsize=64)
 def _erring_tables(error: float) -> tuple[Distribution, ...]:
-    """For each greedy action g: g with 1 - error + error/6, others error/6."""
+    """For each intended action g: g with 1 - error, each of the 5 others error / 5.
+
+    Thesis sec. 5.4: "with certain probability (here 40%) it selects a *wrong*
+    action", so an error never lands on the intended action.
+
+    Examples
+    --------
+    >>> dict(_erring_tables(0.4)[LEFT])[LEFT], round(dict(_erring_tables(0.4)[LEFT])[PICK], 3)
+    (0.6, 0.08)
+    """
     tables = []
     for greedy in range(N_ACTIONS):
-        probs = [error / N_ACTIONS] * N_ACTIONS
-        probs[greedy] += 1.0 - error
+        probs = [error / (N_ACTIONS - 1)] * N_ACTIONS
+        probs[greedy] = 1.0 - error
         tables.append(tuple((a, p) for a, p in enumerate(probs) if p > 0.0))
     return tuple(tables)
 
@@ -186,8 +195,8 @@ SCRIPTED_KINDS = tuple(POLICIES)
 def scripted_distribution(kind: str, state: State, player: int, error: float) -> Distribution:
     """The action distribution of a scripted player of ``kind`` in ``state``.
 
-    ``error`` is the intelligent player's probability of a uniformly random
-    action; the other kinds ignore it.
+    ``error`` is the intelligent player's probability of a wrong action (one of
+    the five it did not intend, uniformly); the other kinds ignore it.
     """
     policy = POLICIES.get(kind)
     if policy is None:

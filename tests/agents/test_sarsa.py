@@ -69,6 +69,27 @@ def test_epsilon_decays_once_per_episode() -> None:
     assert learner.episodes == 3
 
 
+@pytest.mark.parametrize("kind", ["sarsa", "utree", "ensemble"])
+def test_epsilon_decays_once_per_step_when_asked(kind: str) -> None:
+    """``epsilon_decay_per="step"``: after an episode of n actions, epsilon is eps0 x d^n."""
+    from agents.ensemble import Ensemble
+    from agents.utree.learner import UTree, UTreeConfig
+
+    cfg = SarsaConfig(epsilon=0.2, epsilon_decay=0.99, epsilon_decay_per="step")
+    rng = np.random.default_rng(0)
+    learner: Sarsa | UTree | Ensemble
+    if kind == "sarsa":
+        learner = Sarsa(2, cfg, rng)
+    elif kind == "utree":
+        learner = UTree(1, 2, UTreeConfig(capacity=20, min_side=2), rng, cfg)
+    else:
+        learner = Ensemble(1, 2, [UTreeConfig(capacity=20, min_side=2)] * 2, rng, cfg)
+    task = Corridor()
+    actions = sum(run_episode(learner, task).actions for _ in range(3))
+    assert actions > 3
+    assert math.isclose(learner.epsilon, 0.2 * 0.99**actions)
+
+
 def test_learns_the_corridor_and_greedy_does_not_learn() -> None:
     learner = Sarsa(2, SarsaConfig(epsilon=0.3, epsilon_decay=0.99), np.random.default_rng(3))
     task = Corridor(n=6)
@@ -98,8 +119,9 @@ def test_same_seed_same_learning() -> None:
         ({"alpha": 0.0}, "alpha must be positive"),
         ({"gamma": 1.5}, r"gamma must lie in \[0.0, 1.0\]"),
         ({"epsilon": -0.1}, "epsilon must lie"),
+        ({"epsilon_decay_per": "action"}, "valid: episode, step"),
     ],
 )
-def test_bad_config(kwargs: dict[str, float], message: str) -> None:
+def test_bad_config(kwargs: dict[str, object], message: str) -> None:
     with pytest.raises(ConfigError, match=message):
         SarsaConfig(**kwargs)

@@ -266,9 +266,20 @@ def test_intelligent_distribution(error: float) -> None:
     state = State(((6, 1), (4, 4)), (7, 5), FREE)  # greedy: RIGHT
     dist = dict(rules.scripted_distribution("intelligent", state, 1, error))
     assert math.isclose(sum(dist.values()), 1.0)
-    assert math.isclose(dist[RIGHT], 1 - error + error / 6)
+    # Thesis 5.4: with probability `error` a *wrong* action, never the intended one.
+    assert math.isclose(dist.get(RIGHT, 0.0), 1 - error)
     for action in (LEFT, UP, DOWN, PICK, PUT):
-        assert math.isclose(dist.get(action, 0.0), error / 6)
+        assert math.isclose(dist.get(action, 0.0), error / 5)
+
+
+def test_intelligent_errs_with_the_stated_probability() -> None:
+    """Over many steps it leaves its intended action 40% of the time (the old rule: 33%)."""
+    rng = np.random.default_rng(11)
+    state = State(((6, 1), (4, 4)), (7, 5), FREE)
+    intended = rules.intelligent_greedy(state, 1)
+    dist = rules.scripted_distribution("intelligent", state, 1, 0.4)
+    wrong = sum(rules.sample(dist, rng) != intended for _ in range(40_000)) / 40_000
+    assert abs(wrong - 0.4) < 0.01
 
 
 @pytest.mark.parametrize(

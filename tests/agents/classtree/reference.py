@@ -4,6 +4,13 @@ Written the obvious way, for testing ``agents.classtree.balance`` and for the
 benchmark's comparison at small L.  ``lists[k]`` holds the boxes made of k+1
 leaves; every pair of combinable boxes (disjoint, and their union a box) is
 combined, and for each box only the best sub-tree is kept.
+
+``all_trees`` is more naive still: it enumerates every tree that represents
+the partition and scores each one directly on its nodes, with no memo.
+
+Greedy actions follow the thesis: a leaf's from its own action values; an
+internal node's from its leaves' values weighted by mass (eq. 5.1), their
+plain mean when none of them has mass.
 """
 
 from __future__ import annotations
@@ -22,6 +29,11 @@ class Node:
     cost: float
     mass: float
     qsum: np.ndarray
+    count: int = 1
+    usum: np.ndarray | None = None
+
+    def greedy(self) -> int:
+        return int(np.argmax(self.qsum if self.mass > 0 else self.usum))
 
 
 def _combinable(a: Node, b: Node) -> int | None:
@@ -48,7 +60,7 @@ def algorithm2(lo, hi, q, mass, factor: str):
     lists: list[dict[bytes, Node]] = [dict() for _ in range(n)]
     for i in range(n):
         lists[0][lo[i].tobytes() + hi[i].tobytes()] = Node(
-            lo[i], hi[i], frozenset([i]), 0, 0.0, float(weight[i]), q[i] * weight[i]
+            lo[i], hi[i], frozenset([i]), 0, 0.0, float(weight[i]), q[i] * weight[i], 1, q[i]
         )
     for i in range(2, n + 1):
         for j in range(i // 2, 0, -1):
@@ -61,7 +73,7 @@ def algorithm2(lo, hi, q, mass, factor: str):
                     if axis is None:
                         continue
                     lo12, hi12 = np.minimum(a.lo, b.lo), np.maximum(a.hi, b.hi)
-                    agree = int(np.argmax(a.qsum) == np.argmax(b.qsum))
+                    agree = int(a.greedy() == b.greedy())
                     node = Node(
                         lo12,
                         hi12,
@@ -70,6 +82,8 @@ def algorithm2(lo, hi, q, mass, factor: str):
                         a.cost + b.cost + a.mass + b.mass,
                         a.mass + b.mass,
                         a.qsum + b.qsum,
+                        a.count + b.count,
+                        a.usum + b.usum,
                     )
                     key = lo12.tobytes() + hi12.tobytes()
                     best = lists[i - 1].get(key)
@@ -83,3 +97,48 @@ def _better(a: Node, b: Node, factor: str) -> bool:
     if factor == "similarity" and a.similarity != b.similarity:
         return a.similarity > b.similarity
     return a.cost < b.cost - 1e-12
+
+
+def all_trees(lo, hi, q, mass, factor: str):
+    """(similarity, cost) of the best of *every* tree over the partition, by enumeration.
+
+    A tree is built top-down: a box of one leaf is that leaf; otherwise every
+    coordinate that cuts the box without cutting a leaf is tried as its split.
+    Each complete tree is scored on its own nodes: similarity counts internal
+    nodes whose children's greedy actions agree, cost is the sum over leaves
+    of weight x depth.  Exponential: keep the leaf count small (<= 8).
+    """
+    n = len(lo)
+    weight = mass if mass.sum() > 0 else np.ones(n)
+
+    def node_value(members):
+        m = weight[list(members)].sum()
+        if m > 0:
+            return (q[list(members)] * weight[list(members), None]).sum(axis=0) / m
+        return q[list(members)].mean(axis=0)
+
+    def trees(members):
+        """Every tree over ``members`` as (similarity, cost, greedy action)."""
+        members = tuple(sorted(members))
+        if len(members) == 1:
+            return [(0, 0.0)]
+        idx = np.array(members)
+        out = []
+        for f in range(lo.shape[1]):
+            for a in np.unique(hi[idx, f]):
+                left = [i for i in members if hi[i, f] <= a]
+                right = [i for i in members if lo[i, f] >= a]
+                if not left or not right or len(left) + len(right) != len(members):
+                    continue
+                agree = int(np.argmax(node_value(left)) == np.argmax(node_value(right)))
+                mass_here = weight[idx].sum()
+                for ls, lc in trees(left):
+                    for rs, rc in trees(right):
+                        out.append((ls + rs + agree, lc + rc + mass_here))
+        return out
+
+    scored = trees(range(n))
+    if factor == "similarity":
+        best = max(s for s, _ in scored)
+        return best, min(c for s, c in scored if s == best)
+    return max(s for s, c in scored if c == min(c for _, c in scored)), min(c for _, c in scored)

@@ -12,7 +12,7 @@ from agents.classtree.boxes import contains, node_boxes
 from agents.classtree.merge import merge
 from agents.classtree.prune import prune
 from agents.utree.tree import Tree
-from tests.agents.classtree.reference import algorithm2
+from tests.agents.classtree.reference import algorithm2, all_trees
 
 DOMAIN = (5, 4, 3)  # integer features 0..DOMAIN[f]
 
@@ -167,6 +167,71 @@ def test_balance_finds_the_best_tree_algorithm_2_finds(tree: Tree, factor: str) 
     similarity, cost = algorithm2(lo, hi, q, mass, factor)
     assert memo[root].similarity == similarity if factor == "similarity" else True
     assert memo[root].cost == pytest.approx(cost)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    tree=st.builds(
+        random_tree, st.integers(0, 10**6), st.integers(1, 7), q_levels=st.sampled_from([2, 3])
+    ),
+    empty=st.floats(0.0, 1.0),
+    seed=st.integers(0, 10**6),
+    factor=st.sampled_from(["depth", "similarity"]),
+)
+def test_balance_with_empty_leaves_is_the_best_of_every_tree(
+    tree: Tree, empty: float, seed: int, factor: str
+) -> None:
+    """Leaves without samples (about ``empty`` of them): the memoised search, Algorithm 2
+    and the enumeration of every tree over the partition agree."""
+    leaves = tree.leaves()
+    lo, hi = leaf_boxes(tree, leaves)
+    rng = np.random.default_rng(seed)
+    mass = np.where(rng.random(len(leaves)) < empty, 0.0, rng.integers(1, 9, len(leaves)))
+    q = tree.q[leaves]
+    memo, root = solve(lo, hi, q, mass, factor)
+    brute = all_trees(lo, hi, q, mass, factor)
+    reference = algorithm2(lo, hi, q, mass, factor)
+    if factor == "similarity":
+        assert memo[root].similarity == brute[0] == reference[0]
+    assert memo[root].cost == pytest.approx(brute[1])
+    assert reference[1] == pytest.approx(brute[1])
+
+
+def _grid_2x2(mass_pr: float = 10.0) -> tuple[Tree, np.ndarray]:
+    """Issue 9's example: a 2x2 grid split first on x; P=(x0,y0), Q=(x1,y0), R=(x0,y1),
+    S=(x1,y1); P and R hold samples, Q and S none; greedy P=1, Q=1, R=0, S=0."""
+    tree = Tree(2, 2)
+    x0, x1 = tree.split(0, 0, 0.5)
+    p, r = tree.split(x0, 1, 0.5)
+    q, s = tree.split(x1, 1, 0.5)
+    tree.q[p] = tree.q[q] = [0.0, 1.0]
+    tree.q[r] = tree.q[s] = [1.0, 0.0]
+    mass = np.zeros(tree.n_nodes)
+    mass[[p, r]] = mass_pr
+    return tree, mass
+
+
+def test_balance_takes_an_empty_leafs_greedy_action_from_its_own_values() -> None:
+    """The thesis's optimum puts y at the root (similarity 2) and prunes to 2 leaves.
+    Weighing an empty leaf's values by its zero mass made it look like action 0:
+    x stayed at the root and pruning kept all 4 leaves."""
+    tree, mass = _grid_2x2()
+    balanced, _ = balance(tree, mass, "similarity")
+    assert (balanced.feature[0], balanced.threshold[0]) == (1, 0.5)
+    leaves = balanced.leaves()
+    lo, hi = leaf_boxes(balanced, leaves)
+    new_mass = np.zeros(balanced.n_nodes)
+    obs = np.array([[0.0, 0.0]] * 10 + [[0.0, 1.0]] * 10)  # P's and R's samples
+    new_mass[: balanced.n_nodes] = np.bincount(balanced.leaves_of(obs), minlength=balanced.n_nodes)
+    memo, root = solve(lo, hi, balanced.q[leaves], new_mass[leaves], "similarity")
+    assert memo[root].similarity == 2
+    pruned, _ = prune(balanced, new_mass)
+    assert pruned.n_leaves == 2
+    grid_obs = np.array([[x, y] for x in (0.0, 1.0) for y in (0.0, 1.0)])
+    np.testing.assert_array_equal(  # every cell keeps its greedy action
+        np.argmax(pruned.q[pruned.leaves_of(grid_obs)], axis=1),
+        np.argmax(tree.q[tree.leaves_of(grid_obs)], axis=1),
+    )
 
 
 def test_balancing_moves_the_efficient_split_to_the_root() -> None:

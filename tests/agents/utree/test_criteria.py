@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -128,6 +129,24 @@ def igr_slow(actions, values, left, params, fallback):
     return gain / split
 
 
+def igr_distinct_slow(actions, values, left, params, fallback):
+    """Eq. 4.4 to 4.6 taken literally: one class per distinct sample value."""
+    classes = np.unique(values, return_inverse=True)[1]
+    k = int(classes.max()) + 1
+    m, n1 = len(values), int(left.sum())
+    gain = entropy_slow(classes, k)
+    gain -= n1 / m * entropy_slow(classes[left], k)
+    gain -= (m - n1) / m * entropy_slow(classes[~left], k)
+    split = -(n1 / m) * math.log2(n1 / m) - ((m - n1) / m) * math.log2((m - n1) / m)
+    return gain / split
+
+
+def igr_distinct(x, actions, values, params, fallback, segments=None):
+    return criteria.igr(
+        x, actions, values, replace(params, igr_values="distinct"), fallback, segments=segments
+    )
+
+
 def ks_with_dense_cells(cells: int):
     """KS with ``KS_DENSE_CELLS`` set to ``cells`` for the call (-1: always stream)."""
 
@@ -153,6 +172,7 @@ SLOW = {
     "ks": ks_slow,
     "ks-streaming": ks_slow,
     "igr": igr_slow,
+    "igr-distinct": igr_distinct_slow,
 }
 FAST = {
     "sands": criteria.sands,
@@ -161,6 +181,7 @@ FAST = {
     "ks": criteria.ks,
     "ks-streaming": ks_streaming,
     "igr": criteria.igr,
+    "igr-distinct": igr_distinct,
 }
 
 
@@ -406,3 +427,30 @@ def test_ks_streaming_equals_dense_on_a_large_continuous_leaf() -> None:
     dense = ks_with_dense_cells(1 << 62)(x, actions, values, params, fallback, segments=segments)
     for a, b in zip(dense, streamed, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_igr_discretisations_on_a_four_value_leaf() -> None:
+    """Issue 9's example values -0.01, -0.0095, 0.9, 1.0 on x = 0..3, by hand.
+
+    Distinct values (eq. 4.4 as written): four classes, so every split scores 1.
+    Ten equal-width bins over [-0.01, 1.0]: bins 0, 0, 9, 9.  Split 2 | 2 is pure
+    (gain 1 bit, split information 1 bit: 1); split 1 | 3 gains
+    1 - 3/4 H(1/3, 2/3) = 0.3113 over H(1/4, 3/4) = 0.8113: 0.3837; 3 | 1 alike."""
+    x = np.array([[0.0], [1.0], [2.0], [3.0]])
+    values = np.array([-0.01, -0.0095, 0.9, 1.0])
+    actions = np.zeros(4, dtype=np.int64)
+
+    def scores(how: str) -> list[float]:
+        params = CriterionParams(n_actions=1, min_side=1, igr_values=how)
+        return criteria.igr(x, actions, values, params, np.zeros(1)).score.tolist()
+
+    assert scores("distinct") == pytest.approx([1.0, 1.0, 1.0])
+    lopsided = (1 - 0.75 * stats.entropy([1, 2], base=2)) / stats.entropy([1, 3], base=2)
+    assert lopsided == pytest.approx(0.3837, abs=1e-4)
+    assert scores("bins") == pytest.approx([lopsided, 1.0, lopsided])
+
+
+def test_unknown_igr_discretisation_names_the_valid_ones() -> None:
+    x, a, v = np.zeros((4, 1)), np.zeros(4, dtype=np.int64), np.zeros(4)
+    with pytest.raises(ValueError, match="valid: bins, distinct"):
+        criteria.igr(x, a, v, CriterionParams(n_actions=1, igr_values="dense"), np.zeros(1))

@@ -171,3 +171,48 @@ def test_a_tie_tolerance_shares_the_greedy_choice_among_near_ties() -> None:
     learner.tree.q[0, 2] = 0.5  # a real difference is not a tie
     assert {learner._choose(0) for _ in range(50)} == {2}
     assert learner.greedy((1, 1, 1), np.random.default_rng(0)) == 2
+
+
+class ExamineEveryLeaf(UTree):
+    """The thesis's processing phase written literally: score every leaf, every time."""
+
+    def process(self) -> int:
+        self.dirty = set(self.tree.leaves().tolist())
+        return super().process()
+
+
+def football_utree(cls: type[UTree], criterion: str, examine: str, episodes: int) -> UTree:
+    from env.football.game import FootballConfig, SingleLearnerTask
+
+    task = SingleLearnerTask(FootballConfig(opponents="static"), seed=3)
+    config = UTreeConfig(criterion=criterion, examine=examine)
+    learner = cls(len(task.feature_names), task.n_actions, config, np.random.default_rng(4))
+    for _ in range(episodes):
+        run_episode(learner, task)
+    return learner
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("criterion", "episodes"), [("igr", 120), ("sands", 300)])
+def test_examine_all_equals_scoring_every_leaf(criterion: str, episodes: int) -> None:
+    """``examine="all"`` skips only leaves whose inputs did not change: the trees it
+    grows are those of scoring every leaf after every episode.  The cheaper
+    ``"changed"`` rule (the control) grows a different tree on the same stream."""
+    fast = football_utree(UTree, criterion, "all", episodes)
+    literal = football_utree(ExamineEveryLeaf, criterion, "changed", episodes)
+    changed = football_utree(UTree, criterion, "changed", episodes)
+    assert fast.size > 10
+    for name, array in literal.tree.arrays().items():
+        np.testing.assert_array_equal(fast.tree.arrays()[name], array)
+    assert changed.size != fast.size or not np.array_equal(
+        changed.tree.feature[: changed.tree.n_nodes], fast.tree.feature[: fast.tree.n_nodes]
+    )
+    assert fast.store.refs == fast.store.refs_from_rows()  # the reverse index kept in step
+    assert fast.owner == {b: n for n, b in enumerate(fast.block_of) if b >= 0}
+
+
+def test_examine_must_be_a_known_rule() -> None:
+    with pytest.raises(ConfigError, match="valid: all, changed"):
+        UTreeConfig(examine="some")
+    with pytest.raises(ConfigError, match="valid: bins, distinct"):
+        UTreeConfig(igr_values="dense")
