@@ -1,19 +1,10 @@
-"""Checkpoints: a learner's whole state as one versioned, checksummed msgpack blob.
+"""Checkpoints: a learner's whole state as one ``swarmtree.checkpoint`` document.
 
-A checkpoint is an *envelope*
-
-    {"format": "swarmtree.checkpoint", "version": 1, "compression": "zlib",
-     "sha256": <hex of the payload bytes>, "payload": <bytes>}
-
-whose payload is zlib-compressed msgpack (sample stores of small integer
-features shrink about tenfold): a tree of maps (string keys), lists, strings,
-booleans, finite numbers, and numpy arrays packed as raw little-endian bytes
-``{"__array__": [dtype, shape, bytes]}`` (about a hundred times faster than
-lists, and no pickle anywhere).  ``decode`` checks the envelope, the checksum
-and every value it accepts: an unknown dtype, a shape that does not match the
-bytes, NaN, a msgpack extension type or a timestamp, a nesting deeper than
-``MAX_DEPTH``: each is a ``CheckpointError`` naming what was wrong, never a
-silent fresh start.
+The document is the codec's (``agents.codec``): a versioned, checksummed
+envelope around zlib-compressed msgpack with numpy arrays as raw bytes (sample
+stores of small integer features shrink about tenfold), every value validated
+when read.  A damaged or foreign checkpoint is a ``CheckpointError`` naming
+what was wrong, never a silent fresh start.
 
 Random generators are stored through ``rng_state``/``rng_from_state`` (their
 128-bit integers as decimal strings: msgpack integers stop at 64 bits).
@@ -21,159 +12,29 @@ Random generators are stored through ``rng_state``/``rng_from_state`` (their
 
 from __future__ import annotations
 
-import hashlib
-import math
-import zlib
 from typing import Any
 
-import msgpack
 import numpy as np
-from numpy.typing import NDArray
+
+from agents import codec
+from swarmtree.errors import CheckpointError
 
 FORMAT = "swarmtree.checkpoint"
 VERSION = 1
-MAX_DEPTH = 32
-MAX_PAYLOAD = 8 << 30  # refuse to inflate a payload past 8 GiB
-DTYPES = ("<f8", "<i8", "<i4", "<i2", "|i1", "|b1")
 
-
-class CheckpointError(ValueError):
-    """A checkpoint that is damaged, foreign, of another version, or invalid."""
-
-
-# ---------------------------------------------------------------- values
-
-
-def _pack_value(value: Any, depth: int = 0) -> Any:
-    if depth > MAX_DEPTH:
-        raise CheckpointError(f"state nests deeper than {MAX_DEPTH} levels")
-    if isinstance(value, np.ndarray):
-        dtype = value.dtype.newbyteorder("<") if value.dtype.byteorder == ">" else value.dtype
-        code = np.dtype(dtype).str
-        if code not in DTYPES:
-            raise CheckpointError(
-                f"array dtype {code} cannot be stored; valid: {', '.join(DTYPES)}"
-            )
-        data = value.astype(code, order="C", copy=False)  # ascontiguousarray makes 0-d 1-d
-        return {"__array__": [code, list(data.shape), data.tobytes()]}
-    if isinstance(value, dict):
-        return {str(k): _pack_value(v, depth + 1) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_pack_value(v, depth + 1) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        raise CheckpointError(f"non-finite number {value} in state")
-    return value
-
-
-def _unpack_array(spec: Any) -> NDArray[Any]:
-    if not (isinstance(spec, list) and len(spec) == 3):
-        raise CheckpointError("an array entry must be [dtype, shape, bytes]")
-    code, shape, data = spec
-    if code not in DTYPES:
-        raise CheckpointError(f"array dtype {code!r} is not one of {', '.join(DTYPES)}")
-    if not (isinstance(shape, list) and all(type(n) is int and n >= 0 for n in shape)):
-        raise CheckpointError(f"array shape {shape!r} must be a list of non-negative integers")
-    if not isinstance(data, bytes):
-        raise CheckpointError("array data must be bytes")
-    count = math.prod(shape)
-    if count * np.dtype(code).itemsize != len(data):
-        raise CheckpointError(
-            f"array of shape {shape} and dtype {code} cannot hold {len(data)} bytes"
-        )
-    array = np.frombuffer(data, dtype=code).reshape(shape).copy()
-    if array.dtype.kind == "f" and not np.all(np.isfinite(array)):
-        raise CheckpointError("array holds NaN or infinite values")
-    return array
-
-
-def _unpack_value(value: Any, depth: int = 0) -> Any:
-    if depth > MAX_DEPTH:
-        raise CheckpointError(f"state nests deeper than {MAX_DEPTH} levels")
-    if isinstance(value, dict):
-        if set(value) == {"__array__"}:
-            return _unpack_array(value["__array__"])
-        return {k: _unpack_value(v, depth + 1) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_unpack_value(v, depth + 1) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        raise CheckpointError(f"non-finite number {value} in checkpoint")
-    if value is None or isinstance(value, bool | int | float | str):
-        return value
-    raise CheckpointError(f"unexpected value of type {type(value).__name__} in checkpoint")
-
-
-def _refuse_ext(code: int, data: bytes) -> Any:
-    raise CheckpointError(f"msgpack extension type {code} is not part of the format")
-
-
-def _loads(data: bytes) -> Any:
-    try:
-        return msgpack.unpackb(
-            data,
-            raw=False,
-            strict_map_key=True,
-            ext_hook=_refuse_ext,
-            timestamp=0,
-        )
-    except CheckpointError:
-        raise
-    except (
-        ValueError,
-        TypeError,
-        msgpack.ExtraData,
-        msgpack.FormatError,
-        msgpack.StackError,
-        RecursionError,
-    ) as error:
-        raise CheckpointError(f"not a valid msgpack document ({error})") from None
-
-
-# ---------------------------------------------------------------- envelope
+__all__ = ["FORMAT", "VERSION", "decode", "encode", "require", "rng_from_state", "rng_state"]
 
 
 def encode(state: dict[str, Any]) -> bytes:
     """Pack ``state`` (maps, lists, scalars, numpy arrays) into checkpoint bytes."""
-    payload = zlib.compress(msgpack.packb(_pack_value(state), use_bin_type=True), level=1)
-    envelope = {
-        "format": FORMAT,
-        "version": VERSION,
-        "compression": "zlib",
-        "sha256": hashlib.sha256(payload).hexdigest(),
-        "payload": payload,
-    }
-    blob: bytes = msgpack.packb(envelope, use_bin_type=True)
-    return blob
+    return codec.encode(state, format=FORMAT, version=VERSION, error=CheckpointError)
 
 
 def decode(data: bytes) -> dict[str, Any]:
     """Unpack checkpoint bytes; ``CheckpointError`` for anything not a valid checkpoint."""
-    envelope = _loads(data)
-    if not isinstance(envelope, dict) or envelope.get("format") != FORMAT:
-        raise CheckpointError(f"not a swarmtree checkpoint (expected format {FORMAT!r})")
-    if envelope.get("version") != VERSION:
-        raise CheckpointError(
-            f"checkpoint version {envelope.get('version')!r} is not supported (this is {VERSION})"
-        )
-    payload = envelope.get("payload")
-    if not isinstance(payload, bytes):
-        raise CheckpointError("checkpoint payload is missing")
-    if hashlib.sha256(payload).hexdigest() != envelope.get("sha256"):
-        raise CheckpointError("checkpoint is damaged: its checksum does not match its contents")
-    if envelope.get("compression") != "zlib":
-        raise CheckpointError(f"unknown compression {envelope.get('compression')!r}")
-    try:
-        inflater = zlib.decompressobj()
-        raw = inflater.decompress(payload, MAX_PAYLOAD)
-        if inflater.unconsumed_tail:
-            raise CheckpointError("checkpoint payload inflates past the size limit")
-    except zlib.error as error:
-        raise CheckpointError(f"checkpoint payload does not inflate ({error})") from None
-    state = _unpack_value(_loads(raw))
-    if not isinstance(state, dict):
-        raise CheckpointError("checkpoint payload must be a map")
-    return state
+    return codec.decode(
+        data, format=FORMAT, version=VERSION, error=CheckpointError, label="swarmtree checkpoint"
+    )
 
 
 # ---------------------------------------------------------------- generators

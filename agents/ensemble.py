@@ -16,13 +16,13 @@ from typing import Any
 
 import numpy as np
 
-from agents.checkpoint import CheckpointError, require, rng_from_state, rng_state
-from agents.errors import ConfigError
+from agents.checkpoint import require, rng_from_state, rng_state
 from agents.loop import Observation
 from agents.policy import greedy
 from agents.sarsa import SarsaConfig
 from agents.utree.criteria import CRITERIA
 from agents.utree.learner import UTree, UTreeConfig
+from swarmtree.errors import CheckpointError, ConfigError
 
 
 def parse_members(text: str, base: UTreeConfig | None = None) -> tuple[UTreeConfig, ...]:
@@ -100,6 +100,25 @@ class Ensemble:
     def epsilon(self) -> float:
         """The members' (common) exploration rate."""
         return self.trees[0].epsilon
+
+    @property
+    def episodes(self) -> int:
+        """Learning episodes completed (every member learns from each)."""
+        return self.trees[0].episodes
+
+    @property
+    def members(self) -> list[UTree]:
+        """The member trees."""
+        return self.trees
+
+    def summary(self) -> dict[str, Any]:
+        """Figures for a run's summary: leaves in all, per member, per tree."""
+        return {
+            "leaves": self.size,
+            "members": [[t.config.criterion, t.threshold] for t in self.trees],
+            "member_leaves": [t.size for t in self.trees],
+            "leaves_per_tree": self.size / len(self.trees),
+        }
 
     def _choose(self, leaves: Sequence[int]) -> int:
         mixed = [0.0] * self.n_actions

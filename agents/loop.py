@@ -10,9 +10,13 @@ process that checkpoints or serves its state between episodes.
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple, Protocol
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from agents.utree.learner import UTree
 
 Observation = tuple[int, ...]
 
@@ -68,6 +72,26 @@ class Learner(Protocol):
     @property
     def size_name(self) -> str:
         """What ``size`` counts: ``states`` or ``leaves``."""
+        ...
+
+    @property
+    def epsilon(self) -> float:
+        """The current exploration rate."""
+        ...
+
+    @property
+    def episodes(self) -> int:
+        """Learning episodes completed."""
+        ...
+
+    @property
+    def members(self) -> Sequence[UTree]:
+        """The abstraction trees the learner is made of: itself for a U-Tree, its
+        members for an ensemble, none for a flat table."""
+        ...
+
+    def summary(self) -> dict[str, Any]:
+        """Figures of the learner for a run's summary (criterion, depth, ...)."""
         ...
 
     def state(self) -> dict[str, Any]:

@@ -18,11 +18,11 @@ from typing import Any
 
 import numpy as np
 
-from agents.checkpoint import CheckpointError, require, rng_from_state, rng_state
-from agents.errors import ConfigError
+from agents.checkpoint import require, rng_from_state, rng_state
 from agents.loop import Observation
 from agents.policy import epsilon_greedy, greedy
 from agents.table import StateTable
+from swarmtree.errors import CheckpointError, ConfigError
 
 DECAY_UNITS = ("episode", "step")
 """What epsilon's decay counts (``SarsaConfig.epsilon_decay_per``)."""
@@ -96,6 +96,15 @@ class Sarsa:
     def size(self) -> int:
         """Visited states."""
         return len(self.table)
+
+    @property
+    def members(self) -> tuple[()]:
+        """A flat table has no abstraction tree."""
+        return ()
+
+    def summary(self) -> dict[str, Any]:
+        """Figures for a run's summary: the table's size."""
+        return {"states": self.size}
 
     def _choose(self, row: int) -> int:
         return epsilon_greedy(self.table.q[row].tolist(), self.epsilon, self.rng)

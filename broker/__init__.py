@@ -1,5 +1,6 @@
-"""The edge of swarmtree: the ``swarmtree`` CLI, experiment runs and their files.
+"""The distributed service on Eclipse Zenoh, and the ``swarmtree`` command line.
 
-Everything that touches processes, files or (later) the Zenoh network lives
-here; the mathematics stays in ``agents`` and ``env``.
+Robots run as processes that expose their trees; a coordinator gathers them
+for CLASS and weighted strategy sharing; ``broker.cli`` is the thin command
+line over the service and the lab (``lab``).
 """

@@ -98,9 +98,9 @@ from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec
 
-from env.errors import ConfigError
 from env.football import render, rules
 from env.football.game import FootballConfig, FootballGame, parse_opponents
+from swarmtree.errors import ConfigError
 
 __all__ = ["ENV_ID", "FootballParallelEnv", "env", "parallel_env", "raw_env"]
 

@@ -18,8 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.checkpoint import CheckpointError, require, rng_from_state, rng_state
-from agents.errors import ConfigError
+from agents.checkpoint import require, rng_from_state, rng_state
 from agents.loop import Observation
 from agents.policy import epsilon_greedy, greedy
 from agents.sarsa import SarsaConfig
@@ -31,7 +30,8 @@ from agents.utree.criteria import (
     get_criterion,
 )
 from agents.utree.samples import SampleStore
-from agents.utree.tree import Tree, TreeError
+from agents.utree.tree import Tree
+from swarmtree.errors import CheckpointError, ConfigError, TreeError
 
 EXAMINE = ("all", "changed")
 """Rules for the leaves a processing phase examines (``UTreeConfig.examine``)."""
@@ -195,6 +195,21 @@ class UTree:
     def size(self) -> int:
         """Leaves of the tree."""
         return self.tree.n_leaves
+
+    @property
+    def members(self) -> tuple[UTree]:
+        """The tree itself."""
+        return (self,)
+
+    def summary(self) -> dict[str, Any]:
+        """Figures for a run's summary: leaves, criterion, threshold, depth, splits."""
+        return {
+            "leaves": self.size,
+            "criterion": self.config.criterion,
+            "threshold": self.threshold,
+            "depth": self.tree.depth(),
+            "splits": self.splits,
+        }
 
     # ------------------------------------------------------------ sampling phase
     #

@@ -23,12 +23,10 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from swarmtree.errors import TreeError
+
 _STRUCTURE = ("feature", "threshold", "left", "right", "parent")
 HISTORY = ("normal", "absolute", "positive", "negative")
-
-
-class TreeError(ValueError):
-    """Arrays that do not form a valid tree."""
 
 
 class Tree:

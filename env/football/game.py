@@ -14,9 +14,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from env.errors import ConfigError
 from env.football import rules
 from env.football.rules import State
+from swarmtree.errors import ConfigError
 
 
 @dataclass(frozen=True)

@@ -11,12 +11,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from agents.checkpoint import CheckpointError, decode, encode, rng_from_state, rng_state
+from agents.checkpoint import decode, encode, rng_from_state, rng_state
 from agents.learners import restore
 from agents.loop import run_episode
 from agents.sarsa import Sarsa, SarsaConfig
 from agents.utree.learner import UTree, UTreeConfig
 from env.football.game import FootballConfig, SingleLearnerTask
+from swarmtree.errors import CheckpointError
 
 arrays = st.one_of(
     hnp.arrays(

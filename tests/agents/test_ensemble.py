@@ -9,12 +9,12 @@ import pytest
 
 from agents.checkpoint import decode, encode
 from agents.ensemble import Ensemble, parse_members
-from agents.errors import ConfigError
 from agents.learners import restore
 from agents.loop import run_episode
 from agents.sarsa import SarsaConfig
 from agents.utree.learner import UTreeConfig
 from env.football.game import FootballConfig, SingleLearnerTask
+from swarmtree.errors import ConfigError
 
 
 def make(members: str = "sands:0.01,var:0.004", seed: int = 0, epsilon: float = 0.1) -> Ensemble:

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from agents.errors import ConfigError
 from agents.loop import greedy_episode, run_episode
 from agents.sarsa import Sarsa, SarsaConfig
+from swarmtree.errors import ConfigError
 
 
 class Corridor:

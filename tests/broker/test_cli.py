@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -111,52 +114,60 @@ def test_existing_run_is_not_overwritten(run_dir: Path) -> None:
     assert main([*args, "--force"]) == 0
 
 
-@pytest.mark.parametrize(
-    ("args", "message"),
-    [
-        (
-            ["run", "--opponents", "goalie"],
-            "choose from 'static', 'offender', 'midfielder', 'intelligent'",
-        ),
-        (["run", "--learner", "dqn"], "choose from 'ensemble', 'sarsa', 'utree'"),
-        (["run", "--criterion", "gini"], "choose from 'ks', 'igr', 'uks', 'uigr', 'sands'"),
-        (
-            ["run", "--criterion", "sands"],
-            "--criterion: not for --learner sarsa (see --learner utree)",
-        ),
-        (["tree", "show", "/nonexistent"], "no such checkpoint"),
-        (["run", "--episodes", "0"], "expected a positive integer"),
-        (["run", "--alpha", "2"], r"expected a number in [0, 1]"),
-        (
-            ["run", "--learner", "utree", "--tie-tolerance", "-1"],
-            "--tie-tolerance: expected a number >= 0, got -1.0",
-        ),
-        (
-            ["run", "--learner", "utree", "--tie-tolerance", "inf"],
-            "tie_tolerance must be a number >= 0, got inf",
-        ),
-        (
-            ["run", "--learner", "utree", "--value-resolution", "-0.5"],
-            "--value-resolution: expected a number >= 0, got -0.5",
-        ),
-        (
-            ["run", "--learner", "sarsa", "--value-resolution", "0.01"],
-            "--value-resolution: not for --learner sarsa",
-        ),
-        (["run", "--task", "taxi", "--opponents", "offender"], "only for --task football"),
-        (
-            ["optimum", "--opponents", "intelligent"],
-            "choose from 'static', 'offender', 'midfielder'",
-        ),
-        (["teleport"], "invalid choice: 'teleport'"),
-    ],
-)
-def test_bad_arguments_get_one_line(args: list[str], message: str) -> None:
-    result = run_cli(*args)
+BAD_ARGUMENTS = [
+    (["run", "--opponents", "goalie"], "choose from 'static', 'offender', 'midfielder', 'intelligent'"),
+    (["run", "--learner", "dqn"], "choose from 'sarsa', 'utree', 'ensemble'"),
+    (["run", "--criterion", "gini"], "choose from 'ks', 'igr', 'uks', 'uigr', 'sands'"),
+    (["run", "--criterion", "sands"], "--criterion: not for --learner sarsa (see --learner utree)"),
+    (["tree", "show", "/nonexistent"], "no such checkpoint"),
+    (["show", "/nonexistent"], "not a run folder"),
+    (["run", "--episodes", "0"], "expected an integer in 1..1,000,000,000,000"),
+    (["run", "--episodes", "99999999999999999999999999"], "expected an integer in 1.."),
+    (["run", "--alpha", "2"], "expected a number in (0, 1]"),
+    (["run", "--alpha", "0"], "expected a number in (0, 1]"),
+    (["run", "--test-fraction", "0"], "--test-fraction: expected a number in (0, 1], got 0 "),
+    (["run", "--learner", "utree", "--threshold", "-1"], "--threshold: expected a number >= 0"),
+    (["run", "--learner", "utree", "--threshold", "nan"], "--threshold: expected a number >= 0"),
+    (["run", "--learner", "utree", "--tie-tolerance", "-1"], "--tie-tolerance: expected a number"),
+    (["run", "--learner", "utree", "--tie-tolerance", "inf"], "--tie-tolerance: expected a number"),
+    (["run", "--learner", "utree", "--value-resolution", "-0.5"], "--value-resolution: expected"),
+    (["run", "--learner", "sarsa", "--value-resolution", "0.01"], "not for --learner sarsa"),
+    (["run", "--learner", "ensemble"], "needs --members, the criteria of its trees, e.g."),
+    (["run", "--learner", "ensemble", "--members", "sands:x"], "threshold 'x' is not a number"),
+    (["run", "--task", "taxi", "--opponents", "offender"], "only for --task football"),
+    (["run", "--out", ""], "--out: expected a path, got an empty string"),
+    (["run", "--episodes", "5", "--out", "/proc/nope/run"], "--out /proc/nope/run: cannot write"),
+    (["optimum", "--opponents", "intelligent"], "choose from 'static', 'offender', 'midfielder'"),
+    (["reproduce", "chapter4", "--out", "/nonexistent/x", "--report-only"], "not a reproduction"),
+    (["teleport"], "invalid choice: 'teleport'"),
+]
+
+
+@pytest.mark.parametrize(("args", "message"), BAD_ARGUMENTS)
+def test_bad_arguments_get_one_line(
+    args: list[str],
+    message: str,
+    capsys: pytest.CaptureFixture[str],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """In-process: exit code 2, one line on stderr naming the problem, nothing written."""
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_info:
+        main(args)
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2, err
+    assert message in err
+    assert len(err.strip().splitlines()) == 1
+    assert "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.integration
+def test_a_bad_argument_from_the_console_is_one_line_too() -> None:
+    result = run_cli("run", "--learner", "dqn")
     assert result.returncode == 2
-    assert message in result.stderr
-    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
-    assert "Traceback" not in result.stderr
+    assert result.stderr.count("\n") == 1 and "invalid choice: 'dqn'" in result.stderr
 
 
 def test_help_explains_every_command() -> None:
@@ -212,25 +223,31 @@ def test_static_sarsa_greedy_is_within_5_percent_of_the_optimum(run_dir: Path) -
     assert abs(summary["greedy_actions_over_optimum"] - 1) < 0.05
 
 
-def test_interrupted_run_keeps_what_it_learned(
-    run_dir: Path, monkeypatch: pytest.MonkeyPatch
+@pytest.mark.parametrize("learner", ["sarsa", "utree", "ensemble"])
+def test_an_interrupt_mid_episode_finishes_the_episode_and_saves(
+    run_dir: Path, monkeypatch: pytest.MonkeyPatch, learner: str
 ) -> None:
-    """Ctrl-C stops after the current episode; files are still written, marked."""
-    from broker import experiment
+    """SIGINT arriving inside episode 151 (the old code raised there and lost U-Tree and
+    ensemble runs): the episode is finished, then everything is saved, marked."""
+    from lab import runner
 
-    real = experiment.run_episode
+    real = runner.run_episode
     calls = {"n": 0}
 
-    def interrupt_after_150(learner: object, task: object) -> object:
+    def interrupt_in_episode_151(learner: object, task: object) -> object:
         calls["n"] += 1
-        if calls["n"] > 150:
-            raise KeyboardInterrupt
+        if calls["n"] == 151:
+            os.kill(os.getpid(), signal.SIGINT)  # handled before the episode's first step
         return real(learner, task)  # type: ignore[arg-type]
 
-    monkeypatch.setattr(experiment, "run_episode", interrupt_after_150)
+    monkeypatch.setattr(runner, "run_episode", interrupt_in_episode_151)
+    extra = {"utree": ["--criterion", "smgr"], "ensemble": ["--members", "sands,var"]}
     code = main(
         [
             "run",
+            "--learner",
+            learner,
+            *extra.get(learner, []),
             "--episodes",
             "1000",
             "--greedy-episodes",
@@ -242,8 +259,67 @@ def test_interrupted_run_keeps_what_it_learned(
     )
     assert code == 130
     summary = json.loads((run_dir / "summary.json").read_text())
-    assert summary["interrupted"] is True and summary["episodes"] == 150
-    assert len((run_dir / "episodes.csv").read_text().splitlines()) == 151
+    assert summary["interrupted"] is True and summary["episodes"] == 151
+    assert summary["signal"] == "SIGINT"
+    assert len((run_dir / "episodes.csv").read_text().splitlines()) == 152
+    assert (run_dir / "learning_curve.png").exists()
+    from lab.checkpoints import load_run
+
+    assert load_run(run_dir).episodes == 151
+
+
+@pytest.mark.integration
+@pytest.mark.slow
+def test_sigint_to_a_real_utree_run_saves_the_folder(run_dir: Path) -> None:
+    """A real process, interrupted with SIGINT while it learns: exit 130, the summary
+    marked interrupted, a checkpoint that loads and resumes, the plot written."""
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "broker.cli",
+            "run",
+            "--learner",
+            "utree",
+            "--opponents",
+            "offender",
+            "--episodes",
+            "100000",
+            "--greedy-episodes",
+            "20",
+            "--no-progress",
+            "--out",
+            str(run_dir),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        csv_file = run_dir / "episodes.csv"
+        while time.monotonic() < deadline:
+            if csv_file.exists() and len(csv_file.read_text().splitlines()) > 300:
+                break
+            time.sleep(0.1)
+        else:
+            pytest.fail("the run did not get going within 60 s")
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait(timeout=10)
+    assert process.returncode == 130, err
+    assert "Traceback" not in err
+    assert "INTERRUPTED" in out
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["interrupted"] is True and 300 <= summary["episodes"] < 100_000
+    for name in ("config.json", "episodes.csv", "learning_curve.png", "learner.ckpt"):
+        assert (run_dir / name).exists(), name
+    from lab.checkpoints import load_run
+
+    assert load_run(run_dir).episodes == summary["episodes"]
 
 
 @pytest.mark.parametrize(

@@ -19,8 +19,8 @@ from pettingzoo.test import (
 )
 
 from env import football_v0
-from env.errors import ConfigError
 from env.football.game import FootballConfig, SingleLearnerTask
+from swarmtree.errors import ConfigError
 
 OPPONENTS = ["static", "offender", "midfielder", "intelligent", ("static", "midfielder")]
 IDS = ["static", "offender", "midfielder", "intelligent", "mixed"]

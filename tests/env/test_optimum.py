@@ -9,10 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from broker.stats import mean_ci
 from env.football import optimum, rules
 from env.football.game import FootballConfig, FootballGame
 from env.football.rules import State
+from lab.stats import mean_ci
 
 
 def shortest_scoring_path(start: State) -> int:

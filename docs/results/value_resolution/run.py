@@ -22,8 +22,10 @@ import sys
 from pathlib import Path
 
 from agents.utree.learner import UTreeConfig
-from broker.experiment import RunConfig, load_run, train
-from broker.reproduce import MAIN_GIVE_UP
+from lab.chapter4 import MAIN_GIVE_UP
+from lab.checkpoints import load_run
+from lab.config import RunConfig
+from lab.runner import train
 
 HERE = Path(__file__).resolve().parent
 METHODS = ("ks", "uks", "igr", "uigr")

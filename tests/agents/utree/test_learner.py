@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.errors import ConfigError
 from agents.loop import run_episode
 from agents.utree.criteria import CRITERIA
 from agents.utree.learner import UTree, UTreeConfig
+from swarmtree.errors import ConfigError
 
 
 class OneStep:

@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agents.utree.tree import Tree, TreeError
+from agents.utree.tree import Tree
+from swarmtree.errors import TreeError
 
 
 def random_tree(seed: int, splits: int, n_features: int = 3) -> Tree:

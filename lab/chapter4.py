@@ -1,6 +1,6 @@
-"""Reproductions of the thesis's experiments: many runs on several processes.
+"""The chapter-4 reproduction: U-Tree splitting criteria on grid football.
 
-``chapter4`` follows thesis sec. 4.6: every method against every opponent
+It follows thesis sec. 4.6: every method against every opponent
 kind, 100,000 episodes per run, the last 10% the test phase with learning
 continuing.  Confidence thresholds come from a sweep, as in the thesis: each
 criterion is first run on a log-spaced grid of thresholds (one seed); the
@@ -9,32 +9,30 @@ lie within ``tolerance`` of the best; it is divided into ``thresholds``
 equal regions (in log space) whose centres are the thresholds of the main
 runs, each run with every seed.
 
-Every run is an ordinary run folder under ``OUT/runs``; a run whose folder
-already holds a summary of the same configuration is not repeated, so an
-interrupted reproduction continues where it stopped.  The report is written
-by ``broker.report4``.
+Every run is an ordinary run folder under ``OUT/runs`` (``lab.jobs``); a run
+whose folder already holds a summary of the same configuration is not
+repeated, so an interrupted reproduction continues where it stopped.  The report is written
+by ``lab.report4``.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import multiprocessing
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
-from agents.errors import ConfigError
 from agents.sarsa import SarsaConfig
 from agents.utree.criteria import CRITERIA
 from agents.utree.learner import UTreeConfig
-from broker.experiment import GiveUp, Resumed, RunConfig, load_run, run_state, train
+from lab.config import RunConfig
+from lab.jobs import Job, finished_jobs, job_dir, run_jobs
+from lab.runner import GiveUp
+from swarmtree.errors import ConfigError
 
 METHODS = ("sarsa", "ks", "igr", "uks", "uigr", "sands", "smgr", "var")
 OPPONENTS = ("static", "offender", "midfielder")
@@ -120,35 +118,6 @@ class Chapter4Plan:
                 raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
 
 
-@dataclass(frozen=True)
-class Job:
-    """One run of a reproduction."""
-
-    stage: str  # "sweep" or "main"
-    method: str
-    opponent: str
-    threshold: float | None
-    seed: int
-    config: RunConfig
-    out: Path
-    checkpoint: bool = False
-    give_up: GiveUp | None = None
-    class_inputs: tuple[Path, Path] | None = None
-    """Run folders to combine by CLASS first; the run then continues the result."""
-
-    @property
-    def cost(self) -> float:
-        """Rough relative cost, to start the longest runs first."""
-        base = {"static": 1.0, "offender": 1.5, "midfielder": 3.0}.get(self.opponent, 2.0)
-        if self.config.learner == "ensemble":
-            base *= len(self.config.members)
-        if self.method in ("ks", "uks"):
-            base *= 2.5
-        if self.method == "sarsa":
-            base *= 0.3 if self.opponent == "static" else 4.0
-        return base * self.config.episodes
-
-
 def run_config(
     method: str,
     opponent: str,
@@ -189,157 +158,6 @@ def sweep_grid(method: str, points: int) -> list[float]:
     lo, hi = SWEEP_RANGES[method]
     grid = np.geomspace(lo, hi, points) if points > 1 else np.array([math.sqrt(lo * hi)])
     return [float(f"{t:.3g}") for t in grid]
-
-
-def _job_dir(
-    root: Path, stage: str, method: str, opponent: str, threshold: float | None, seed: int
-) -> Path:
-    label = "none" if threshold is None else f"{threshold:g}"
-    return root / "runs" / stage / opponent / method / f"t{label}-s{seed}"
-
-
-def _completed(job: Job) -> dict[str, Any] | None:
-    try:
-        meta = json.loads((job.out / "config.json").read_text())
-        summary = json.loads((job.out / "summary.json").read_text())
-    except (OSError, ValueError):
-        return None
-    try:
-        same = RunConfig.from_dict(meta["config"]) == job.config
-    except (KeyError, TypeError, ConfigError):
-        return None
-    if not same or summary.get("interrupted"):
-        return None
-    return dict(summary)
-
-
-def run_job(job: Job) -> dict[str, Any]:
-    """Run one job (or read its earlier result); return its summary."""
-    done = _completed(job)
-    if done is not None:
-        return done
-    resume = None
-    stages: dict[str, Any] = {}
-    if job.class_inputs is not None:
-        resume, stages = _class_start(job)
-    summary = train(
-        job.config,
-        job.out,
-        progress=False,
-        force=True,
-        argv=["swarmtree", "reproduce"],
-        checkpoint=job.checkpoint,
-        give_up=job.give_up,
-        resume=resume,
-    )
-    if stages:
-        summary["class"] = stages
-        (job.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary
-
-
-def _class_start(job: Job) -> tuple[Resumed, dict[str, Any]]:
-    """CLASS on the job's two input runs, saved in its folder; the run to resume."""
-    from agents.classtree.pipeline import run_class
-    from agents.utree.learner import UTree
-    from broker import checkpoints
-
-    assert job.class_inputs is not None
-    job.out.mkdir(parents=True, exist_ok=True)
-    path = job.out / "class.ckpt"
-    first, second = (load_run(p) for p in job.class_inputs)
-    assert isinstance(first.learner, UTree) and isinstance(second.learner, UTree)
-    result = run_class(first.learner, second.learner, seed=job.seed)
-    stages = {**result.stages, "reduction": result.reduction}
-
-    class _Task:
-        feature_names = tuple(first.feature_names)
-        action_names = tuple(first.action_names)
-        np_random = first.task_rng
-
-    state = run_state(first.config, result.learner, _Task(), first.episodes)  # type: ignore[arg-type]
-    state["class"] = stages
-    checkpoints.save(path, state)
-    return load_run(path), stages
-
-
-def _job_main(job: Job) -> None:
-    """Body of a job's own process: run it; on an exception leave ``<folder>.error.txt``."""
-    try:
-        run_job(job)
-    except BaseException as error:  # the parent records the failure from the file
-        _error_file(job).parent.mkdir(parents=True, exist_ok=True)
-        _error_file(job).write_text(f"{type(error).__name__}: {error}\n")
-        raise
-
-
-def _error_file(job: Job) -> Path:
-    return job.out.with_name(job.out.name + ".error.txt")
-
-
-def _failure(job: Job, exitcode: int | None) -> dict[str, Any]:
-    error = _error_file(job)
-    reason = error.read_text().strip() if error.exists() else f"process exit code {exitcode}"
-    if exitcode is not None and exitcode < 0:
-        reason += f" (killed by signal {-exitcode}; out of memory?)"
-    return no_result(reason)
-
-
-def no_result(reason: str, not_run: bool = False) -> dict[str, Any]:
-    """The summary of a run that produced none: it failed, or (``not_run``) never started."""
-    return {
-        "failed": True,
-        "not_run": not_run,
-        "error": reason,
-        "stopped_early": True,
-        "test_actions_mean": math.nan,
-        "episodes": 0,
-    }
-
-
-def run_jobs(jobs: Sequence[Job], workers: int, label: str) -> list[tuple[Job, dict[str, Any]]]:
-    """Run ``jobs`` on ``workers`` processes, longest first; results in job order.
-
-    Every job runs in a process of its own, so one that crashes or is killed
-    (say, for memory) is recorded as failed and the others go on.  With one
-    worker, jobs run in this process and errors propagate.
-    """
-    results: dict[int, dict[str, Any]] = {}
-    pending = []
-    for i, job in enumerate(jobs):
-        done = _completed(job)
-        if done is not None:
-            results[i] = done
-        else:
-            pending.append(i)
-    pending.sort(key=lambda i: -jobs[i].cost)
-    bar = tqdm(total=len(jobs), initial=len(results), desc=label, unit="run", dynamic_ncols=True)
-    try:
-        if workers == 1:
-            for i in pending:
-                results[i] = run_job(jobs[i])
-                bar.update(1)
-        else:
-            context = multiprocessing.get_context("fork")
-            running: dict[int, multiprocessing.process.BaseProcess] = {}
-            while pending or running:
-                while pending and len(running) < workers:
-                    i = pending.pop(0)
-                    started = context.Process(target=_job_main, args=(jobs[i],), daemon=False)
-                    started.start()
-                    running[i] = started
-                wait([p.sentinel for p in running.values()])
-                for i, process in list(running.items()):
-                    if process.exitcode is None:
-                        continue
-                    process.join()
-                    del running[i]
-                    done = _completed(jobs[i])
-                    results[i] = done if done is not None else _failure(jobs[i], process.exitcode)
-                    bar.update(1)
-    finally:
-        bar.close()
-    return [(job, results[i]) for i, job in enumerate(jobs)]
 
 
 def best_range(
@@ -421,7 +239,7 @@ def sweep_jobs(plan: Chapter4Plan) -> list[Job]:
                         t,
                         plan.sweep_seed,
                         config,
-                        _job_dir(plan.out, "sweep", method, opponent, t, plan.sweep_seed),
+                        job_dir(plan.out, "sweep", method, opponent, t, plan.sweep_seed),
                         give_up=GIVE_UP,
                     )
                 )
@@ -493,7 +311,7 @@ def _edge_jobs(plan: Chapter4Plan, sweep: list[tuple[Job, dict[str, Any]]]) -> l
                 t,
                 first.seed,
                 config,
-                _job_dir(plan.out, "sweep", method, opponent, t, first.seed),
+                job_dir(plan.out, "sweep", method, opponent, t, first.seed),
                 give_up=GIVE_UP,
             )
         )
@@ -501,14 +319,125 @@ def _edge_jobs(plan: Chapter4Plan, sweep: list[tuple[Job, dict[str, Any]]]) -> l
 
 
 def run_sweep(plan: Chapter4Plan) -> list[tuple[Job, dict[str, Any]]]:
-    """The sweep, extended past an edge of the grid (up to ``MAX_EXTENSIONS`` times)."""
-    sweep = run_jobs(sweep_jobs(plan), plan.workers, "sweep")
+    """The sweep, extended past an edge of the grid (up to ``MAX_EXTENSIONS`` times).
+
+    With ``plan.report_only`` nothing runs: the sweep's finished runs are read,
+    and ``ConfigError`` says so when some are missing.
+    """
+    sweep = _sweep_stage(plan, sweep_jobs(plan), "sweep")
     for _ in range(MAX_EXTENSIONS):
         extra = _edge_jobs(plan, sweep)
         if not extra:
             break
-        sweep += run_jobs(extra, plan.workers, "sweep (edges)")
+        sweep += _sweep_stage(plan, extra, "sweep (edges)")
     return sweep
+
+
+def _sweep_stage(
+    plan: Chapter4Plan, jobs: list[Job], label: str
+) -> list[tuple[Job, dict[str, Any]]]:
+    if not plan.report_only:
+        return run_jobs(jobs, plan.workers, label)
+    found = finished_jobs(jobs)
+    missing = [job for job, summary in found if summary.get("not_run")]
+    if missing:
+        raise ConfigError(
+            f"--report-only: the sweep in {plan.out} is incomplete ({len(found) - len(missing)} "
+            f"of {len(found)} runs of this stage finished, e.g. {missing[0].out} is missing); "
+            "run without --report-only to finish it, or check the scale flags"
+        )
+    return found
+
+
+PLAN_FILE = "plan.json"
+"""The scale of a reproduction, written into its folder when it starts."""
+SCALE = (
+    "episodes",
+    "seeds",
+    "thresholds",
+    "opponents",
+    "methods",
+    "sweep_points",
+    "sweep_episodes",
+    "epsilon_decay_per",
+)
+"""Plan fields that decide which runs a reproduction holds (and their flags)."""
+REQUIRED_SCALE = ("episodes", "seeds")
+"""Scale fields ``--report-only`` must be told when a folder has no ``plan.json``."""
+
+
+def scale_of(plan: Any, fields: Sequence[str] = SCALE) -> dict[str, Any]:
+    """The plan's scale as JSON values."""
+    return {f: norm_json(getattr(plan, f)) for f in fields}
+
+
+def read_scale(out: Path) -> dict[str, Any] | None:
+    """The scale saved in ``out/plan.json``, or None when there is none."""
+    try:
+        data = json.loads((out / PLAN_FILE).read_text())
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError) as error:
+        raise ConfigError(f"{out / PLAN_FILE} cannot be read ({error})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{out / PLAN_FILE} is not a reproduction plan")
+    return data
+
+
+def resolve_scale(
+    out: Path,
+    given: dict[str, Any],
+    report_only: bool,
+    defaults: dict[str, Any],
+    required: Sequence[str] = REQUIRED_SCALE,
+) -> dict[str, Any]:
+    """The scale to use: ``given`` flags over ``defaults``, checked against ``out``'s plan.
+
+    A new reproduction (or one continued with the same flags) records its scale.
+    ``--report-only`` never starts a run, so it must know the scale of the runs
+    in ``out``: from ``plan.json``, or, for a folder written before plan.json
+    existed, from the flags, of which ``required`` must be given.  Flags that
+    contradict ``plan.json`` are refused either way (a rerun at another scale
+    would overwrite the runs).
+    """
+
+    def flag(name: str) -> str:
+        return "--" + name.replace("_", "-")
+
+    if report_only and not out.is_dir():
+        raise ConfigError(f"--report-only: {out} is not a reproduction folder")
+    saved = read_scale(out)
+    if saved is not None:
+        clash = [k for k, v in given.items() if k in saved and norm_json(v) != saved[k]]
+        if clash:
+            details = ", ".join(
+                f"{flag(k)} {saved[k]} there, {norm_json(given[k])} here" for k in clash
+            )
+            raise ConfigError(
+                f"{out} holds a reproduction at another scale ({details}); "
+                "choose another --out or repeat its flags"
+            )
+        return {**defaults, **{k: saved[k] for k in defaults if k in saved}}
+    if report_only:
+        missing = [k for k in required if k not in given]
+        if missing:
+            raise ConfigError(
+                f"--report-only: {out} has no {PLAN_FILE}, so give the scale of the runs it "
+                f"holds: {', '.join(flag(k) for k in missing)} (and any other flags they ran with)"
+            )
+    return {**defaults, **given}
+
+
+def write_scale(out: Path, scale: dict[str, Any]) -> None:
+    """Record ``scale`` in ``out/plan.json``."""
+    out.mkdir(parents=True, exist_ok=True)
+    text = json.dumps({k: norm_json(v) for k, v in scale.items()}, indent=2)
+    (out / PLAN_FILE).write_text(text + "\n")
+
+
+def norm_json(value: Any) -> Any:
+    """Tuples as lists (what JSON gives back)."""
+    return list(value) if isinstance(value, tuple) else value
 
 
 def choose_thresholds(
@@ -575,7 +504,7 @@ def main_jobs(plan: Chapter4Plan, thresholds: dict[str, dict[str, list[float]]])
                             t,
                             seed,
                             config,
-                            _job_dir(plan.out, "main", method, opponent, t, seed),
+                            job_dir(plan.out, "main", method, opponent, t, seed),
                             checkpoint=plan.keep_checkpoints,
                             give_up=None if method == "sarsa" else MAIN_GIVE_UP,
                         )
@@ -584,27 +513,28 @@ def main_jobs(plan: Chapter4Plan, thresholds: dict[str, dict[str, list[float]]])
 
 
 def run_chapter4(plan: Chapter4Plan) -> Path:
-    """Sweep, choose thresholds, run, and write the report; return the report's path."""
-    from broker import report4
+    """Sweep, choose thresholds, run, and write the report; return the report's path.
 
-    plan.out.mkdir(parents=True, exist_ok=True)
+    With ``plan.report_only`` no run starts: the sweep and the thresholds are
+    read from the folder (``thresholds.json``, what the main runs used).
+    """
+    from lab import report4
+
+    if plan.report_only:
+        if not plan.out.is_dir():
+            raise ConfigError(f"--report-only: {plan.out} is not a reproduction folder")
+    else:
+        write_scale(plan.out, scale_of(plan))
     sweep = run_sweep(plan)
-    thresholds = choose_thresholds(plan, sweep)
-    (plan.out / "thresholds.json").write_text(json.dumps(thresholds, indent=2) + "\n")
+    saved = plan.out / "thresholds.json"
+    if plan.report_only and saved.exists():
+        thresholds = with_presets(plan, saved).preset_thresholds
+    else:
+        thresholds = choose_thresholds(plan, sweep)
+        saved.write_text(json.dumps(thresholds, indent=2) + "\n")
     jobs = main_jobs(plan, thresholds)
     runs = finished_jobs(jobs) if plan.report_only else run_jobs(jobs, plan.workers, "runs")
     return report4.write(plan, sweep, thresholds, runs)
-
-
-def finished_jobs(jobs: Sequence[Job]) -> list[tuple[Job, dict[str, Any]]]:
-    """Each job with its summary if it has finished, else marked as not run."""
-    not_run = no_result("not run (report written with --report-only)", not_run=True)
-    return [(job, _completed(job) or dict(not_run)) for job in jobs]
-
-
-def default_workers() -> int:
-    """One process per core."""
-    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1)
 
 
 def with_presets(plan: Chapter4Plan, path: Path) -> Chapter4Plan:

@@ -14,14 +14,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from broker import thesis
-from broker.experiment import versions
-from broker.plots import legend_or_note
-from broker.stats import mean_ci
+from lab import thesis
+from lab.plots import legend_or_note
+from lab.runner import versions
+from lab.stats import mean_ci
 
 if TYPE_CHECKING:
-    from broker.reproduce import Job
-    from broker.reproduce5 import Chapter5Plan
+    from lab.chapter5 import Chapter5Plan
+    from lab.jobs import Job
 
 Results = Sequence[tuple["Job", dict[str, Any]]]
 NAMES = {"sands": "SANDS", "smgr": "SMGR", "var": "VAR"}

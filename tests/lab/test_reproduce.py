@@ -9,9 +9,11 @@ from pathlib import Path
 
 import pytest
 
-from agents.errors import ConfigError
-from broker import report4, reproduce
-from broker.reproduce import Chapter4Plan, Job, best_range, range_thresholds
+from lab import chapter4 as reproduce
+from lab import jobs, report4
+from lab.chapter4 import Chapter4Plan, best_range, range_thresholds
+from lab.jobs import Job
+from swarmtree.errors import ConfigError
 
 
 def test_best_range_spans_the_points_near_the_best() -> None:
@@ -94,7 +96,7 @@ def test_bad_plans_name_the_valid_choices(tmp_path: Path) -> None:
 
 
 def test_a_crashing_run_is_recorded_and_the_others_finish(tmp_path: Path) -> None:
-    good = reproduce.Job(
+    good = jobs.Job(
         "main",
         "sarsa",
         "static",
@@ -105,7 +107,7 @@ def test_a_crashing_run_is_recorded_and_the_others_finish(tmp_path: Path) -> Non
     )
     blocker = tmp_path / "bad"
     blocker.write_text("a file where the run folder should be")
-    bad = reproduce.Job(
+    bad = jobs.Job(
         "main",
         "sarsa",
         "static",
@@ -114,14 +116,14 @@ def test_a_crashing_run_is_recorded_and_the_others_finish(tmp_path: Path) -> Non
         reproduce.run_config("sarsa", "static", None, 1, 30, 5),
         blocker,
     )
-    results = reproduce.run_jobs([good, bad], workers=2, label="test")
+    results = jobs.run_jobs([good, bad], workers=2, label="test")
     assert results[0][1]["episodes"] == 30 and not results[0][1].get("failed")
     assert results[1][1]["failed"] and "not a folder" in results[1][1]["error"]
 
 
 @pytest.mark.slow
 def test_tiny_chapter5(tmp_path: Path) -> None:
-    from broker import reproduce5
+    from lab import chapter5 as reproduce5
 
     plan = reproduce5.Chapter5Plan(
         out=tmp_path,
@@ -197,6 +199,6 @@ def test_chapter5_sweeps_for_reward_not_for_short_episodes() -> None:
     assert reproduce.sweep_score(learned, "reward") < reproduce.sweep_score(idle, "reward")
     # The best range works on negative scores too (minus a positive reward).
     assert best_range([(1.0, -0.80), (2.0, -0.79), (4.0, 0.1)], 0.02) == (1.0, 2.0, 1.0)
-    from broker import reproduce5
+    from lab import chapter5 as reproduce5
 
     assert reproduce5.Chapter5Plan(out=Path("unused")).sweep_plan().sweep_metric == "reward"

@@ -5,9 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from lab.stats import mean_ci
 from scipy import stats
-
-from broker.stats import mean_ci
 
 
 def test_mean_ci_matches_the_t_interval() -> None:

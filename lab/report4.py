@@ -13,15 +13,17 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from broker import thesis
-from broker.experiment import versions
-from broker.plots import legend_or_note
-from broker.stats import mean_ci
 from env.football import optimum, rules
 from env.football.game import FootballConfig, FootballGame
+from lab import optima as cached_optima
+from lab import thesis
+from lab.plots import legend_or_note
+from lab.runner import versions
+from lab.stats import mean_ci
 
 if TYPE_CHECKING:
-    from broker.reproduce import Chapter4Plan, Job
+    from lab.chapter4 import Chapter4Plan
+    from lab.jobs import Job
 
 Results = Sequence[tuple["Job", dict[str, Any]]]
 NAMES = {
@@ -152,11 +154,13 @@ def exploration_floor(
     decay: float,
     n: int = 20_000,
     seed: int = 7,
+    per_step: bool = False,
 ) -> float:
     """Mean actions of the *optimal* policy under the test phase's epsilon-greedy.
 
     Even a perfect learner explores during the thesis's test phase; this is the
-    figure it would reach.  Epsilon runs over its test-phase values.
+    figure it would reach.  Epsilon runs over its test-phase values; with
+    ``per_step`` it starts at ``epsilon`` and decays after every action.
     """
     solution = optimum.solve(kinds, keep_policy=True)
     assert solution.policy is not None
@@ -164,18 +168,109 @@ def exploration_floor(
     rng = np.random.default_rng(seed + 1)
     first = int(episodes * (1 - test_fraction))
     lengths = []
+    eps = epsilon
     for i in range(n):
-        eps = epsilon * decay ** (first + (episodes - first) * i / n)
+        if not per_step:
+            eps = epsilon * decay ** (first + (episodes - first) * i / n)
         game.reset()
         while True:
             action = solution.policy[game.state]
             if rng.random() < eps:
                 action = int(rng.random() * rules.N_ACTIONS)
+            if per_step:
+                eps *= decay
             t = game.step((action,))
             if t.terminated or t.truncated:
                 lengths.append(game.cycles)
                 break
     return float(np.mean(lengths))
+
+
+def _floor(
+    plan: Chapter4Plan,
+    kinds: tuple[str, str],
+    groups: dict[tuple[str, str], list[tuple[Job, dict[str, Any]]]],
+) -> float:
+    """The exploration floor of the plan's test phase (cached: the midfielder policy
+    takes a minute and 2 GB to solve).
+
+    Epsilon decayed per episode follows from the protocol.  Decayed per step it
+    depends on how many steps the learner took; the floor then starts from the
+    median epsilon the main runs against these opponents logged at the start of
+    their test phase, and decays per step of the optimal policy.
+    """
+    if plan.epsilon_decay_per == "episode":
+        name = f"floor:{plan.episodes}:0.1:{plan.epsilon}:0.99999:episode"
+        return cached_optima.cached_value(
+            name,
+            kinds,
+            lambda: exploration_floor(kinds, plan.episodes, 0.1, plan.epsilon, 0.99999),
+        )
+    starts = [
+        eps
+        for key, items in groups.items()
+        if key[0] == kinds[0]
+        for job, summary in items
+        if (eps := epsilon_at_test_start(job.out, summary)) is not None
+    ]
+    if not starts:
+        return float("nan")
+    eps0 = float(np.median(starts))
+    name = f"floor:step:{eps0:.6g}:0.99999"
+    return cached_optima.cached_value(
+        name, kinds, lambda: exploration_floor(kinds, 1, 1.0, eps0, 0.99999, per_step=True)
+    )
+
+
+def tree_settings(runs: Results) -> str:
+    """The U-Tree settings the main runs used, as one protocol line."""
+    configs = {
+        (
+            job.config.utree.examine,
+            job.config.utree.igr_values,
+            job.config.utree.igr_bins,
+            job.config.utree.tie_tolerance,
+            job.config.utree.value_resolution,
+        )
+        for job, _ in runs
+        if job.config.learner == "utree"
+    }
+    if not configs:
+        return ""
+    parts = []
+    for examine, values, bins, tie, resolution in sorted(configs):
+        leaves = (
+            "every leaf examined in each processing phase (thesis)"
+            if examine == "all"
+            else "only leaves that gained samples examined in a processing phase"
+        )
+        igr = (
+            f"IGR and UIGR on {bins} equal-width bins of the sample values"
+            if values == "bins"
+            else "IGR and UIGR on the distinct sample values (eq. 4.4 as written)"
+        )
+        ties = "exact ties (thesis)" if tie == 0 else f"tie tolerance {tie:g}"
+        res = (
+            "value resolution 0 (thesis)" if resolution == 0 else f"value resolution {resolution:g}"
+        )
+        parts.append(f"{leaves}; {igr}; {ties}; {res}")
+    return "- U-Tree settings of the main runs: " + " | ".join(parts) + "."
+
+
+def epsilon_at_test_start(folder: Path, summary: dict[str, Any]) -> float | None:
+    """Epsilon at the first test-phase episode of a run, from its episodes.csv."""
+    first = summary.get("episodes", 0) - summary.get("test_episodes", 0) + 1
+    if not summary.get("test_episodes"):
+        return None
+    try:
+        with (folder / "episodes.csv").open() as stream:
+            reader = csv.DictReader(stream)
+            for k, row in enumerate(reader, start=1):
+                if k == first:
+                    return float(row["epsilon"])
+    except (OSError, KeyError, ValueError):
+        return None
+    return None
 
 
 def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
@@ -309,10 +404,17 @@ def write(
     )
     add("## Protocol\n")
     add(
-        "- Thesis sec. 4.6: SARSA sampling phase (alpha 0.1, gamma 0.95, epsilon 0.2 x 0.99999 "
-        "per episode), 360 samples per leaf (60 per action in the unbiased store), episodes "
+        f"- Thesis sec. 4.6: SARSA sampling phase (alpha 0.1, gamma 0.95, epsilon {plan.epsilon} "
+        f"x 0.99999 per {plan.epsilon_decay_per}"
+        + (
+            ""
+            if plan.epsilon_decay_per == "episode"
+            else " (**not** the thesis's text, which decays per episode: a hypothesis test)"
+        )
+        + "), 360 samples per leaf (60 per action in the unbiased store), episodes "
         "of at most 1,000 steps, rewards +1 / -1 / -0.01 (`ch4`)."
     )
+    add(tree_settings(runs))
     add(
         f"- Test phase: the last 10% of each run's {plan.episodes:,} episodes, learning "
         "continuing (as in the thesis). Greedy evaluation: 1,000 further episodes with learning "
@@ -326,7 +428,7 @@ def write(
     add("## Threshold sweep\n")
     add(
         f"Grid: {plan.sweep_points} log-spaced thresholds per criterion over the range in "
-        "`broker/reproduce.py` (set from score scales measured on football leaves), "
+        "`lab/chapter4.py` (set from score scales measured on football leaves), "
         f"{plan.sweep_episodes or plan.episodes:,} episodes, one seed. The best range is the run "
         f"of neighbouring points within {plan.tolerance:.0%} of the best test-phase actions; "
         "the main thresholds are the centres of equal log-space regions of it.\n"
@@ -435,9 +537,9 @@ def write(
     floors: dict[str, float] = {}
     for opponent in plan.opponents:
         kinds = (opponent, opponent)
-        best = optimum.solve(kinds).expected_actions
+        best = cached_optima.optimum_actions(kinds)
         optima[opponent] = best
-        floors[opponent] = exploration_floor(kinds, plan.episodes, 0.1, 0.2, 0.99999)
+        floors[opponent] = _floor(plan, kinds, groups)
         cells = []
         for m in plan.methods:
             items = groups.get((opponent, m), [])

@@ -40,7 +40,7 @@ def _load() -> dict[str, Any]:
     return data if isinstance(data, dict) else {}
 
 
-def _store(key: str, record: dict[str, Any]) -> None:
+def _store(key: str, record: Any) -> None:
     path = cache_path()
     data = _load()
     data[key] = record
@@ -62,6 +62,33 @@ def compute(opponents: tuple[str, ...], **kwargs: Any) -> dict[str, Any]:
     record["states"] = list(result.states)
     _store(_key(opponents), record)
     return record
+
+
+def cached(opponents: tuple[str, ...]) -> dict[str, Any] | None:
+    """The cached optimum record of ``opponents``, or None (nothing is computed)."""
+    record = _load().get(_key(opponents))
+    return record if isinstance(record, dict) else None
+
+
+def optimum_actions(opponents: tuple[str, ...]) -> float:
+    """The optimum's expected actions, from the cache or computed (and cached) now."""
+    record = cached(opponents) or compute(opponents)
+    return float(record["expected_actions"])
+
+
+def cached_value(name: str, opponents: tuple[str, ...], compute_value: Any) -> float:
+    """A number derived from the optimum (say an exploration floor), computed once.
+
+    ``name`` must say everything the number depends on besides the rules and
+    ``opponents`` (which the key includes).
+    """
+    key = f"{name}:{_key(opponents)}"
+    value = _load().get(key)
+    if isinstance(value, int | float):
+        return float(value)
+    value = float(compute_value())
+    _store(key, value)
+    return value
 
 
 def football_optimum(opponents: tuple[str, ...]) -> dict[str, Any] | None:

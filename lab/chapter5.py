@@ -14,7 +14,7 @@ One intelligent opponent (error 0.4), ``ch5`` rewards, epsilon starting at
 4. CLASS on the same pairs of *individually learned* trees (same seed), each
    result then tested for 30,000 episodes with learning continuing.
 
-The report is written by ``broker.report5``.
+The report is written by ``lab.report5``.
 """
 
 from __future__ import annotations
@@ -27,21 +27,23 @@ from typing import Any
 
 import numpy as np
 
-from agents.errors import ConfigError
 from agents.sarsa import SarsaConfig
-from broker.experiment import RunConfig
-from broker.reproduce import (
+from lab.chapter4 import (
     MAIN_GIVE_UP,
     Chapter4Plan,
-    Job,
     choose_thresholds,
-    finished_jobs,
     main_jobs,
-    run_jobs,
     run_sweep,
+    scale_of,
+    write_scale,
 )
+from lab.config import RunConfig
+from lab.jobs import Job, finished_jobs, run_jobs
+from swarmtree.errors import ConfigError
 
 CRITERIA5 = ("sands", "smgr", "var")
+SCALE5 = ("episodes", "seeds", "class_episodes", "criteria", "sweep_points", "sweep_episodes")
+"""Plan fields that decide which runs the chapter-5 reproduction holds."""
 
 
 @dataclass(frozen=True)
@@ -90,6 +92,7 @@ class Chapter5Plan:
             reward_preset="ch5",
             epsilon=0.1,
             sweep_metric="reward",
+            report_only=self.report_only,
         )
 
 
@@ -123,15 +126,21 @@ def pairs(
 
 def run_chapter5(plan: Chapter5Plan) -> Path:
     """All four stages and the report; return the report's path."""
-    from broker import report5
+    from lab import report5
 
-    plan.out.mkdir(parents=True, exist_ok=True)
+    if plan.report_only:
+        if not plan.out.is_dir():
+            raise ConfigError(f"--report-only: {plan.out} is not a reproduction folder")
+    else:
+        write_scale(plan.out, scale_of(plan, SCALE5))
     sweep_plan = plan.sweep_plan()
     sweep = run_sweep(sweep_plan)
-    thresholds = choose_thresholds(sweep_plan, sweep)["intelligent"]
-    (plan.out / "thresholds.json").write_text(
-        json.dumps({"intelligent": thresholds}, indent=2) + "\n"
-    )
+    saved = plan.out / "thresholds.json"
+    if plan.report_only and saved.exists():
+        thresholds = with_presets(plan, saved).preset_thresholds
+    else:
+        thresholds = choose_thresholds(sweep_plan, sweep)["intelligent"]
+        saved.write_text(json.dumps({"intelligent": thresholds}, indent=2) + "\n")
     jobs = main_jobs(sweep_plan, {"intelligent": thresholds})
     individual = (
         finished_jobs(jobs) if plan.report_only else run_jobs(jobs, plan.workers, "individual")

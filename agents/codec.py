@@ -1,0 +1,220 @@
+"""The swarmtree document codec: versioned, checksummed msgpack with raw numpy arrays.
+
+A document is an *envelope*
+
+    {"format": <name>, "version": <int>, "compression": "zlib" | "none",
+     "sha256": <hex of the payload bytes>, "payload": <bytes>}
+
+whose payload is msgpack (zlib-compressed or not) of a tree of maps (string
+keys), lists, strings, booleans, integers, finite floats, None, and numpy
+arrays packed as raw little-endian bytes ``{"__array__": [dtype, shape,
+bytes]}``: about a hundred times faster than lists of numbers, and no pickle
+anywhere.  Checkpoints (``agents.checkpoint``) and the service's wire format
+(``broker.wire``) are two formats of this codec.
+
+``decode`` trusts nothing: it checks the envelope, the format name and
+version, the checksum, the size limits, and every value it accepts.  An
+unknown dtype, a shape that does not match its bytes, NaN or infinity, a
+msgpack extension type or timestamp, a map key that is not a string, a nesting
+deeper than ``MAX_DEPTH``: each raises the caller's ``CodecError`` subclass
+naming what was wrong.  msgpack itself decodes all of those without complaint.
+
+Examples
+--------
+>>> blob = encode({"q": np.arange(3.0), "name": "a"}, format="demo", version=1)
+>>> decode(blob, format="demo", version=1)["q"].tolist()
+[0.0, 1.0, 2.0]
+>>> decode(blob, format="tree", version=1)
+Traceback (most recent call last):
+...
+swarmtree.errors.CodecError: not a tree (its format is 'demo', not 'tree')
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import zlib
+from typing import Any
+
+import msgpack
+import numpy as np
+from numpy.typing import NDArray
+
+from swarmtree.errors import CodecError
+
+MAX_DEPTH = 32
+"""Deepest nesting of maps and lists a document may have (trees are arrays, not nests)."""
+MAX_PAYLOAD = 8 << 30
+"""Default limit on a payload's size once inflated: 8 GiB (a checkpoint's bound)."""
+DTYPES = ("<f8", "<i8", "<i4", "<i2", "|i1", "|b1")
+"""Array dtypes a document may carry (little-endian float64, integers, booleans)."""
+COMPRESSIONS = ("zlib", "none")
+
+
+# ---------------------------------------------------------------- values
+
+
+def pack_value(value: Any, error: type[CodecError] = CodecError, depth: int = 0) -> Any:
+    """``value`` with its numpy arrays and scalars made msgpack-ready; refuses NaN."""
+    if depth > MAX_DEPTH:
+        raise error(f"value nests deeper than {MAX_DEPTH} levels")
+    if isinstance(value, np.ndarray):
+        dtype = value.dtype.newbyteorder("<") if value.dtype.byteorder == ">" else value.dtype
+        code = np.dtype(dtype).str
+        if code not in DTYPES:
+            raise error(f"array dtype {code} cannot be stored; valid: {', '.join(DTYPES)}")
+        if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
+            raise error("array holds NaN or infinite values")
+        data = value.astype(code, order="C", copy=False)  # ascontiguousarray makes 0-d 1-d
+        return {"__array__": [code, list(data.shape), data.tobytes()]}
+    if isinstance(value, dict):
+        return {str(k): pack_value(v, error, depth + 1) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [pack_value(v, error, depth + 1) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        raise error(f"non-finite number {value}")
+    return value
+
+
+def unpack_array(spec: Any, error: type[CodecError] = CodecError) -> NDArray[Any]:
+    """The array of an ``[dtype, shape, bytes]`` entry, every part checked."""
+    if not (isinstance(spec, list) and len(spec) == 3):
+        raise error("an array entry must be [dtype, shape, bytes]")
+    code, shape, data = spec
+    if code not in DTYPES:
+        raise error(f"array dtype {code!r} is not one of {', '.join(DTYPES)}")
+    if not (isinstance(shape, list) and all(type(n) is int and n >= 0 for n in shape)):
+        raise error(f"array shape {shape!r} must be a list of non-negative integers")
+    if len(shape) > MAX_DEPTH:
+        raise error(f"array has {len(shape)} dimensions, more than {MAX_DEPTH}")
+    if not isinstance(data, bytes):
+        raise error("array data must be bytes")
+    count = math.prod(shape)
+    if count * np.dtype(code).itemsize != len(data):
+        raise error(f"array of shape {shape} and dtype {code} cannot hold {len(data)} bytes")
+    array = np.frombuffer(data, dtype=code).reshape(shape).copy()
+    if array.dtype.kind == "f" and not np.all(np.isfinite(array)):
+        raise error("array holds NaN or infinite values")
+    return array
+
+
+def unpack_value(value: Any, error: type[CodecError] = CodecError, depth: int = 0) -> Any:
+    """A decoded msgpack value with its array entries rebuilt, every value checked."""
+    if depth > MAX_DEPTH:
+        raise error(f"document nests deeper than {MAX_DEPTH} levels")
+    if isinstance(value, dict):
+        if set(value) == {"__array__"}:
+            return unpack_array(value["__array__"], error)
+        return {k: unpack_value(v, error, depth + 1) for k, v in value.items()}
+    if isinstance(value, list):
+        return [unpack_value(v, error, depth + 1) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        raise error(f"non-finite number {value} in the document")
+    if value is None or isinstance(value, bool | int | float | str):
+        return value
+    raise error(f"unexpected value of type {type(value).__name__} in the document")
+
+
+def _loads(data: bytes, error: type[CodecError]) -> Any:
+    def refuse_ext(code: int, payload: bytes) -> Any:
+        raise error(f"msgpack extension type {code} is not part of the format")
+
+    try:
+        return msgpack.unpackb(
+            data,
+            raw=False,
+            strict_map_key=True,
+            ext_hook=refuse_ext,
+            timestamp=0,
+        )
+    except CodecError:
+        raise
+    except (
+        ValueError,
+        TypeError,
+        msgpack.ExtraData,
+        msgpack.FormatError,
+        msgpack.StackError,
+        RecursionError,
+    ) as exc:
+        raise error(f"not a valid msgpack document ({exc})") from None
+
+
+# ---------------------------------------------------------------- envelope
+
+
+def encode(
+    value: dict[str, Any],
+    *,
+    format: str,
+    version: int,
+    compression: str = "zlib",
+    error: type[CodecError] = CodecError,
+) -> bytes:
+    """Pack ``value`` (maps, lists, scalars, numpy arrays) into a document of ``format``."""
+    if compression not in COMPRESSIONS:
+        raise error(f"unknown compression {compression!r}; valid: {', '.join(COMPRESSIONS)}")
+    payload: bytes = msgpack.packb(pack_value(value, error), use_bin_type=True)
+    if compression == "zlib":
+        payload = zlib.compress(payload, level=1)
+    envelope = {
+        "format": format,
+        "version": version,
+        "compression": compression,
+        "sha256": hashlib.sha256(payload).hexdigest(),
+        "payload": payload,
+    }
+    blob: bytes = msgpack.packb(envelope, use_bin_type=True)
+    return blob
+
+
+def decode(
+    data: bytes,
+    *,
+    format: str,
+    version: int,
+    error: type[CodecError] = CodecError,
+    max_payload: int = MAX_PAYLOAD,
+    label: str | None = None,
+) -> dict[str, Any]:
+    """Unpack a document of ``format`` and ``version``; ``error`` for anything else.
+
+    ``label`` names the document in messages (default: ``format``).
+    """
+    what = label or format
+    if not isinstance(data, bytes | bytearray | memoryview):
+        raise error(f"a document is bytes, not {type(data).__name__}")
+    if len(data) > max_payload + 1024:
+        raise error(f"document of {len(data):,} bytes exceeds the limit of {max_payload:,}")
+    envelope = _loads(bytes(data), error)
+    if not isinstance(envelope, dict):
+        raise error(f"not a {what} (no envelope)")
+    if envelope.get("format") != format:
+        raise error(f"not a {what} (its format is {envelope.get('format')!r}, not {format!r})")
+    if envelope.get("version") != version:
+        raise error(
+            f"{what} version {envelope.get('version')!r} is not supported (this is {version})"
+        )
+    payload = envelope.get("payload")
+    if not isinstance(payload, bytes):
+        raise error(f"{what} payload is missing")
+    if hashlib.sha256(payload).hexdigest() != envelope.get("sha256"):
+        raise error(f"{what} is damaged: its checksum does not match its contents")
+    compression = envelope.get("compression")
+    if compression == "zlib":
+        try:
+            inflater = zlib.decompressobj()
+            payload = inflater.decompress(payload, max_payload)
+            if inflater.unconsumed_tail:
+                raise error(f"{what} payload inflates past the limit of {max_payload:,} bytes")
+        except zlib.error as exc:
+            raise error(f"{what} payload does not inflate ({exc})") from None
+    elif compression != "none":
+        raise error(f"unknown compression {compression!r}; valid: {', '.join(COMPRESSIONS)}")
+    state = unpack_value(_loads(payload, error), error)
+    if not isinstance(state, dict):
+        raise error(f"{what} payload must be a map")
+    return state
