@@ -27,12 +27,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from agents.classtree.balance import balance, solve
 from agents.classtree.boxes import node_boxes
 from agents.classtree.prune import prune
+from agents.classtree.reference import algorithm2
 from agents.loop import run_episode
 from agents.utree.learner import UTree, UTreeConfig
 from agents.utree.tree import Tree
 from env.football import rules
 from env.football.game import FootballConfig, SingleLearnerTask
-from tests.agents.classtree.reference import algorithm2
 
 DOMAIN = (7, 5, 8, 5, 2, 7, 5, 7, 5)  # largest value of each midfielder feature
 

@@ -35,8 +35,8 @@ from agents.loop import run_episode
 from agents.sarsa import Sarsa, SarsaConfig
 from agents.utree.criteria import CRITERIA, CriterionParams
 from agents.utree.learner import UTree, UTreeConfig
+from agents.utree.reference import SLOW, candidate_splits
 from env.football.game import FootballConfig, SingleLearnerTask
-from tests.agents.utree.test_criteria import SLOW, candidate_splits
 
 ROOT = Path(__file__).resolve().parent.parent
 

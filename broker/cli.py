@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
 import sys
 from collections.abc import Callable, Sequence
 from datetime import datetime
@@ -160,6 +161,11 @@ def _path(text: str) -> Path:
     if not text.strip():
         raise argparse.ArgumentTypeError("expected a path, got an empty string")
     return Path(text)
+
+
+def _path_text(text: str) -> str:
+    _path(text)
+    return text
 
 
 def _flag(name: str) -> str:
@@ -547,7 +553,7 @@ def build_parser() -> argparse.ArgumentParser:
     cls.add_argument("second", type=_path, help="run folder or checkpoint of the second tree")
     cls.add_argument(
         "--out",
-        type=_path,
+        type=_path_text,  # a trailing slash (folder) must survive: Path() drops it
         required=True,
         help="checkpoint file to write (a folder, or a path ending in /, gets learner.ckpt)",
     )
@@ -676,7 +682,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     chapter5_ = args.chapter == "chapter5"
     cls: Any = Chapter5Plan if chapter5_ else Chapter4Plan
     names = chapter5.SCALE5 if chapter5_ else chapter4.SCALE
-    given = {k: getattr(args, k) for k in names if getattr(args, k) is not None}
+    given = {k: getattr(args, k) for k in names if getattr(args, k, None) is not None}
     defaults = {f.name: f.default for f in dataclasses.fields(cls) if f.name in names}
     scale = chapter4.resolve_scale(args.out, given, args.report_only, defaults)
     scale = {k: tuple(v) if isinstance(v, list) else v for k, v in scale.items()}
@@ -742,6 +748,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.exit(130, f"swarmtree {name}: interrupted\n")
     except MemoryError:
         parser.exit(1, f"swarmtree {name}: error: out of memory\n")
+    except BrokenPipeError:  # the reader went away (| head): stop quietly
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 (Python's documented remedy)
+        return 141
     except OSError as error:
         where = f" ({error.filename})" if error.filename else ""
         parser.exit(1, f"swarmtree {name}: error: {error.strerror or error}{where}\n")

@@ -149,7 +149,7 @@ def run_config(
         greedy_episodes=greedy_episodes,
         reward_preset=reward_preset,
         sarsa=sarsa,
-        utree=UTreeConfig(criterion=method, threshold=threshold),
+        utree=UTreeConfig.thesis(criterion=method, threshold=threshold),
     )
 
 
@@ -360,8 +360,10 @@ SCALE = (
     "sweep_points",
     "sweep_episodes",
     "epsilon_decay_per",
+    "greedy_episodes",
+    "sweep_seed",
 )
-"""Plan fields that decide which runs a reproduction holds (and their flags)."""
+"""Plan fields that decide which runs a reproduction holds (most have flags)."""
 REQUIRED_SCALE = ("episodes", "seeds")
 """Scale fields ``--report-only`` must be told when a folder has no ``plan.json``."""
 

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from agents.sarsa import SarsaConfig
+from agents.utree.learner import UTreeConfig
 from lab.chapter4 import (
     MAIN_GIVE_UP,
     Chapter4Plan,
@@ -42,7 +43,15 @@ from lab.jobs import Job, finished_jobs, run_jobs
 from swarmtree.errors import ConfigError
 
 CRITERIA5 = ("sands", "smgr", "var")
-SCALE5 = ("episodes", "seeds", "class_episodes", "criteria", "sweep_points", "sweep_episodes")
+SCALE5 = (
+    "episodes",
+    "seeds",
+    "class_episodes",
+    "criteria",
+    "sweep_points",
+    "sweep_episodes",
+    "greedy_episodes",
+)
 """Plan fields that decide which runs the chapter-5 reproduction holds."""
 
 
@@ -108,6 +117,7 @@ def _pair_config(
         seed=seed,
         greedy_episodes=plan.greedy_episodes,
         sarsa=SarsaConfig(epsilon=0.1),
+        utree=UTreeConfig.thesis(),
     )
 
 

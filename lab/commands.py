@@ -105,20 +105,22 @@ def tree_show(source: Path, depth: int | None) -> int:
     return 0
 
 
-def class_file(out: Path) -> Path:
+def class_file(out: str | Path) -> Path:
     """Where ``swarmtree class --out OUT`` writes: ``OUT`` itself, or ``OUT/learner.ckpt``
     when ``OUT`` is a folder or ends with a slash (created if need be)."""
-    if str(out) == "":
+    text = str(out)
+    if text == "":
         raise ConfigError("--out must name a file or a folder, not be empty")
-    if out.is_dir() or str(out).endswith(("/", "\\")):
-        return out / CHECKPOINT
-    return out
+    path = Path(text)
+    if path.is_dir() or text.endswith(("/", "\\")):
+        return path / CHECKPOINT
+    return path
 
 
 def class_(
     first: Path,
     second: Path,
-    out: Path,
+    out: str | Path,
     *,
     expertness: str,
     weighting: str,

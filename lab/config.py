@@ -130,7 +130,7 @@ class RunConfig:
         try:
             fields = dict(data)
             fields["sarsa"] = SarsaConfig(**fields.get("sarsa", {}))
-            fields["utree"] = UTreeConfig(**fields.get("utree", {}))
+            fields["utree"] = UTreeConfig.from_dict(fields.get("utree", {}))
             fields["members"] = tuple(tuple(m) for m in fields.get("members", ()))
             return cls(**fields)
         except TypeError as error:

@@ -33,6 +33,9 @@ from agents.utree.samples import SampleStore
 from agents.utree.tree import Tree
 from swarmtree.errors import CheckpointError, ConfigError, TreeError
 
+LEGACY: dict[str, Any] = {"tie_tolerance": 0.0, "value_resolution": 0.0, "examine": "changed"}
+"""How a U-Tree behaved before each of these settings existed."""
+
 EXAMINE = ("all", "changed")
 """Rules for the leaves a processing phase examines (``UTreeConfig.examine``)."""
 
@@ -67,16 +70,17 @@ class UTreeConfig:
     ``r + gamma max Q(s')`` move as the values of other leaves move)."""
     process_every: int = 1
     """Episodes between processing phases (thesis: 1)."""
-    tie_tolerance: float = 0.0
+    tie_tolerance: float = 0.005
     """Action values within this of a leaf's best count as tied for the greedy
-    choice (thesis: 0, exact ties only).  A small tolerance keeps the sampling
-    phase out of the *no-op trap* (docs/results/README.md): before any reward is
-    found, every value drifts to the no-reward fixed point ``step / (1 - gamma)``,
-    and an action that leaves the state unchanged approaches it from above, so
-    exact greedy repeats it for good."""
-    value_resolution: float = 0.0
+    choice (thesis: 0, exact ties only; ``UTreeConfig.thesis()``).  The tolerance keeps
+    the sampling phase out of the *no-op trap* (docs/results/README.md): before
+    any reward is found, every value drifts to the no-reward fixed point
+    ``step / (1 - gamma)``, and an action that leaves the state unchanged
+    approaches it from above, so exact greedy repeats it for good."""
+    value_resolution: float = 0.01
     """KS, UKS, IGR, UIGR: sample values closer than this count as equal
-    (thesis: 0).  See ``CriterionParams.resolution``."""
+    (thesis: 0; ``UTreeConfig.thesis()``).  Without it they split on rounding noise.
+    See ``CriterionParams.resolution``."""
 
     def __post_init__(self) -> None:
         if self.criterion not in CRITERIA:
@@ -105,6 +109,23 @@ class UTreeConfig:
             raise ConfigError(
                 f"min_side {self.min_side} leaves no split of a leaf of {self.capacity} samples"
             )
+
+    @classmethod
+    def thesis(cls, **fields: Any) -> UTreeConfig:
+        """The thesis's settings where they differ from our defaults (exact ties, every
+        difference of sample values counting), as the reproductions use them.
+
+        The defaults are the settings that learn reliably (docs/results/README.md,
+        *The no-op trap* and *Splits on noise*).
+        """
+        return cls(**{"tie_tolerance": 0.0, "value_resolution": 0.0, **fields})
+
+    @classmethod
+    def from_dict(cls, fields: dict[str, Any]) -> UTreeConfig:
+        """Rebuild from ``asdict``; a field missing from a configuration saved before
+        it existed takes the value that configuration ran with (``LEGACY``), not
+        today's default."""
+        return cls(**{**LEGACY, **fields})
 
     @property
     def spec(self) -> CriterionSpec:
@@ -502,13 +523,11 @@ class UTree:
     def from_state(cls, state: dict[str, Any]) -> UTree:
         """Rebuild a learner from ``state()``; ``CheckpointError`` if it is invalid.
 
-        A checkpoint written before ``examine`` existed continues with the rule
-        it was learned with, ``"changed"``.
+        A checkpoint written before a setting existed continues with the value it
+        was learned with (``UTreeConfig.from_dict``).
         """
         try:
-            fields = dict(require(state, "config", dict))
-            fields.setdefault("examine", "changed")
-            config = UTreeConfig(**fields)
+            config = UTreeConfig.from_dict(require(state, "config", dict))
             sarsa = SarsaConfig(**require(state, "sarsa", dict))
         except (TypeError, ConfigError) as error:
             raise CheckpointError(f"invalid U-Tree configuration ({error})") from None

@@ -115,7 +115,10 @@ def test_existing_run_is_not_overwritten(run_dir: Path) -> None:
 
 
 BAD_ARGUMENTS = [
-    (["run", "--opponents", "goalie"], "choose from 'static', 'offender', 'midfielder', 'intelligent'"),
+    (
+        ["run", "--opponents", "goalie"],
+        "choose from 'static', 'offender', 'midfielder', 'intelligent'",
+    ),
     (["run", "--learner", "dqn"], "choose from 'sarsa', 'utree', 'ensemble'"),
     (["run", "--criterion", "gini"], "choose from 'ks', 'igr', 'uks', 'uigr', 'sands'"),
     (["run", "--criterion", "sands"], "--criterion: not for --learner sarsa (see --learner utree)"),
@@ -170,14 +173,45 @@ def test_a_bad_argument_from_the_console_is_one_line_too() -> None:
     assert result.stderr.count("\n") == 1 and "invalid choice: 'dqn'" in result.stderr
 
 
-def test_help_explains_every_command() -> None:
-    result = run_cli("--help")
-    assert result.returncode == 0
-    for command in ("run", "optimum"):
-        assert command in result.stdout
-    run_help = run_cli("run", "--help").stdout
-    for flag in ("--learner", "--opponents", "--episodes", "--seed", "--out", "--task"):
-        assert flag in run_help
+HELP = {
+    ("run",): [
+        "--learner",
+        "--opponents",
+        "--episodes",
+        "--seed",
+        "--out",
+        "--task",
+        "--examine",
+        "--igr-values",
+        "--epsilon-decay-per",
+        "default 100,000",
+    ],
+    ("show",): ["--json", "summary"],
+    ("optimum",): ["--opponents", "--recompute", "cached"],
+    ("class",): ["--out", "--expertness", "--weighting", "--balance"],
+    ("tree", "show"): ["--depth", "DOT"],
+    ("reproduce", "chapter4"): ["--report-only", "--seeds", "--thresholds-from", "plan.json"],
+    ("reproduce", "chapter5"): ["--report-only", "--class-episodes", "--criteria"],
+}
+
+
+def test_help_explains_every_command(capsys: pytest.CaptureFixture[str]) -> None:
+    """Every command's --help exits 0 and explains its flags; the top-level help lists
+    every command; no unformatted %% slips into the text."""
+    with pytest.raises(SystemExit) as done:
+        main(["--help"])
+    top = capsys.readouterr().out
+    assert done.value.code == 0
+    for command in {c[0] for c in HELP}:
+        assert command in top
+    for command, words in HELP.items():
+        with pytest.raises(SystemExit) as done:
+            main([*command, "--help"])
+        text = capsys.readouterr().out
+        assert done.value.code == 0
+        for word in words:
+            assert word in text, (command, word)
+        assert "%%" not in text
 
 
 def test_optimum_json() -> None:
@@ -479,6 +513,9 @@ def test_class_combines_two_runs_into_a_resumable_checkpoint(tmp_path: Path) -> 
         )
         == 0
     )
+    folder = tmp_path / "new" / "folder"  # a trailing slash means a folder (was: a file)
+    assert main(["class", str(tmp_path / "a"), str(tmp_path / "b"), "--out", f"{folder}/"]) == 0
+    assert (folder / "learner.ckpt").is_file()
     out = tmp_path / "c.ckpt"
     result = run_cli("class", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(out))
     assert result.returncode == 0, result.stderr
@@ -531,11 +568,71 @@ def test_class_combines_two_runs_into_a_resumable_checkpoint(tmp_path: Path) -> 
 
 @pytest.mark.parametrize("criterion", ["ks", "igr", "uks", "uigr", "sands", "smgr", "var"])
 def test_run_works_with_every_criterion(tmp_path: Path, criterion: str) -> None:
-    """Done-when item 3 (issue 3): each criterion runs on its default threshold."""
+    """Each criterion on its default threshold splits and learns within 300 episodes:
+    the tree grows past 10 leaves, the checkpoint holds that tree, and the test phase
+    takes fewer actions than the first 30 episodes (about 900 each, a random walk)."""
+    from lab.checkpoints import load_run
+
     out = tmp_path / criterion
-    argv = f"run --learner utree --criterion {criterion} --episodes 60 --greedy-episodes 5"
+    argv = f"run --learner utree --criterion {criterion} --episodes 300 --greedy-episodes 5"
     assert main([*argv.split(), "--out", str(out), "--no-progress"]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["criterion"] == criterion and summary["leaves"] >= 1
-    header = (out / "episodes.csv").read_text().splitlines()[0].split(",")
-    assert "leaves" in header
+    assert summary["criterion"] == criterion and summary["leaves"] > 10
+    assert load_run(out).learner.size == summary["leaves"]
+    with (out / "episodes.csv").open() as stream:
+        rows = list(csv.DictReader(stream))
+    assert [int(r["leaves"]) for r in rows][-1] == summary["leaves"]
+    first = sum(int(r["actions"]) for r in rows[:30]) / 30
+    assert summary["test_actions_mean"] < first
+
+
+def test_show_reprints_what_run_printed(run_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    args = ["run", "--episodes", "50", "--greedy-episodes", "5", "--out", str(run_dir)]
+    assert main([*args, "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    assert main(["show", str(run_dir)]) == 0
+    assert capsys.readouterr().out == printed
+    assert main(["show", str(run_dir), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["episodes"] == 50
+
+
+def test_force_leaves_nothing_of_the_old_run(run_dir: Path) -> None:
+    """--force over a U-Tree run with a tree.dot: the SARSA run that replaces it has no
+    tree, so no stale tree.dot (or checkpoint of the old learner) may remain."""
+    common = ["--episodes", "40", "--greedy-episodes", "0", "--out", str(run_dir), "--no-progress"]
+    assert main(["run", "--learner", "utree", "--criterion", "ks", *common]) == 0
+    assert main(["tree", "show", str(run_dir)]) == 0
+    assert (run_dir / "tree.dot").exists()
+    assert main(["run", "--force", "--no-progress", *common[:-1]]) == 0
+    assert not (run_dir / "tree.dot").exists()
+    from lab.checkpoints import load_run
+
+    assert load_run(run_dir).config.learner == "sarsa"
+
+
+def test_progress_in_a_log_is_plain_lines(tmp_path: Path) -> None:
+    """Not a terminal: no carriage-return redraws, one plain line per interval."""
+    from lab.progress import Progress
+
+    log = tmp_path / "log.txt"
+    with log.open("w") as stream, Progress(1000, "run", "ep", stream=stream, log_interval=0.0) as p:
+        for i in range(1, 1001, 100):
+            p.update(i, actions="12.0")
+    text = log.read_text()
+    assert "\r" not in text and len(text.splitlines()) >= 10
+    assert text.splitlines()[-1].startswith("run: 901/1,000 ep (90%), actions 12.0")
+
+
+@pytest.mark.slow
+def test_the_default_utree_learns_where_the_thesis_settings_are_trapped(tmp_path: Path) -> None:
+    """Issue 9: 'swarmtree run --learner utree' on its defaults never scored in 600 static
+    episodes (the no-op trap).  The defaults now break near ties (0.005) and ignore value
+    differences under 0.01; the thesis's settings, the control, stay trapped."""
+    common = ["run", "--learner", "utree", "--episodes", "600", "--greedy-episodes", "0"]
+    assert main([*common, "--out", str(tmp_path / "d"), "--no-progress"]) == 0
+    thesis = ["--tie-tolerance", "0", "--value-resolution", "0"]
+    assert main([*common, *thesis, "--out", str(tmp_path / "t"), "--no-progress"]) == 0
+    default = json.loads((tmp_path / "d" / "summary.json").read_text())
+    trapped = json.loads((tmp_path / "t" / "summary.json").read_text())
+    assert default["test_actions_mean"] < 500
+    assert trapped["test_actions_mean"] > 900

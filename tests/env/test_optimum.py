@@ -67,9 +67,10 @@ def test_optimal_policy_played_in_the_env_matches_the_value(kinds: tuple[str, ..
     assert lo <= result.expected_actions <= hi, (mean, result.expected_actions)
 
 
-def test_offender_optimum_is_below_the_thesis_test_phase() -> None:
+def test_offender_optimum_is_the_known_value() -> None:
+    """10.3885 expected actions (docs), below the thesis's best offender figure 14.44."""
     result = optimum.solve(("offender", "offender"))
-    assert 10.0 < result.expected_actions < 14.44  # the thesis's best offender figure
+    assert result.expected_actions == pytest.approx(10.3885432246, abs=1e-9)
 
 
 def test_intelligent_opponents_are_refused() -> None:

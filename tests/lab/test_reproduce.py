@@ -66,6 +66,49 @@ def test_tiny_chapter4(tmp_path: Path) -> None:
     assert "**9 of the 10 planned main runs finished**" in text
     assert "not run (report written with --report-only)" in text
     assert not summary.exists()
+    check_report_only_from_the_command_line(tmp_path, rows)
+
+
+def folders(root: Path) -> set[Path]:
+    return {p for p in root.rglob("*") if p.is_dir()}
+
+
+def check_report_only_from_the_command_line(out: Path, rows: list[dict[str, str]]) -> None:
+    """Issue 9: '--report-only' without the scale flags started a full-scale sweep.
+    Now the scale comes from plan.json; without it the command refuses, naming the
+    flags; flags that contradict the plan are refused; no run starts either way."""
+    from broker.cli import main
+
+    before = folders(out)
+    assert (
+        main(["reproduce", "chapter4", "--out", str(out), "--report-only", "--workers", "1"]) == 0
+    )
+    assert folders(out) == before  # nothing new was run
+    plan_file = out / "plan.json"
+    assert json.loads(plan_file.read_text())["episodes"] == 120
+    with pytest.raises(SystemExit) as refused:  # another scale into the same folder
+        main(["reproduce", "chapter4", "--out", str(out), "--episodes", "500"])
+    assert refused.value.code == 2 and folders(out) == before
+    plan_file.unlink()  # a folder from before plan.json existed
+    with pytest.raises(SystemExit) as refused:
+        main(["reproduce", "chapter4", "--out", str(out), "--report-only"])
+    assert refused.value.code == 2 and folders(out) == before
+    # The full-scale defaults name sweep runs that do not exist: refused, not started.
+    with pytest.raises(SystemExit) as refused:
+        main(
+            [
+                "reproduce",
+                "chapter4",
+                "--out",
+                str(out),
+                "--report-only",
+                "--episodes",
+                "120",
+                "--seeds",
+                "2",
+            ]
+        )
+    assert refused.value.code == 2 and folders(out) == before
 
 
 def test_flat_sarsa_main_runs_never_give_up(tmp_path: Path) -> None:
@@ -202,3 +245,28 @@ def test_chapter5_sweeps_for_reward_not_for_short_episodes() -> None:
     from lab import chapter5 as reproduce5
 
     assert reproduce5.Chapter5Plan(out=Path("unused")).sweep_plan().sweep_metric == "reward"
+
+
+def test_reproductions_use_the_thesis_settings_where_our_defaults_differ() -> None:
+    """Our defaults break ties within 0.005 and ignore value differences under 0.01; the
+    reproductions must run the thesis's exact ties and full resolution."""
+    from agents.utree.learner import UTreeConfig
+    from lab import chapter5 as reproduce5
+
+    assert UTreeConfig().tie_tolerance > 0 and UTreeConfig().value_resolution > 0
+    config = reproduce.run_config("ks", "static", 0.1, 0, 10, 1)
+    assert (config.utree.tie_tolerance, config.utree.value_resolution) == (0.0, 0.0)
+    assert config.utree.examine == "all"  # the thesis: every leaf, every processing phase
+    plan = reproduce5.Chapter5Plan(out=Path("unused"))
+    pair = reproduce5._pair_config(plan, (("sands", 0.01), ("var", 0.01)), 0)
+    assert all(m.tie_tolerance == 0.0 for m in pair.member_configs())
+
+
+def test_configurations_saved_before_a_setting_existed_keep_their_behaviour() -> None:
+    from agents.utree.learner import UTreeConfig
+    from lab.config import RunConfig
+
+    old = UTreeConfig.from_dict({"criterion": "ks", "threshold": 0.1})
+    assert (old.tie_tolerance, old.value_resolution, old.examine) == (0.0, 0.0, "changed")
+    saved = RunConfig(learner="utree").to_dict()
+    assert RunConfig.from_dict(saved) == RunConfig(learner="utree")

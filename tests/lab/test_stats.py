@@ -5,8 +5,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from lab.stats import mean_ci
 from scipy import stats
+
+from lab.stats import mean_ci
 
 
 def test_mean_ci_matches_the_t_interval() -> None:

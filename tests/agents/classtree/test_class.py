@@ -11,8 +11,8 @@ from agents.classtree.balance import balance, solve
 from agents.classtree.boxes import contains, node_boxes
 from agents.classtree.merge import merge
 from agents.classtree.prune import prune
+from agents.classtree.reference import algorithm2, all_trees
 from agents.utree.tree import Tree
-from tests.agents.classtree.reference import algorithm2, all_trees
 
 DOMAIN = (5, 4, 3)  # integer features 0..DOMAIN[f]
 

@@ -1,7 +1,8 @@
-"""A direct implementation of the thesis's Algorithm 2 (bottom-up balance), O(L^4).
+"""Brute-force balance: the thesis's Algorithm 2 (bottom-up, O(L^4)) and an enumeration.
 
-Written the obvious way, for testing ``agents.classtree.balance`` and for the
-benchmark's comparison at small L.  ``lists[k]`` holds the boxes made of k+1
+Written the obvious way, as the references the tests hold
+``agents.classtree.balance`` to and the anchor of the CLASS benchmark at small
+L; nothing else should call them.  ``lists[k]`` holds the boxes made of k+1
 leaves; every pair of combinable boxes (disjoint, and their union a box) is
 combined, and for each box only the best sub-tree is kept.
 
@@ -15,24 +16,31 @@ plain mean when none of them has mass.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Iterable
+from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
 
 
 @dataclass
 class Node:
-    lo: np.ndarray
-    hi: np.ndarray
-    members: frozenset
+    """A box of Algorithm 2's lists with the best sub-tree found over it."""
+
+    lo: FloatArray
+    hi: FloatArray
+    members: frozenset[int]
     similarity: int
     cost: float
     mass: float
-    qsum: np.ndarray
+    qsum: FloatArray
     count: int = 1
-    usum: np.ndarray | None = None
+    usum: FloatArray = field(default_factory=lambda: np.zeros(0))
 
     def greedy(self) -> int:
+        """The box's greedy action (eq. 5.1; plain mean without mass)."""
         return int(np.argmax(self.qsum if self.mass > 0 else self.usum))
 
 
@@ -53,11 +61,13 @@ def _combinable(a: Node, b: Node) -> int | None:
     return axis
 
 
-def algorithm2(lo, hi, q, mass, factor: str):
+def algorithm2(
+    lo: FloatArray, hi: FloatArray, q: FloatArray, mass: FloatArray, factor: str
+) -> tuple[int, float]:
     """(similarity, cost) of the best tree over all that represent the partition."""
     n = len(lo)
     weight = mass if mass.sum() > 0 else np.ones(n)
-    lists: list[dict[bytes, Node]] = [dict() for _ in range(n)]
+    lists: list[dict[bytes, Node]] = [{} for _ in range(n)]
     for i in range(n):
         lists[0][lo[i].tobytes() + hi[i].tobytes()] = Node(
             lo[i], hi[i], frozenset([i]), 0, 0.0, float(weight[i]), q[i] * weight[i], 1, q[i]
@@ -99,7 +109,9 @@ def _better(a: Node, b: Node, factor: str) -> bool:
     return a.cost < b.cost - 1e-12
 
 
-def all_trees(lo, hi, q, mass, factor: str):
+def all_trees(
+    lo: FloatArray, hi: FloatArray, q: FloatArray, mass: FloatArray, factor: str
+) -> tuple[int, float]:
     """(similarity, cost) of the best of *every* tree over the partition, by enumeration.
 
     A tree is built top-down: a box of one leaf is that leaf; otherwise every
@@ -111,15 +123,17 @@ def all_trees(lo, hi, q, mass, factor: str):
     n = len(lo)
     weight = mass if mass.sum() > 0 else np.ones(n)
 
-    def node_value(members):
-        m = weight[list(members)].sum()
+    def node_value(members: list[int]) -> FloatArray:
+        m = float(weight[members].sum())
         if m > 0:
-            return (q[list(members)] * weight[list(members), None]).sum(axis=0) / m
-        return q[list(members)].mean(axis=0)
+            value: FloatArray = (q[members] * weight[members, None]).sum(axis=0) / m
+            return value
+        mean: FloatArray = q[members].mean(axis=0)
+        return mean
 
-    def trees(members):
-        """Every tree over ``members`` as (similarity, cost, greedy action)."""
-        members = tuple(sorted(members))
+    def trees(over: Iterable[int]) -> list[tuple[int, float]]:
+        """Every tree over the leaves ``over`` as (similarity, cost)."""
+        members = tuple(sorted(over))
         if len(members) == 1:
             return [(0, 0.0)]
         idx = np.array(members)
@@ -131,7 +145,7 @@ def all_trees(lo, hi, q, mass, factor: str):
                 if not left or not right or len(left) + len(right) != len(members):
                     continue
                 agree = int(np.argmax(node_value(left)) == np.argmax(node_value(right)))
-                mass_here = weight[idx].sum()
+                mass_here = float(weight[idx].sum())
                 for ls, lc in trees(left):
                     for rs, rc in trees(right):
                         out.append((ls + rs + agree, lc + rc + mass_here))
@@ -141,4 +155,5 @@ def all_trees(lo, hi, q, mass, factor: str):
     if factor == "similarity":
         best = max(s for s, _ in scored)
         return best, min(c for s, c in scored if s == best)
-    return max(s for s, c in scored if c == min(c for _, c in scored)), min(c for _, c in scored)
+    cheapest = min(c for _, c in scored)
+    return max(s for s, c in scored if c == cheapest), cheapest

@@ -1,0 +1,224 @@
+"""Helpers for tests of the Zenoh service: free ports, processes, sessions, bounded waits.
+
+Everything here is bounded: a process that does not print its ready line in
+time fails the test (with its stderr), and every process started is killed
+by its pid when its ``with`` block ends (SIGTERM, then SIGKILL).  Sessions
+connect to ``tcp/127.0.0.1`` only, with multicast scouting off
+(``broker.config.client_settings``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import queue
+import re
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import IO, Any
+
+import zenoh
+
+from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, client_config
+
+REPO = Path(__file__).resolve().parents[2]
+"""The repository root: processes start there, so ``python -m broker.router`` imports."""
+
+READY_TIMEOUT_S = 20.0
+"""How long a process may take to print its ready line (the machine may be loaded)."""
+
+STOP_TIMEOUT_S = 5.0
+"""How long a process may take to exit after SIGTERM before it gets SIGKILL."""
+
+LISTENING = re.compile(r"^swarmtree broker listening on (?P<endpoints>\S+(?: \S+)*)$")
+"""The router's ready line."""
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that was free a moment ago (the system picked it)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        port: int = sock.getsockname()[1]
+        return port
+
+
+def wait_until(predicate: Callable[[], bool], timeout: float, interval: float = 0.01) -> bool:
+    """Poll ``predicate`` until it is true or ``timeout`` seconds pass; return its last value."""
+    deadline = time.monotonic() + timeout
+    while True:
+        if predicate():
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(interval)
+
+
+def _pump(stream: IO[str], sink: queue.Queue[str | None], lines: list[str]) -> None:
+    for line in stream:
+        lines.append(line.rstrip("\n"))
+        sink.put(lines[-1])
+    sink.put(None)  # end of stream
+
+
+class Process:
+    """A started child process whose stdout and stderr are read by threads, line by line."""
+
+    def __init__(self, args: Sequence[str], env: dict[str, str] | None = None) -> None:
+        self.args = list(args)
+        self.popen = subprocess.Popen(
+            self.args,
+            cwd=REPO,
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            bufsize=1,
+            start_new_session=True,  # a Ctrl-C on pytest does not reach it; we stop it
+        )
+        self.pid = self.popen.pid
+        self.stdout_lines: list[str] = []
+        self.stderr_lines: list[str] = []
+        self._stdout: queue.Queue[str | None] = queue.Queue()
+        self._threads = []
+        for stream, lines, sink in (
+            (self.popen.stdout, self.stdout_lines, self._stdout),
+            (self.popen.stderr, self.stderr_lines, queue.Queue()),
+        ):
+            assert stream is not None
+            thread = threading.Thread(target=_pump, args=(stream, sink, lines), daemon=True)
+            thread.start()
+            self._threads.append(thread)
+
+    def wait_for_line(self, pattern: re.Pattern[str], timeout: float) -> re.Match[str]:
+        """The first new stdout line matching ``pattern``; AssertionError after ``timeout``."""
+        deadline = time.monotonic() + timeout
+        while (left := deadline - time.monotonic()) > 0:
+            try:
+                line = self._stdout.get(timeout=left)
+            except queue.Empty:
+                break
+            if line is None:
+                self.popen.wait(timeout=STOP_TIMEOUT_S)
+                break
+            if match := pattern.search(line):
+                return match
+        raise AssertionError(
+            f"{self.args} printed no line matching {pattern.pattern!r} in {timeout} s"
+            f" (exit code {self.popen.poll()}); stdout {self.stdout_lines}, stderr"
+            f" {self.stderr()!r}"
+        )
+
+    def send(self, signum: int) -> None:
+        """Send a signal to the process, by its pid, if it has not been reaped."""
+        if self.popen.poll() is None:
+            os.kill(self.pid, signum)
+
+    def wait(self, timeout: float) -> int:
+        """The exit code, once the process has exited (TimeoutExpired after ``timeout``)."""
+        code = self.popen.wait(timeout=timeout)
+        for thread in self._threads:
+            thread.join(timeout=STOP_TIMEOUT_S)
+        return code
+
+    def stderr(self) -> str:
+        """What the process has written to stderr so far."""
+        return "\n".join(self.stderr_lines)
+
+    def stop(self) -> None:
+        """SIGTERM, then SIGKILL after ``STOP_TIMEOUT_S``; always reaps the process."""
+        if self.popen.poll() is None:
+            self.send(signal.SIGTERM)
+            try:
+                self.popen.wait(timeout=STOP_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                self.send(signal.SIGKILL)
+                self.popen.wait(timeout=STOP_TIMEOUT_S)
+        for thread in self._threads:
+            thread.join(timeout=STOP_TIMEOUT_S)
+        for stream in (self.popen.stdout, self.popen.stderr):
+            if stream is not None:
+                stream.close()
+
+
+@contextlib.contextmanager
+def process(
+    args: Sequence[str],
+    ready: re.Pattern[str] | None = None,
+    timeout: float = READY_TIMEOUT_S,
+    env: dict[str, str] | None = None,
+) -> Iterator[Process]:
+    """Start ``args``, wait for a stdout line matching ``ready``, stop it at exit.
+
+    The process is stopped by its pid (SIGTERM, then SIGKILL) however the
+    block ends, unless it has already exited.
+    """
+    started = Process(args, env=env)
+    try:
+        if ready is not None:
+            started.wait_for_line(ready, timeout)
+        yield started
+    finally:
+        started.stop()
+
+
+def router_args(*extra: str, listen: Sequence[str] = ()) -> list[str]:
+    """The command line of a router process listening on ``listen``."""
+    args = [sys.executable, "-m", "broker.router"]
+    for endpoint in listen:
+        args += ["--listen", endpoint]
+    return args + list(extra)
+
+
+@contextlib.contextmanager
+def router(*extra: str, port: int | None = None) -> Iterator[tuple[Process, str]]:
+    """A router process on ``tcp/127.0.0.1:PORT`` (a free port by default).
+
+    Yields the process and the endpoint it reported on its ready line.
+    """
+    endpoint = f"tcp/127.0.0.1:{free_port() if port is None else port}"
+    with process(router_args(*extra, listen=[endpoint])) as started:
+        match = started.wait_for_line(LISTENING, READY_TIMEOUT_S)
+        yield started, match["endpoints"].split()[0]
+
+
+@contextlib.contextmanager
+def client_session(
+    endpoint: str,
+    lease_ms: int = DEFAULT_LEASE_MS,
+    max_message_size: int = DEFAULT_MAX_MESSAGE_SIZE,
+    extra: dict[str, Any] | None = None,
+) -> Iterator[zenoh.Session]:
+    """A Zenoh client session connected to ``endpoint``, closed at exit.
+
+    ``zenoh.open`` raises ``zenoh.ZError`` at once if nothing listens there.
+    """
+    with zenoh.open(client_config([endpoint], lease_ms, max_message_size, extra)) as session:
+        yield session
+
+
+def port_is_free(port: int) -> bool:
+    """Whether a listening socket can be bound to 127.0.0.1:``port`` now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        # SO_REUSEADDR: connections in TIME_WAIT do not count, only a listener does.
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+        return True
+
+
+def pid_exists(pid: int) -> bool:
+    """Whether a process with this pid exists (reaped children do not)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
