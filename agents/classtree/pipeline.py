@@ -10,7 +10,9 @@ can go on learning (``swarmtree run --resume``).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -52,7 +54,7 @@ class ClassResult:
     """The combined learner and the leaf counts at every stage."""
 
     learner: UTree
-    stages: dict[str, int]
+    stages: dict[str, Any]
 
     @property
     def reduction(self) -> float:
@@ -61,8 +63,8 @@ class ClassResult:
         return 100.0 * (merged - pruned) / merged if merged else 0.0
 
 
-def pooled_samples(learners: tuple[UTree, UTree]) -> Samples:
-    """Every stored sample of both learners, tagged with its origin (0 or 1)."""
+def pooled_samples(learners: Sequence[UTree]) -> Samples:
+    """Every stored sample of the learners, tagged with its origin (0, 1, ...)."""
     parts = []
     for origin, learner in enumerate(learners):
         store = learner.store
@@ -121,22 +123,74 @@ def run_class(
     seed: int = 0,
 ) -> ClassResult:
     """CLASS on two learners: balance and prune each, merge, balance and prune."""
-    if (first.n_features, first.n_actions) != (second.n_features, second.n_actions):
-        raise ValueError("the two learners see different features or actions")
-    samples = pooled_samples((first, second))
-    own = [samples.where(samples.origin == k) for k in (0, 1)]
-    stages = {"first": first.size, "second": second.size}
-    t1 = balance_and_prune(first.tree, own[0].obs, factor)
-    t2 = balance_and_prune(second.tree, own[1].obs, factor)
-    stages.update(first_pruned=t1.n_leaves, second_pruned=t2.n_leaves)
-    overlaid = merge(t1, t2, expertness=expertness, weighting=weighting)
-    share1 = _shares(overlaid.tree, overlaid.source1, t1, own[0].obs)
-    share2 = _shares(overlaid.tree, overlaid.source2, t2, own[1].obs)
-    merged = merge(t1, t2, share1, share2, expertness=expertness, weighting=weighting).tree
-    stages["merged"] = merged.n_leaves
-    final = balance_and_prune(merged, samples.obs, factor)
-    stages["merged_pruned"] = final.n_leaves
-    return ClassResult(_learner(first, final, samples, np.random.default_rng(seed)), stages)
+    result = class_many(
+        (first, second), expertness=expertness, weighting=weighting, factor=factor, seed=seed
+    )
+    st = result.stages
+    return ClassResult(
+        result.learner,
+        {
+            "first": st["inputs"][0],
+            "second": st["inputs"][1],
+            "first_pruned": st["inputs_pruned"][0],
+            "second_pruned": st["inputs_pruned"][1],
+            "merged": st["merged"],
+            "merged_pruned": st["merged_pruned"],
+        },
+    )
+
+
+def class_many(
+    learners: Sequence[UTree],
+    *,
+    expertness: str = "absolute",
+    weighting: str = "all",
+    factor: str = "similarity",
+    seed: int = 0,
+) -> ClassResult:
+    """CLASS folded over n learners, in the order given.
+
+    Each input is balanced and pruned; then ``T = bp(T1)`` and, for k = 2..n,
+    ``T = bp(T + bp(Tk))`` (``+`` is Algorithm 1's merge, T's structure on top),
+    every merge weighing leaves by the samples of the inputs folded in so far.
+    The samples of all inputs are pooled once and become the result's sample
+    lists.  With two inputs this is ``run_class`` exactly.  The result has the
+    first input's settings, exploration rate and episode count.
+
+    ``stages``: ``inputs`` and ``inputs_pruned`` (leaves of each input before and
+    after its balance and pruning), ``merged`` (leaves of the last merge before
+    its pruning), ``merged_pruned`` (leaves of the result), ``folds`` (leaves
+    after each fold).
+    """
+    if len(learners) < 2:
+        raise ValueError(f"CLASS combines at least two trees, got {len(learners)}")
+    shapes = {(t.n_features, t.n_actions) for t in learners}
+    if len(shapes) != 1:
+        raise ValueError("the learners see different features or actions")
+    samples = pooled_samples(learners)
+    own = [samples.where(samples.origin == k) for k in range(len(learners))]
+    trees = [balance_and_prune(t.tree, own[k].obs, factor) for k, t in enumerate(learners)]
+    stages: dict[str, Any] = {
+        "inputs": [t.size for t in learners],
+        "inputs_pruned": [t.n_leaves for t in trees],
+        "folds": [],
+    }
+    folded, folded_obs = trees[0], own[0].obs
+    merged_leaves = folded.n_leaves
+    for k in range(1, len(learners)):
+        overlaid = merge(folded, trees[k], expertness=expertness, weighting=weighting)
+        share1 = _shares(overlaid.tree, overlaid.source1, folded, folded_obs)
+        share2 = _shares(overlaid.tree, overlaid.source2, trees[k], own[k].obs)
+        merged = merge(
+            folded, trees[k], share1, share2, expertness=expertness, weighting=weighting
+        ).tree
+        merged_leaves = merged.n_leaves
+        folded_obs = np.concatenate([folded_obs, own[k].obs])
+        folded = balance_and_prune(merged, folded_obs, factor)
+        stages["folds"].append(folded.n_leaves)
+    stages["merged"] = merged_leaves
+    stages["merged_pruned"] = folded.n_leaves
+    return ClassResult(_learner(learners[0], folded, samples, np.random.default_rng(seed)), stages)
 
 
 def _learner(template: UTree, tree: Tree, samples: Samples, rng: np.random.Generator) -> UTree:
