@@ -68,7 +68,7 @@ def rng_from_state(saved: Any) -> np.random.Generator:
             raise ValueError("not PCG64")
         generator = np.random.PCG64()
         generator.state = state  # type: ignore[assignment]
-    except (KeyError, TypeError, ValueError) as error:
+    except (KeyError, TypeError, ValueError, OverflowError) as error:
         raise CheckpointError(f"invalid generator state ({error})") from None
     return np.random.Generator(generator)
 

@@ -12,6 +12,15 @@ bytes]}``: about a hundred times faster than lists of numbers, and no pickle
 anywhere.  Checkpoints (``agents.checkpoint``) and the service's wire format
 (``broker.wire``) are two formats of this codec.
 
+*Compact arrays* (``encode(..., compact=True)``): a float64 array whose
+values are all integers that an int8, int16 or int32 holds (the observations
+of the football task, which dominate a tree's samples) is stored as the
+smallest of those with a fourth element naming the dtype to decode it as,
+``{"__array__": [stored dtype, shape, bytes, "<f8"]}``.  Only an exact round
+trip is compacted, bit for bit: an array holding -0.0 (which no integer
+represents) stays float64.  Without ``compact`` every entry has three
+elements, as documents always had; a decoder accepts both.
+
 ``decode`` trusts nothing: it checks the envelope, the format name and
 version, the checksum, the size limits, and every value it accepts.  An
 unknown dtype, a shape that does not match its bytes, NaN or infinity, a
@@ -49,14 +58,52 @@ MAX_PAYLOAD = 8 << 30
 """Default limit on a payload's size once inflated: 8 GiB (a checkpoint's bound)."""
 DTYPES = ("<f8", "<i8", "<i4", "<i2", "|i1", "|b1")
 """Array dtypes a document may carry (little-endian float64, integers, booleans)."""
+COMPACT_DTYPES = ("|i1", "<i2", "<i4")
+"""Integer dtypes a compact float64 array may be stored as, smallest first."""
+COMPACT_TARGET = "<f8"
+"""The dtype a compact array entry decodes to (its fourth element)."""
 COMPRESSIONS = ("zlib", "none")
 
 
 # ---------------------------------------------------------------- values
 
 
-def pack_value(value: Any, error: type[CodecError] = CodecError, depth: int = 0) -> Any:
-    """``value`` with its numpy arrays and scalars made msgpack-ready; refuses NaN."""
+def compact_form(array: NDArray[np.float64]) -> NDArray[np.signedinteger[Any]] | None:
+    """``array`` as the smallest integer dtype of ``COMPACT_DTYPES`` that holds it bit for
+    bit, or None when none does (a fraction, a value beyond int32, -0.0, an empty array).
+
+    Examples
+    --------
+    >>> compact_form(np.array([0.0, 7.0, -128.0])).dtype.str
+    '|i1'
+    >>> compact_form(np.array([1.0, 40000.0])).dtype.str
+    '<i4'
+    >>> [compact_form(np.array(v)) for v in ([0.5], [2.0**31], [-0.0], [])]
+    [None, None, None, None]
+    """
+    if array.size == 0:
+        return None
+    low, high = float(array.min()), float(array.max())
+    for code in COMPACT_DTYPES:
+        limits = np.iinfo(np.dtype(code))
+        if limits.min <= low and high <= limits.max:
+            small: NDArray[np.signedinteger[Any]] = array.astype(code)
+            # Bitwise, not ==: -0.0 == 0 but would come back as +0.0.
+            back = small.astype(np.float64)
+            exact = np.array_equal(
+                back.view(np.int64), np.asarray(array, np.float64).view(np.int64)
+            )
+            return small if exact else None
+    return None
+
+
+def pack_value(
+    value: Any, error: type[CodecError] = CodecError, depth: int = 0, compact: bool = False
+) -> Any:
+    """``value`` with its numpy arrays and scalars made msgpack-ready; refuses NaN.
+
+    ``compact`` stores integral float64 arrays as small integers (``compact_form``).
+    """
     if depth > MAX_DEPTH:
         raise error(f"value nests deeper than {MAX_DEPTH} levels")
     if isinstance(value, np.ndarray):
@@ -67,11 +114,16 @@ def pack_value(value: Any, error: type[CodecError] = CodecError, depth: int = 0)
         if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
             raise error("array holds NaN or infinite values")
         data = value.astype(code, order="C", copy=False)  # ascontiguousarray makes 0-d 1-d
+        if compact and code == COMPACT_TARGET:
+            small = compact_form(data)
+            if small is not None:
+                entry = [small.dtype.str, list(data.shape), small.tobytes(), COMPACT_TARGET]
+                return {"__array__": entry}
         return {"__array__": [code, list(data.shape), data.tobytes()]}
     if isinstance(value, dict):
-        return {str(k): pack_value(v, error, depth + 1) for k, v in value.items()}
+        return {str(k): pack_value(v, error, depth + 1, compact) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [pack_value(v, error, depth + 1) for v in value]
+        return [pack_value(v, error, depth + 1, compact) for v in value]
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
@@ -80,10 +132,17 @@ def pack_value(value: Any, error: type[CodecError] = CodecError, depth: int = 0)
 
 
 def unpack_array(spec: Any, error: type[CodecError] = CodecError) -> NDArray[Any]:
-    """The array of an ``[dtype, shape, bytes]`` entry, every part checked."""
-    if not (isinstance(spec, list) and len(spec) == 3):
-        raise error("an array entry must be [dtype, shape, bytes]")
-    code, shape, data = spec
+    """The array of a ``[dtype, shape, bytes]`` or compact ``[dtype, shape, bytes, "<f8"]``
+    entry, every part checked."""
+    if not (isinstance(spec, list) and len(spec) in (3, 4)):
+        raise error("an array entry must be [dtype, shape, bytes] or [dtype, shape, bytes, '<f8']")
+    code, shape, data = spec[:3]
+    compact = len(spec) == 4
+    if compact and not (spec[3] == COMPACT_TARGET and code in COMPACT_DTYPES):
+        raise error(
+            f"a compact array entry stores one of {', '.join(COMPACT_DTYPES)} decoded as"
+            f" {COMPACT_TARGET}, not {code!r} as {spec[3]!r}"
+        )
     if code not in DTYPES:
         raise error(f"array dtype {code!r} is not one of {', '.join(DTYPES)}")
     if not (isinstance(shape, list) and all(type(n) is int and n >= 0 for n in shape)):
@@ -95,7 +154,8 @@ def unpack_array(spec: Any, error: type[CodecError] = CodecError) -> NDArray[Any
     count = math.prod(shape)
     if count * np.dtype(code).itemsize != len(data):
         raise error(f"array of shape {shape} and dtype {code} cannot hold {len(data)} bytes")
-    array = np.frombuffer(data, dtype=code).reshape(shape).copy()
+    stored = np.frombuffer(data, dtype=code).reshape(shape)
+    array = stored.astype(COMPACT_TARGET) if compact else stored.copy()
     if array.dtype.kind == "f" and not np.all(np.isfinite(array)):
         raise error("array holds NaN or infinite values")
     return array
@@ -108,6 +168,8 @@ def unpack_value(value: Any, error: type[CodecError] = CodecError, depth: int = 
     if isinstance(value, dict):
         if set(value) == {"__array__"}:
             return unpack_array(value["__array__"], error)
+        if not all(isinstance(k, str) for k in value):
+            raise error("map keys must be strings")  # msgpack's strict_map_key lets bytes in
         return {k: unpack_value(v, error, depth + 1) for k, v in value.items()}
     if isinstance(value, list):
         return [unpack_value(v, error, depth + 1) for v in value]
@@ -140,7 +202,8 @@ def _loads(data: bytes, error: type[CodecError]) -> Any:
         msgpack.StackError,
         RecursionError,
     ) as exc:
-        raise error(f"not a valid msgpack document ({exc})") from None
+        detail = str(exc) or type(exc).__name__  # StackError (too deep) has no message
+        raise error(f"not a valid msgpack document ({detail})") from None
 
 
 # ---------------------------------------------------------------- envelope
@@ -152,12 +215,25 @@ def encode(
     format: str,
     version: int,
     compression: str = "zlib",
+    compact: bool = False,
     error: type[CodecError] = CodecError,
 ) -> bytes:
-    """Pack ``value`` (maps, lists, scalars, numpy arrays) into a document of ``format``."""
+    """Pack ``value`` (maps, lists, scalars, numpy arrays) into a document of ``format``.
+
+    ``compact`` stores integral float64 arrays as small integers (``compact_form``);
+    without it the bytes are those of every earlier version of the codec.
+
+    Examples
+    --------
+    >>> obs = np.array([[3.0, 0.0], [7.0, 1.0]])
+    >>> blob = encode({"obs": obs}, format="demo", version=1, compact=True)
+    >>> back = decode(blob, format="demo", version=1)["obs"]
+    >>> back.dtype.str, bool(np.array_equal(back, obs))
+    ('<f8', True)
+    """
     if compression not in COMPRESSIONS:
         raise error(f"unknown compression {compression!r}; valid: {', '.join(COMPRESSIONS)}")
-    payload: bytes = msgpack.packb(pack_value(value, error), use_bin_type=True)
+    payload: bytes = msgpack.packb(pack_value(value, error, compact=compact), use_bin_type=True)
     if compression == "zlib":
         payload = zlib.compress(payload, level=1)
     envelope = {

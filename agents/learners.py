@@ -106,6 +106,6 @@ def build(
 def restore(state: dict[str, Any]) -> Learner:
     """The learner saved in ``state`` (its ``kind`` names the class)."""
     kind = state.get("kind")
-    if kind not in KINDS:
+    if not isinstance(kind, str) or kind not in KINDS:
         raise CheckpointError(f"unknown learner kind {kind!r}; valid: {', '.join(KINDS)}")
-    return KINDS[str(kind)].restore(state)
+    return KINDS[kind].restore(state)

@@ -174,7 +174,11 @@ class Sarsa:
         values = require(state, "values", np.ndarray)
         if n_actions < 1 or keys.ndim != 2 or values.ndim != 2:
             raise CheckpointError("SARSA table arrays have the wrong dimensions")
-        learner = cls(n_actions, config, rng_from_state(require(state, "rng", dict)))
+        rng = rng_from_state(require(state, "rng", dict))
+        try:
+            learner = cls(n_actions, config, rng)
+        except (ValueError, MemoryError) as error:  # sizes numpy cannot allocate
+            raise CheckpointError(f"invalid SARSA table ({error})") from None
         try:
             learner.table.load([tuple(k) for k in keys.tolist()], values.astype(np.float64))
         except ValueError as error:

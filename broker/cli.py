@@ -215,7 +215,8 @@ TREE_SETTINGS = (
 UTREE_ONLY = ("criterion", "threshold", *TREE_SETTINGS)
 
 
-def _add_run_flags(run: argparse.ArgumentParser) -> None:
+def _add_run_flags(run: argparse.ArgumentParser, robot: bool = False) -> None:
+    """The learner and task flags of ``run`` (``robot``: those a robot process takes)."""
     base = RunConfig()
     sarsa = SarsaConfig()
     tree = UTreeConfig()
@@ -264,7 +265,12 @@ def _add_run_flags(run: argparse.ArgumentParser) -> None:
         "--episodes",
         type=_episodes,
         default=base.episodes,
-        help=f"learning episodes; default {_default(base.episodes)}",
+        help=(
+            "most episodes the robot learns before it leaves on its own"
+            if robot
+            else "learning episodes"
+        )
+        + f"; default {_default(base.episodes)}",
     )
     run.add_argument(
         "--seed",
@@ -351,6 +357,8 @@ def _add_run_flags(run: argparse.ArgumentParser) -> None:
         help="ensemble members as criterion:threshold, comma-separated (required with "
         "--learner ensemble), e.g. sands:0.01,smgr:0.1; a threshold may be left out",
     )
+    if robot:
+        return
     run.add_argument(
         "--resume",
         type=_path,
@@ -593,13 +601,291 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="print only this many levels (DOT always holds the whole tree)",
     )
+    _add_service_commands(commands, tree_sub)
     return parser
+
+
+BROKER_HELP = """\
+Run the broker: a Zenoh router that the robots, the coordinator and the
+operator's commands connect to.  Prints the endpoint it listens on and runs
+until SIGINT or SIGTERM (exit 0).  Listening anywhere but loopback exposes the
+service to the network: do it deliberately (deploy/README.md).
+"""
+
+AGENT_HELP = """\
+Run one learning robot as a process: it learns episode after episode in its
+own game (the learner and task flags of 'swarmtree run'), declares itself on
+the broker, publishes a heartbeat at least once a second, answers queries for
+its tree with a snapshot taken between episodes, and takes commands from the
+coordinator (pause, resume, adopt a round's result, stop).  With --state-dir
+it checkpoints there every --checkpoint-every episodes and on SIGTERM, and
+started again on the same folder it resumes from the checkpoint.
+"""
+
+COORDINATOR_HELP = """\
+Run the rounds of a trial: wait until every live robot has done
+--round-episodes more episodes (or --deadline passes), gather the trees with
+one query, combine them (class: CLASS over all trees; wss: weighted strategy
+sharing over tables or same-shaped trees; none: gather only, the control),
+and push the result back.  Each round appends a line to OUT/rounds.jsonl;
+restarted on the same --out it continues with the next round.
+"""
+
+AGENTS_HELP = """\
+List the live robots (of one trial, or of every trial) with their last
+heartbeat: learner, episode, leaves, round, state and the heartbeat's age.
+"""
+
+TREE_GET_HELP = """\
+Fetch one robot's tree from the running service (the robot keeps learning)
+and print it as 'swarmtree tree show' does; --out writes a checkpoint that
+'tree show', 'class' and 'run --resume' accept.
+"""
+
+TRIAL_HELP = """\
+Run a cooperative trial end to end, the service's main job.  Without
+--connect it starts a broker on a free loopback port, one robot process per
+member and the coordinator, runs the rounds, stops every process it started,
+then runs the solo control (the same robots, seeds and episodes, rounds that
+only gather) unless --no-control.  It writes OUT/report.md (cooperative beside
+solo with 95% intervals, greedy evaluation beside the exact optimum, every
+round), OUT/summary.json and plots.  The defaults (4 robots: SANDS, SMGR, VAR,
+SANDS; CLASS rounds; 10 rounds of 1,000 episodes against offenders) take one
+to three minutes on two cores.
+"""
+
+
+def _connect_flag(parser: argparse.ArgumentParser) -> None:
+    from broker.config import DEFAULT_CONNECT
+
+    parser.add_argument(
+        "--connect",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help=f"the broker's endpoint (repeatable); default {DEFAULT_CONNECT[0]}",
+    )
+    parser.add_argument(
+        "--config",
+        type=_path,
+        default=None,
+        metavar="FILE",
+        help="a Zenoh JSON5 file laid over the built client configuration (deploy/robot.json5)",
+    )
+
+
+def _add_service_commands(commands: Any, tree_sub: Any) -> None:
+    from broker.config import DEFAULT_LEASE_MS, DEFAULT_LISTEN, DEFAULT_MAX_MESSAGE_SIZE
+    from broker.coordinator import MODES, CoordinatorConf
+    from broker.robot import RobotConf
+    from broker.trial import TrialConf
+
+    broker = _sub(commands, "broker", "run the broker (a Zenoh router)", BROKER_HELP)
+    broker.add_argument(
+        "--listen",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help=f"endpoint to listen on (repeatable; port 0 picks one); default {DEFAULT_LISTEN[0]}",
+    )
+    broker.add_argument(
+        "--config",
+        type=_path,
+        default=None,
+        metavar="FILE",
+        help="a Zenoh JSON5 file laid over the built router configuration (deploy/router.json5)",
+    )
+    broker.add_argument(
+        "--lease",
+        type=_positive_int,
+        default=DEFAULT_LEASE_MS,
+        metavar="MS",
+        help=f"link lease in milliseconds; default {DEFAULT_LEASE_MS}",
+    )
+    broker.add_argument(
+        "--max-message-size",
+        type=_positive_int,
+        default=DEFAULT_MAX_MESSAGE_SIZE,
+        metavar="BYTES",
+        help=f"largest message; default {DEFAULT_MAX_MESSAGE_SIZE}",
+    )
+
+    rc = RobotConf(robot="x", trial="x")
+    agent = _sub(commands, "agent", "run one learning robot", AGENT_HELP)
+    agent.add_argument("--id", required=True, help="the robot's id (letters, digits, _ . -)")
+    agent.add_argument("--trial", required=True, help="the trial it takes part in")
+    _connect_flag(agent)
+    agent.add_argument(
+        "--state-dir",
+        type=_path,
+        default=None,
+        help="checkpoint and episode log folder (resumed from when it holds a checkpoint)",
+    )
+    agent.add_argument(
+        "--checkpoint-every",
+        type=_positive_int,
+        default=rc.checkpoint_every,
+        help=f"episodes between checkpoints; default {rc.checkpoint_every}",
+    )
+    agent.add_argument(
+        "--heartbeat",
+        type=_positive_float,
+        default=rc.heartbeat,
+        metavar="S",
+        help=f"seconds between heartbeats; default {rc.heartbeat}",
+    )
+    agent.add_argument(
+        "--wait-timeout",
+        type=_positive_float,
+        default=rc.wait_timeout,
+        metavar="S",
+        help="longest wait for a round's result after sending its tree; "
+        f"default {rc.wait_timeout:g}",
+    )
+    agent.add_argument("--fault", default="", help=argparse.SUPPRESS)  # tests only
+    _add_run_flags(agent, robot=True)
+
+    cc = {f.name: f.default for f in dataclasses.fields(CoordinatorConf)}
+    coord = _sub(commands, "coordinator", "run the rounds of a trial", COORDINATOR_HELP)
+    coord.add_argument("--trial", required=True, help="the trial whose robots it coordinates")
+    coord.add_argument("--mode", choices=MODES, default=cc["mode"], help=f"default {cc['mode']}")
+    coord.add_argument(
+        "--rounds", type=_positive_int, default=cc["rounds"], help=f"default {cc['rounds']}"
+    )
+    coord.add_argument(
+        "--round-episodes",
+        type=_positive_int,
+        default=cc["round_episodes"],
+        help=f"episodes every robot does between rounds; default {cc['round_episodes']}",
+    )
+    coord.add_argument(
+        "--quorum",
+        type=_positive_int,
+        default=cc["quorum"],
+        help=f"fewest trees a round combines; default {cc['quorum']}",
+    )
+    coord.add_argument(
+        "--deadline",
+        type=_positive_float,
+        default=cc["deadline"],
+        metavar="S",
+        help=f"seconds a round waits for its episodes; default {cc['deadline']:g}",
+    )
+    coord.add_argument(
+        "--expect",
+        type=_nonnegative_int,
+        default=cc["expect"],
+        help="robots to wait for before the first round; default 0 (whoever is there)",
+    )
+    coord.add_argument(
+        "--expertness",
+        choices=list(EXPERTNESS),
+        default=cc["expertness"],
+        help=f"expertness measure of strategy sharing; default {cc['expertness']}",
+    )
+    coord.add_argument(
+        "--weighting",
+        choices=list(WEIGHTINGS),
+        default=cc["weighting"],
+        help=f"weighting of strategy sharing; default {cc['weighting']}",
+    )
+    coord.add_argument(
+        "--stall-after",
+        type=_positive_float,
+        default=cc["stall_after"],
+        metavar="S",
+        help=f"a robot silent for this long is stalled; default {cc['stall_after']:g}",
+    )
+    coord.add_argument("--stop-robots", action="store_true", help="stop every robot at the end")
+    coord.add_argument(
+        "--out", type=_path, required=True, help="rounds.jsonl and checkpoint folder"
+    )
+    _connect_flag(coord)
+
+    agents = _sub(commands, "agents", "list the live robots", AGENTS_HELP)
+    agents.add_argument("--trial", default=None, help="one trial (default: every trial)")
+    agents.add_argument("--json", action="store_true", help="print a JSON list")
+    _connect_flag(agents)
+
+    get = _sub(tree_sub, "get", "fetch a robot's tree from the service", TREE_GET_HELP)
+    get.add_argument("robot", metavar="ID", help="the robot's id")
+    get.add_argument("--trial", required=True, help="its trial")
+    get.add_argument("--out", type=_path, default=None, help="write a checkpoint file here")
+    get.add_argument("--samples", action="store_true", help="fetch its samples too (larger)")
+    get.add_argument(
+        "--depth", type=_positive_int, default=None, help="print only this many levels"
+    )
+    _connect_flag(get)
+
+    tc = {f.name: f.default for f in dataclasses.fields(TrialConf)}
+    trial = _sub(commands, "trial", "run a cooperative trial and its solo control", TRIAL_HELP)
+    trial.add_argument(
+        "--robots", type=_positive_int, default=tc["robots"], help=f"default {tc['robots']}"
+    )
+    trial.add_argument(
+        "--members",
+        type=_names,
+        default=tc["members"],
+        help="criteria (or sarsa) of the robots, cycled; default "
+        + ",".join(TrialConf(out=Path("unused")).members),
+    )
+    trial.add_argument("--mode", choices=MODES, default=tc["mode"], help=f"default {tc['mode']}")
+    trial.add_argument(
+        "--rounds", type=_positive_int, default=tc["rounds"], help=f"default {tc['rounds']}"
+    )
+    trial.add_argument(
+        "--round-episodes",
+        type=_positive_int,
+        default=tc["round_episodes"],
+        help=f"default {_default(tc['round_episodes'])}",
+    )
+    trial.add_argument(
+        "--opponents",
+        choices=OPPONENT_CHOICES,
+        default=tc["opponents"],
+        help=f"default {tc['opponents']}",
+    )
+    trial.add_argument(
+        "--reward-preset",
+        choices=list(REWARD_PRESETS),
+        default=tc["reward_preset"],
+        help=f"default {tc['reward_preset']}",
+    )
+    trial.add_argument(
+        "--seed", type=_seed, default=tc["seed"], help="robot i gets seed + i; default 0"
+    )
+    trial.add_argument(
+        "--name", default=tc["name"], help=f"the trial's name on the broker; default {tc['name']}"
+    )
+    trial.add_argument(
+        "--quorum",
+        type=_positive_int,
+        default=None,
+        help="fewest trees a round combines; default half the robots (at least 2 for class)",
+    )
+    trial.add_argument(
+        "--greedy-episodes",
+        type=_nonnegative_int,
+        default=tc["greedy_episodes"],
+        help=f"greedy evaluation episodes per robot; default {tc['greedy_episodes']}",
+    )
+    trial.add_argument("--no-control", action="store_true", help="skip the solo control")
+    trial.add_argument("--no-progress", action="store_true", help="no progress bar")
+    trial.add_argument(
+        "--connect",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help="use this broker and the robots already there (no control)",
+    )
+    trial.add_argument("--out", type=_path, default=None, help="default trials/<name>-<time>")
+    _ = (DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE)
 
 
 # ---------------------------------------------------------------- commands
 
 
-def run_config(args: argparse.Namespace) -> RunConfig:
+def run_config(args: argparse.Namespace, robot: bool = False) -> RunConfig:
     """The run configuration the ``run`` flags describe (not for ``--resume``)."""
     given = [n for n in (*FOOTBALL_ONLY, *UTREE_ONLY) if getattr(args, n) is not None]
     if args.task != "football":
@@ -632,8 +918,8 @@ def run_config(args: argparse.Namespace) -> RunConfig:
         learner=args.learner,
         episodes=args.episodes,
         seed=args.seed,
-        test_fraction=args.test_fraction,
-        greedy_episodes=args.greedy_episodes,
+        test_fraction=RunConfig.test_fraction if robot else args.test_fraction,
+        greedy_episodes=RunConfig.greedy_episodes if robot else args.greedy_episodes,
         sarsa=SarsaConfig(
             alpha=args.alpha,
             gamma=args.gamma,
@@ -703,8 +989,171 @@ def _reproduce(args: argparse.Namespace) -> int:
     return commands.reproduce("chapter4", plan)
 
 
+def _connect(args: argparse.Namespace) -> tuple[str, ...]:
+    from broker.config import DEFAULT_CONNECT
+
+    return tuple(args.connect) if args.connect else DEFAULT_CONNECT
+
+
+def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    """The service's commands."""
+    if args.command == "broker":
+        from broker import router
+        from broker.config import DEFAULT_LISTEN
+
+        return router.main(
+            router.RouterConf(
+                listen=tuple(args.listen) if args.listen else DEFAULT_LISTEN,
+                config_file=args.config,
+                lease_ms=args.lease,
+                max_message_size=args.max_message_size,
+            )
+        )
+    if args.command == "agent":
+        from broker import robot
+
+        return robot.main(
+            robot.RobotConf(
+                robot=args.id,
+                trial=args.trial,
+                run=run_config(args, robot=True),
+                connect=_connect(args),
+                state_dir=args.state_dir,
+                checkpoint_every=args.checkpoint_every,
+                heartbeat=args.heartbeat,
+                wait_timeout=args.wait_timeout,
+                config_file=args.config,
+                fault=args.fault,
+            )
+        )
+    if args.command == "coordinator":
+        from broker import coordinator
+
+        return coordinator.main(
+            coordinator.CoordinatorConf(
+                trial=args.trial,
+                out=args.out,
+                mode=args.mode,
+                rounds=args.rounds,
+                round_episodes=args.round_episodes,
+                quorum=args.quorum,
+                deadline=args.deadline,
+                expect=args.expect,
+                expertness=args.expertness,
+                weighting=args.weighting,
+                stall_after=args.stall_after,
+                stop_robots=args.stop_robots,
+                connect=_connect(args),
+                config_file=args.config,
+            )
+        )
+    if args.command == "agents":
+        return _agents(args)
+    if args.command == "tree" and args.tree_command == "get":
+        return _tree_get(args)
+    if args.command == "trial":
+        from broker import trial
+
+        out = args.out or Path("trials") / f"{args.name}-{datetime.now():%Y%m%d-%H%M%S}"
+        return trial.main(
+            trial.TrialConf(
+                out=out,
+                robots=args.robots,
+                members=args.members,
+                mode=args.mode,
+                rounds=args.rounds,
+                round_episodes=args.round_episodes,
+                opponents=args.opponents,
+                reward_preset=args.reward_preset,
+                seed=args.seed,
+                name=args.name,
+                connect=tuple(args.connect or ()),
+                control=not args.no_control,
+                greedy_episodes=args.greedy_episodes,
+                quorum=args.quorum or 0,
+                progress=not args.no_progress,
+            )
+        )
+    raise ConfigError(f"unknown command {args.command!r}")
+
+
+def _agents(args: argparse.Namespace) -> int:
+    import json
+
+    from broker.client import live_robots, trials_with_robots
+    from broker.config import open_client
+
+    with open_client(_connect(args), config_file=args.config) as session:
+        robots = live_robots(session, args.trial)
+        if not robots and args.trial:
+            others = trials_with_robots(session)
+            raise ConfigError(
+                f"trial {args.trial!r} has no live robots; trials with robots: "
+                + (", ".join(others) if others else "none")
+            )
+    rows = [r.row() for r in robots]
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    if not rows:
+        print("no live robots")
+        return 0
+    header = ("trial", "id", "learner", "episode", "leaves", "round", "state", "heartbeat_age_s")
+    table = [[str(row[h]) if row[h] is not None else "-" for h in header] for row in rows]
+    widths = [max(len(h), *(len(r[k]) for r in table)) for k, h in enumerate(header)]
+    print("  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)))
+    for r in table:
+        print("  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)))
+    return 0
+
+
+def _tree_get(args: argparse.Namespace) -> int:
+    from agents.learners import restore
+    from agents.utree import render
+    from broker import keys
+    from broker.client import fetch_tree
+    from broker.config import open_client
+    from lab.checkpoints import run_state, save
+
+    keys.check_name(args.robot, "robot id")
+    keys.check_name(args.trial, "trial name")
+    with open_client(_connect(args), config_file=args.config) as session:
+        snap = fetch_tree(session, args.trial, args.robot, samples=args.samples)
+    learner = restore(snap.state)
+    print(
+        f"robot {snap.robot} of trial {snap.trial}: {snap.learner} "
+        f"({snap.criterion or 'table'}), episode {snap.episode}, version {snap.version}, "
+        f"round {snap.round}, {learner.size} {learner.size_name}"
+    )
+    for k, member in enumerate(learner.members):
+        if len(learner.members) > 1:
+            print(f"member {k + 1} ({member.config.criterion}):")
+        print(render.text(member.tree, snap.feature_names, snap.action_names, max_depth=args.depth))
+    if args.out is not None:
+        import numpy as np
+
+        config = RunConfig.from_dict(snap.run) if snap.run else RunConfig(learner=snap.learner)
+        state = run_state(
+            config,
+            learner,
+            snap.episode,
+            snap.feature_names,
+            snap.action_names,
+            np.random.default_rng(0),
+        )
+        state["fetched"] = {"robot": snap.robot, "trial": snap.trial, "version": snap.version}
+        save(args.out, state)
+        print(f"checkpoint written to {args.out}", file=sys.stderr)
+    return 0
+
+
 def _dispatch(args: argparse.Namespace, argv: Sequence[str]) -> int:
     from lab import commands
+
+    if args.command in ("broker", "agent", "coordinator", "agents", "trial") or (
+        args.command == "tree" and args.tree_command == "get"
+    ):
+        return _service(args, argv)
 
     if args.command == "run":
         return _run(args, argv)

@@ -338,3 +338,34 @@ def client_config(
 ) -> zenoh.Config:
     """``client_settings`` as a ``zenoh.Config``."""
     return to_config(client_settings(connect, lease_ms, max_message_size, extra))
+
+
+def open_client(
+    connect: Sequence[str],
+    lease_ms: int = DEFAULT_LEASE_MS,
+    max_message_size: int = DEFAULT_MAX_MESSAGE_SIZE,
+    config_file: Path | None = None,
+) -> zenoh.Session:
+    """Open a client session to the broker at ``connect`` (a JSON5 file laid over it).
+
+    Raises
+    ------
+    ConfigError
+        On bad settings, and when no endpoint can be reached (the message names them).
+    """
+    settings = client_settings(connect, lease_ms, max_message_size)
+    if config_file is not None:
+        settings = merge_file(settings, config_file)
+    config = to_config(settings)
+    try:
+        return zenoh.open(config)
+    except zenoh.ZError as error:
+        first = str(error).splitlines()[0] if str(error) else "no answer"
+        raise BrokerUnreachable(
+            f"cannot reach the broker at {', '.join(connect)} ({first}); is "
+            "'swarmtree broker' running there?"
+        ) from None
+
+
+class BrokerUnreachable(ConfigError):
+    """No router answered at the given endpoints."""

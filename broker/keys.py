@@ -8,6 +8,7 @@ without seeing each other's traffic.
     swarmtree/<trial>/robots/<id>/status     heartbeat publications of a robot
     swarmtree/<trial>/robots/<id>/tree       queryable: the robot's tree
     swarmtree/<trial>/robots/<id>/command    queryable: commands to the robot
+    swarmtree/<trial>/robots/<id>/result     a round's tree put late (its query was gone)
     swarmtree/<trial>/coordinator            liveliness token of the coordinator
     swarmtree/<trial>/coordinator/status     heartbeat publications of the coordinator
 
@@ -43,10 +44,12 @@ ROOT = "swarmtree"
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 """What a trial name or a robot id must match (whole)."""
 
-KeyKind = Literal["robot", "status", "tree", "command", "coordinator", "coordinator_status"]
+KeyKind = Literal[
+    "robot", "status", "tree", "command", "result", "coordinator", "coordinator_status"
+]
 """What a concrete key of the service is: see the module docstring."""
 
-ROBOT_KINDS: tuple[KeyKind, ...] = ("status", "tree", "command")
+ROBOT_KINDS: tuple[KeyKind, ...] = ("status", "tree", "command", "result")
 """The kinds of key below a robot's token, in the order they are documented."""
 
 _VALID = (
@@ -143,6 +146,19 @@ def command_key(trial: str, robot: str) -> str:
     return f"{_robot(trial, robot)}/command"
 
 
+def result_key(trial: str, robot: str) -> str:
+    """The key a robot puts a round's tree on when the round's query was gone before it
+    could answer (it had been stopped or cut off): the coordinator sees the late result
+    and counts it as stale instead of never hearing of it.
+
+    Examples
+    --------
+    >>> result_key("t1", "r7")
+    'swarmtree/t1/robots/r7/result'
+    """
+    return f"{_robot(trial, robot)}/result"
+
+
 def coordinator_key(trial: str) -> str:
     """The key of the coordinator's liveliness token.
 
@@ -196,6 +212,17 @@ def all_trees(trial: str) -> str:
     'swarmtree/t1/robots/*/tree'
     """
     return f"{all_robots(trial)}/tree"
+
+
+def all_results(trial: str) -> str:
+    """Every robot's late-result key of a trial.
+
+    Examples
+    --------
+    >>> all_results("t1")
+    'swarmtree/t1/robots/*/result'
+    """
+    return f"{all_robots(trial)}/result"
 
 
 def all_trials_robots() -> str:

@@ -8,7 +8,8 @@ input is.  Messages say what was wrong and what is valid.
     ├── ConfigError       an argument or configuration is invalid
     ├── TreeError         arrays that do not form a valid abstraction tree
     └── CodecError        bytes that do not decode to a valid document
-        └── CheckpointError   ... a learner or run checkpoint
+        ├── CheckpointError   ... a learner or run checkpoint
+        └── WireError         ... a message of the service, received or about to be sent
 """
 
 from __future__ import annotations
@@ -33,3 +34,9 @@ class CodecError(SwarmtreeError):
 
 class CheckpointError(CodecError):
     """A checkpoint that is damaged, foreign, of another version, or invalid."""
+
+
+class WireError(CodecError):
+    """A payload received over the network (or about to be sent) that is not a valid
+    swarmtree message: damaged, foreign, of another version, too large, from another
+    sender than expected, or holding a field or a learner the format does not allow."""

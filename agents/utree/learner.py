@@ -480,15 +480,17 @@ class UTree:
         self.splits += 1
         return lo, hi
 
-    def reindex(self) -> None:
-        """Rebuild what is derived from ``block_of`` and the store: the block owners,
-        the reverse index, and the examined values (taken as the current ones)."""
+    def reindex(self, refs: bool = False) -> None:
+        """Rebuild what is derived from ``block_of``: the block owners and the examined
+        values (taken as the current ones); with ``refs`` also the store's reverse
+        index (``SampleStore.load`` and ``load_block`` keep it already)."""
         self.owner = {b: leaf for leaf, b in enumerate(self.block_of) if b >= 0}
         leaves = self.tree.leaves()
         self.vmax = dict(
             zip(leaves.tolist(), self.tree.q[leaves].max(axis=1).tolist(), strict=True)
         )
-        self.store.refs = self.store.refs_from_rows() if self.store.track_refs else {}
+        if refs:
+            self.store.refs = self.store.refs_from_rows() if self.store.track_refs else {}
 
     # ------------------------------------------------------------ checkpoints
 
@@ -535,9 +537,11 @@ class UTree:
         n_actions = require(state, "n_actions", int)
         if n_features < 1 or n_actions < 1:
             raise CheckpointError("a U-Tree needs at least one feature and one action")
-        learner = cls(
-            n_features, n_actions, config, rng_from_state(require(state, "rng", dict)), sarsa
-        )
+        rng = rng_from_state(require(state, "rng", dict))
+        try:
+            learner = cls(n_features, n_actions, config, rng, sarsa)
+        except (ValueError, MemoryError) as error:  # ConfigError; sizes numpy cannot allocate
+            raise CheckpointError(f"invalid U-Tree configuration ({error})") from None
         arrays = (require(state, "tree", dict), require(state, "store", dict))
         if not all(isinstance(a, np.ndarray) for part in arrays for a in part.values()):
             raise CheckpointError("tree and sample fields must be arrays")
@@ -548,6 +552,9 @@ class UTree:
             raise CheckpointError(f"invalid U-Tree arrays ({error})") from None
         tree, store = learner.tree, learner.store
         block_of = require(state, "block_of", np.ndarray).astype(np.int64)
+        dirty = require(state, "dirty", np.ndarray).astype(np.int64)
+        if block_of.ndim != 1 or dirty.ndim != 1:
+            raise CheckpointError("the leaf-to-block map and the marked leaves must be lists")
         leaves = tree.feature[: tree.n_nodes] < 0
         blocks = block_of[leaves] if len(block_of) == tree.n_nodes else np.zeros(0)
         if (
@@ -562,7 +569,6 @@ class UTree:
         next_leaf = store.next_leaf[np.concatenate([store.rows(int(b)) for b in blocks])]
         if next_leaf.size and (next_leaf.min() < 0 or next_leaf.max() >= tree.n_nodes):
             raise CheckpointError("samples refer to nodes outside the tree")
-        dirty = require(state, "dirty", np.ndarray).astype(np.int64)
         if np.any(dirty < 0) or np.any(dirty >= tree.n_nodes) or not np.all(leaves[dirty]):
             raise CheckpointError("nodes marked for examination must be leaves")
         learner.block_of = block_of.tolist()

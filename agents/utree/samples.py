@@ -288,12 +288,32 @@ class SampleStore:
             raise ValueError(f"sample fill counts must lie in 0..{self.per_segment}")
         n_rows = int(fill.sum())
         for name in _ROW_ARRAYS:
-            if len(arrays[name]) != n_rows:
+            shape = np.shape(arrays[name])
+            if not shape or shape[0] != n_rows:
                 raise ValueError(
-                    f"sample array {name!r} holds {len(arrays[name])} rows, not {n_rows}"
+                    f"sample array {name!r} holds {shape[0] if shape else 'no'} rows, not {n_rows}"
                 )
+            want = (n_rows, self.n_features) if name in ("obs", "next_obs") else (n_rows,)
+            if shape != want:
+                raise ValueError(f"sample array {name!r} has shape {shape}, expected {want}")
         blocks = len(fill)
-        free = [int(b) for b in np.asarray(arrays["free"], dtype=np.int64)]
+        # The learners index by a sample's action: out of range, it would crash them later.
+        action = np.asarray(arrays["action"])
+        if self.unbiased:
+            ok = np.array_equal(
+                action, np.repeat(np.tile(np.arange(self.segments), blocks), fill.ravel())
+            )
+        else:
+            ok = bool(np.all((action >= 0) & (action < self.n_actions) & (action % 1 == 0)))
+        if not ok:
+            raise ValueError(
+                f"sample actions must lie in 0..{self.n_actions - 1}"
+                + (", each in its own action's segment" if self.unbiased else "")
+            )
+        free_array = np.asarray(arrays["free"], dtype=np.int64)
+        if free_array.ndim != 1 or np.shape(arrays["added"]) != (blocks,):
+            raise ValueError(f"free blocks and added counts must be lists (of {blocks} counts)")
+        free = free_array.tolist()
         if any(not 0 <= b < blocks for b in free) or len(set(free)) != len(free):
             raise ValueError("free sample blocks must be distinct blocks of the store")
         self._allocate_arrays(max(4, blocks))

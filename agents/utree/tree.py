@@ -204,6 +204,8 @@ def validate(n_features: int, n_actions: int, arrays: dict[str, NDArray[np.gener
     missing = [name for name in need if name not in arrays]
     if missing:
         raise TreeError(f"missing tree arrays: {', '.join(missing)}")
+    if np.ndim(arrays["feature"]) != 1:
+        raise TreeError("tree array 'feature' must be one-dimensional")
     n = len(arrays["feature"])
     if n < 1 or n % 2 == 0:
         raise TreeError(f"a binary tree has an odd, positive number of nodes, not {n}")

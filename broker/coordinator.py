@@ -1,0 +1,735 @@
+"""The coordinator: rounds that gather the robots' trees, combine them and push the result.
+
+A round r has four stages, each timed in its ``rounds.jsonl`` line:
+
+1. **wait**: until every live robot has done ``round_episodes`` more episodes
+   (read from their heartbeats) or ``deadline`` seconds pass.  Robots whose
+   token went away are *lost* (or *left*, when their last heartbeat said they
+   were leaving); robots whose heartbeats stopped are *stalled*; robots short of
+   their episodes at the deadline are *late*.  The others take part.
+2. **gather**: one wildcard query for the participants' trees, tagged with the
+   round, with a timeout.  Each reply is checked: it must come from the key of
+   the robot it names, for this round, with a version newer than the last one
+   accepted from that robot; anything else is rejected and counted
+   (``stale_rejected``), as is a late result a robot puts after its query was
+   gone.  Below ``quorum`` no result is made and the robots keep their trees.
+3. **combine**: ``class`` (CLASS folded over the trees in robot-id order,
+   ``agents.combine.class_round``: every robot adopts the one result), ``wss``
+   (weighted strategy sharing over flat tables or same-shaped trees: robot i
+   adopts its own row), or ``none`` (the control: gather only).
+4. **push**: an adopt command to every participant (``resume`` in mode none),
+   request/reply with acknowledgements.
+
+The coordinator's state (the next round, the versions accepted, a push in
+flight) is checkpointed in ``OUT/coordinator.json`` before and after every
+push, and the commands of a push in flight in ``OUT/pending/``: restarted, it
+finishes that push (robots acknowledge a repeated adopt without applying it
+again) and goes on with the next round; a round is never applied twice nor
+logged twice.  When its own link to the router is down it does not take the
+vanished tokens for dead robots: it pauses, waits for the clients to come
+back, and redoes the stage it was in.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import queue
+import signal
+import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
+from typing import IO, Any
+
+import numpy as np
+import zenoh
+
+from agents.combine import class_round, same_structure, wss_tables, wss_trees
+from agents.learners import restore
+from agents.loop import Learner
+from agents.sarsa import Sarsa
+from agents.sharing import EXPERTNESS, WEIGHTINGS, expertness
+from agents.utree.learner import UTree
+from broker import keys, wire
+from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, open_client
+from broker.robot import undeclare
+from lab.checkpoints import write_atomic
+from swarmtree.errors import ConfigError, SwarmtreeError
+
+MODES = ("class", "wss", "none")
+"""What a round does with the trees it gathers."""
+
+
+@dataclass(frozen=True)
+class CoordinatorConf:
+    """Everything the coordinator needs (the CLI builds it from flags)."""
+
+    trial: str
+    """The trial whose robots it coordinates."""
+    out: Path
+    """Folder of ``rounds.jsonl``, ``events.jsonl`` and the checkpoint."""
+    mode: str = "class"
+    """``class``, ``wss`` or ``none`` (see the module docstring)."""
+    rounds: int = 10
+    """Rounds to run."""
+    round_episodes: int = 1000
+    """Episodes every robot does between two rounds."""
+    quorum: int = 1
+    """Fewest trees a round combines; below it the round makes no result."""
+    deadline: float = 600.0
+    """Seconds a round waits for its episodes before it closes with the robots ready."""
+    expect: int = 0
+    """Robots to wait for before the first round (0: start with whoever is there)."""
+    start_timeout: float = 60.0
+    """Seconds to wait for ``expect`` robots."""
+    gather_timeout: float = 60.0
+    """Seconds the gather query waits for the trees."""
+    push_timeout: float = 60.0
+    """Seconds an adopt command waits for its acknowledgement."""
+    stall_after: float = 3.0
+    """A robot whose last heartbeat is older than this is stalled."""
+    outage_timeout: float = 120.0
+    """Longest pause for a router outage before the coordinator gives up."""
+    expertness: str = "absolute"
+    """Expertness measure of weighted strategy sharing (``agents.sharing.EXPERTNESS``)."""
+    weighting: str = "all"
+    """Weighting of weighted strategy sharing (``agents.sharing.WEIGHTINGS``)."""
+    alpha: float = 0.5
+    """``experts`` weighting: how much a robot takes from more expert ones."""
+    factor: str = "similarity"
+    """CLASS balance factor."""
+    stop_robots: bool = False
+    """Send every robot a stop command after the last round."""
+    connect: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
+    lease_ms: int = DEFAULT_LEASE_MS
+    max_message_size: int = DEFAULT_MAX_MESSAGE_SIZE
+    config_file: Path | None = None
+
+    def __post_init__(self) -> None:
+        keys.check_name(self.trial, "trial name")
+        if self.mode not in MODES:
+            raise ConfigError(f"unknown mode {self.mode!r}; valid: {', '.join(MODES)}")
+        if self.expertness not in EXPERTNESS:
+            raise ConfigError(
+                f"unknown expertness {self.expertness!r}; valid: {', '.join(EXPERTNESS)}"
+            )
+        if self.weighting not in WEIGHTINGS:
+            raise ConfigError(
+                f"unknown weighting {self.weighting!r}; valid: {', '.join(WEIGHTINGS)}"
+            )
+        for name in ("rounds", "round_episodes", "quorum"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
+        for name in ("deadline", "gather_timeout", "push_timeout", "stall_after"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
+
+
+@dataclass
+class Seen:
+    """What the coordinator knows of one robot."""
+
+    live: bool = False
+    status: wire.Status | None = None
+    heard: float = 0.0
+    """Monotonic time of its last heartbeat."""
+    base: int = 0
+    """Its episode count when the current round began."""
+
+
+@dataclass
+class State:
+    """The coordinator's checkpointed state."""
+
+    trial: str
+    mode: str
+    next_round: int = 1
+    versions: dict[str, int] = field(default_factory=dict)
+    pending: dict[str, Any] | None = None
+    logged: list[int] = field(default_factory=list)
+
+    def to_json(self) -> str:
+        """The state as JSON text."""
+        return json.dumps(self.__dict__, indent=1) + "\n"
+
+
+class Stop:
+    """SIGINT/SIGTERM: finish the stage in progress, then stop."""
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        self.signal = signum
+
+
+class Coordinator:
+    """The round loop over one session (``main`` opens it)."""
+
+    def __init__(self, conf: CoordinatorConf, session: zenoh.Session, log: IO[str]) -> None:
+        self.conf = conf
+        self.session = session
+        self.log = log
+        self.robots: dict[str, Seen] = {}
+        self.events: queue.Queue[tuple[str, Any]] = queue.Queue()
+        self.stale = 0
+        self.stop = Stop()
+        self.paused_s = 0.0
+        self.state = self._load_state()
+
+    # ------------------------------------------------------------ files
+
+    @property
+    def state_file(self) -> Path:
+        return self.conf.out / "coordinator.json"
+
+    def _load_state(self) -> State:
+        try:
+            data = json.loads(self.state_file.read_text())
+        except FileNotFoundError:
+            return State(self.conf.trial, self.conf.mode)
+        except (OSError, ValueError) as error:
+            raise ConfigError(f"{self.state_file} cannot be read ({error})") from None
+        if (data.get("trial"), data.get("mode")) != (self.conf.trial, self.conf.mode):
+            raise ConfigError(
+                f"{self.state_file} belongs to trial {data.get('trial')!r} in mode "
+                f"{data.get('mode')!r}, not {self.conf.trial!r} in {self.conf.mode!r}: "
+                "use another --out"
+            )
+        return State(**data)
+
+    def save(self) -> None:
+        """Checkpoint the state atomically."""
+        write_atomic(self.state_file, self.state.to_json().encode())
+
+    def event(self, kind: str, **fields: Any) -> None:
+        """Append one line to ``events.jsonl`` (and say it on the terminal)."""
+        line = {"t": time.time(), "event": kind, **fields}
+        with (self.conf.out / "events.jsonl").open("a") as stream:
+            stream.write(json.dumps(line) + "\n")
+
+    def say(self, text: str) -> None:
+        print(text, file=self.log, flush=True)
+
+    # ------------------------------------------------------------ listening
+
+    def listen(self) -> list[Any]:
+        """Declare the subscribers whose callbacks feed ``events`` (kept alive by the list)."""
+        trial = self.conf.trial
+        put = self.events.put
+
+        def status(sample: zenoh.Sample) -> None:
+            put(("status", (str(sample.key_expr), sample.payload.to_bytes())))
+
+        def token(sample: zenoh.Sample) -> None:
+            put(("token", (str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)))
+
+        def late(sample: zenoh.Sample) -> None:
+            put(("late", (str(sample.key_expr), sample.payload.to_bytes())))
+
+        return [
+            self.session.declare_subscriber(keys.all_statuses(trial), status),
+            self.session.liveliness().declare_subscriber(
+                keys.all_robots(trial), token, history=True
+            ),
+            self.session.declare_subscriber(keys.all_results(trial), late),
+            self.session.liveliness().declare_token(keys.coordinator_key(trial)),
+        ]
+
+    def drain(self, timeout: float = 0.0) -> None:
+        """Apply every event that arrived (waiting up to ``timeout`` for the first)."""
+        try:
+            item = self.events.get(timeout=timeout) if timeout > 0 else self.events.get_nowait()
+        except queue.Empty:
+            return
+        while True:
+            self._apply(*item)
+            try:
+                item = self.events.get_nowait()
+            except queue.Empty:
+                return
+
+    def _apply(self, kind: str, data: Any) -> None:
+        key = data[0]
+        try:
+            parts = keys.parse_key(key)
+        except ConfigError:
+            return
+        if parts.robot is None or parts.trial != self.conf.trial:
+            return
+        seen = self.robots.setdefault(parts.robot, Seen())
+        if kind == "token":
+            alive = bool(data[1])
+            if alive and not seen.live:
+                seen.live = True
+                seen.heard = time.monotonic()
+                self.event("joined", robot=parts.robot)
+            elif not alive and seen.live and self.connected():
+                seen.live = False
+                leaving = seen.status is not None and seen.status.state == "leaving"
+                self.event("left" if leaving else "lost", robot=parts.robot)
+                self.say(f"  robot {parts.robot} {'left' if leaving else 'lost'}")
+            return
+        if kind == "status":
+            try:
+                status = wire.decode_status(data[1], robot=parts.robot, trial=self.conf.trial)
+            except SwarmtreeError:
+                return
+            seen.status, seen.heard = status, time.monotonic()
+            return
+        if kind == "late":
+            self.stale += 1
+            self.event("stale", robot=parts.robot, why="late result put after its query closed")
+
+    def connected(self) -> bool:
+        """Whether this session has a router link now."""
+        try:
+            return bool(list(self.session.info.routers_zid()))
+        except zenoh.ZError:
+            return False
+
+    def live(self) -> list[str]:
+        """Robots whose token is present."""
+        return sorted(r for r, s in self.robots.items() if s.live)
+
+    def stalled(self, robot: str) -> bool:
+        """Whether the robot's heartbeats stopped (a hung robot keeps its token)."""
+        return time.monotonic() - self.robots[robot].heard > self.conf.stall_after
+
+    @contextmanager
+    def outage_guard(self) -> Iterator[None]:
+        """Wait out a router outage before the block runs (pause, do not declare deaths)."""
+        if not self.connected():
+            started = time.monotonic()
+            self.say("  router unreachable: pausing until the clients reconnect")
+            self.event("paused", why="router unreachable")
+            while not self.connected():
+                if time.monotonic() - started > self.conf.outage_timeout:
+                    raise ConfigError(
+                        f"the router stayed unreachable for {self.conf.outage_timeout:g} s"
+                    )
+                time.sleep(0.1)
+            # Tokens come back as the clients re-declare them: rebuild the live set.
+            time.sleep(max(1.0, 2 * self.conf.lease_ms / 1000))
+            self._resync()
+            self.paused_s += time.monotonic() - started
+            self.event("resumed", after_s=round(time.monotonic() - started, 3))
+        yield
+
+    def _resync(self) -> None:
+        present = set()
+        for reply in self.session.liveliness().get(keys.all_robots(self.conf.trial), timeout=5):
+            if reply.ok is not None:
+                try:
+                    parts = keys.parse_key(str(reply.ok.key_expr))
+                except ConfigError:
+                    continue
+                if parts.robot is not None:
+                    present.add(parts.robot)
+        for robot, seen in self.robots.items():
+            if seen.live and robot not in present:
+                seen.live = False
+                self.event("lost", robot=robot)
+            seen.heard = time.monotonic()  # heartbeats resume with the link
+        for robot in present:
+            seen = self.robots.setdefault(robot, Seen())
+            seen.live = True
+
+    # ------------------------------------------------------------ rounds
+
+    def run(self) -> int:
+        """Every round from the checkpoint's next one on; the exit code."""
+        conf = self.conf
+        self.drain(timeout=0.2)
+        if self.state.pending is not None:
+            self.finish_push()
+        self._wait_for_robots()
+        while self.state.next_round <= conf.rounds and self.stop.signal is None:
+            self.one_round(self.state.next_round)
+        if conf.stop_robots:
+            self.stop_all()
+        return 0 if self.stop.signal is None else 128 + self.stop.signal
+
+    def _wait_for_robots(self) -> None:
+        deadline = time.monotonic() + self.conf.start_timeout
+        while len(self.live()) < self.conf.expect and time.monotonic() < deadline:
+            self.drain(timeout=0.1)
+        if len(self.live()) < self.conf.expect:
+            self.say(
+                f"  only {len(self.live())} of {self.conf.expect} robots after "
+                f"{self.conf.start_timeout:g} s; starting with them"
+            )
+
+    def one_round(self, r: int) -> None:
+        """One round: wait, gather, combine, push, log."""
+        conf = self.conf
+        line: dict[str, Any] = {"round": r, "mode": conf.mode, "started": time.time()}
+        self.paused_s = 0.0
+        stale_before = self.stale
+        t0 = time.monotonic()
+        participants, missing = self.wait_stage()
+        line["wait_s"] = time.monotonic() - t0
+        if len(participants) < conf.quorum:
+            self._close(r, line, "quorum_lost", participants, missing, {}, stale_before)
+            return
+        t1 = time.monotonic()
+        snaps, rejected = self.gather(r, participants)
+        missing.update({p: "late" for p in participants if p not in snaps})
+        for robot in list(missing):
+            if missing[robot] == "late" and robot in self.robots and not self.robots[robot].live:
+                missing[robot] = "lost"
+        line["gather_s"] = time.monotonic() - t1
+        line["rejected"] = rejected
+        if len(snaps) < conf.quorum:
+            self.push(r, {p: self._resume(r) for p in snaps})
+            self._close(r, line, "quorum_lost", sorted(snaps), missing, snaps, stale_before)
+            return
+        t2 = time.monotonic()
+        try:
+            commands, digest, extra = self.combine(r, snaps)
+        except SwarmtreeError as error:
+            self.push(r, {p: self._resume(r) for p in snaps})
+            line["error"] = str(error)
+            self._close(r, line, "combine_failed", sorted(snaps), missing, snaps, stale_before)
+            return
+        line["combine_s"] = time.monotonic() - t2
+        line["digest"] = digest
+        line.update(extra)
+        t3 = time.monotonic()
+        self.state.pending = {"round": r, "robots": sorted(commands), "line": line}
+        self._write_pending(r, commands)
+        self.save()
+        acked = self.push(r, commands)
+        missing.update({p: "no ack" for p in commands if p not in acked})
+        line["push_s"] = time.monotonic() - t3
+        for robot, snap in snaps.items():
+            self.state.versions[robot] = snap.version
+        status = "merged" if conf.mode != "none" else "gathered"
+        self._close(r, line, status, sorted(snaps), missing, snaps, stale_before)
+
+    def wait_stage(self) -> tuple[list[str], dict[str, str]]:
+        """Until every live robot has done its episodes, or the deadline."""
+        conf = self.conf
+        with self.outage_guard():
+            self.drain()
+        for robot in self.live():
+            seen = self.robots[robot]
+            seen.base = seen.status.episode if seen.status is not None else 0
+        deadline = time.monotonic() + conf.deadline
+        while time.monotonic() < deadline and self.stop.signal is None:
+            with self.outage_guard():
+                self.drain(timeout=0.05)
+            ready = [r for r in self.live() if self._done(r)]
+            pending = [r for r in self.live() if r not in ready and not self.stalled(r)]
+            if not pending and ready:
+                break
+        missing: dict[str, str] = {}
+        participants = []
+        for robot, seen in sorted(self.robots.items()):
+            if not seen.live:
+                if seen.status is not None and seen.status.state == "leaving":
+                    missing[robot] = "left"
+                elif robot in self.state.versions or seen.status is not None:
+                    missing[robot] = "lost"
+                continue
+            if self.stalled(robot):
+                missing[robot] = "stalled"
+                self.event("stalled", robot=robot)
+            elif not self._done(robot):
+                missing[robot] = "late"
+            else:
+                participants.append(robot)
+        return participants, missing
+
+    def _done(self, robot: str) -> bool:
+        seen = self.robots[robot]
+        return (
+            seen.status is not None and seen.status.episode >= seen.base + self.conf.round_episodes
+        )
+
+    def gather(
+        self, r: int, participants: list[str]
+    ) -> tuple[dict[str, wire.Snapshot], dict[str, str]]:
+        """One wildcard query for the participants' trees; the accepted snapshots."""
+        conf = self.conf
+        samples = 0 if conf.mode == "none" else 1
+        deadline = time.time() + conf.gather_timeout
+        selector = (
+            f"{keys.all_trees(conf.trial)}?round={r};samples={samples};"
+            f"deadline={deadline:.3f};only={','.join(participants)}"
+        )
+        with self.outage_guard():
+            replies = list(self.session.get(selector, timeout=conf.gather_timeout))
+        accepted: dict[str, wire.Snapshot] = {}
+        rejected: dict[str, str] = {}
+        for reply in replies:
+            if reply.ok is None:
+                continue
+            key = str(reply.ok.key_expr)
+            try:
+                parts = keys.parse_key(key)
+                if parts.kind != "tree" or parts.robot is None:
+                    raise ConfigError(f"a reply on {key}, not a tree key")
+                snap = wire.decode_snapshot(
+                    reply.ok.payload.to_bytes(),
+                    robot=parts.robot,
+                    trial=conf.trial,
+                    max_bytes=conf.max_message_size,
+                )
+            except SwarmtreeError as error:
+                rejected[key] = str(error)
+                continue
+            why = self._stale(snap, r, participants)
+            if why:
+                self.stale += 1
+                rejected[snap.robot] = why
+                self.event("stale", robot=snap.robot, why=why)
+                continue
+            accepted[snap.robot] = snap
+        return accepted, rejected
+
+    def _stale(self, snap: wire.Snapshot, r: int, participants: list[str]) -> str:
+        if snap.round != r:
+            return f"answers round {snap.round}, not {r}"
+        if snap.version <= self.state.versions.get(snap.robot, -1):
+            return (
+                f"version {snap.version} is not newer than the {self.state.versions[snap.robot]} "
+                "accepted before"
+            )
+        if snap.robot not in participants:
+            return "not taking part in this round"
+        return ""
+
+    def combine(
+        self, r: int, snaps: dict[str, wire.Snapshot]
+    ) -> tuple[dict[str, wire.Command], str, dict[str, Any]]:
+        """The adopt (or resume) command of every participant, the result's digest,
+        and figures for the log."""
+        conf = self.conf
+        order = sorted(snaps)
+        if conf.mode == "none":
+            return {p: self._resume(r) for p in order}, "", {}
+        learners = [restore(snaps[p].state) for p in order]
+        extra: dict[str, Any] = {}
+        if conf.mode == "class":
+            trees = [t for t in learners if isinstance(t, UTree)]
+            if len(trees) != len(learners):
+                raise ConfigError("mode class combines U-Tree robots only")
+            result = class_round(
+                trees,
+                expertness=conf.expertness,
+                weighting=conf.weighting,
+                factor=conf.factor,
+                seed=r,
+            )
+            extra["class_stages"] = result.stages
+            shared: list[Learner] = [result.learner] * len(order)
+        else:
+            tables = [t for t in learners if isinstance(t, Sarsa)]
+            trees = [t for t in learners if isinstance(t, UTree)]
+            if len(tables) == len(learners):
+                e = [
+                    float(expertness(conf.expertness, np.array(snaps[p].expertness))[0])
+                    for p in order
+                ]
+                shared = list(wss_tables(tables, e, weighting=conf.weighting, alpha=conf.alpha))
+                extra["expertness"] = dict(zip(order, e, strict=True))
+            elif len(trees) == len(learners):
+                if not same_structure(trees):
+                    raise ConfigError(
+                        "mode wss needs trees of one structure (the robots' trees differ); "
+                        "use mode class, or flat SARSA robots"
+                    )
+                shared = list(
+                    wss_trees(
+                        trees, measure=conf.expertness, weighting=conf.weighting, alpha=conf.alpha
+                    )
+                )
+            else:
+                raise ConfigError("mode wss needs robots of one kind: all SARSA or all U-Tree")
+        digests: dict[str, str] = {}
+        commands: dict[str, wire.Command] = {}
+        made: dict[int, tuple[dict[str, Any], str]] = {}
+        for robot, learner in zip(order, shared, strict=True):
+            if id(learner) not in made:  # class mode: one result for every robot
+                state = learner.state()
+                made[id(learner)] = (state, wire.digest_of(state))
+            state, digests[robot] = made[id(learner)]
+            commands[robot] = wire.Command(
+                kind="adopt",
+                round=r,
+                trial=conf.trial,
+                sent=time.time(),
+                state=state,
+                mode=conf.mode,
+                digest=digests[robot],
+            )
+        unique = sorted(set(digests.values()))
+        digest = (
+            unique[0] if len(unique) == 1 else hashlib.sha256("".join(unique).encode()).hexdigest()
+        )
+        extra["leaves_after"] = {p: t.size for p, t in zip(order, shared, strict=True)}
+        return commands, digest, extra
+
+    def _resume(self, r: int) -> wire.Command:
+        return wire.Command(kind="resume", round=r, trial=self.conf.trial, sent=time.time())
+
+    def _write_pending(self, r: int, commands: dict[str, wire.Command]) -> None:
+        folder = self.conf.out / "pending"
+        folder.mkdir(parents=True, exist_ok=True)
+        for old in folder.glob("*.cmd"):
+            old.unlink()
+        for robot, command in commands.items():
+            write_atomic(folder / f"{robot}.cmd", wire.encode_command(command))
+
+    def push(self, r: int, commands: dict[str, wire.Command]) -> set[str]:
+        """Send every command and collect the acknowledgements; the robots that acked."""
+        conf = self.conf
+        payloads = {p: wire.encode_command(c) for p, c in commands.items()}
+        acked: set[str] = set()
+        todo = dict(payloads)
+        for _attempt in range(3):
+            with self.outage_guard():
+                handlers = {
+                    p: self.session.get(
+                        keys.command_key(conf.trial, p),
+                        payload=data,
+                        encoding=wire.COMMAND.encoding,
+                        timeout=conf.push_timeout,
+                        congestion_control=zenoh.CongestionControl.BLOCK,
+                    )
+                    for p, data in todo.items()
+                }
+                for robot, handler in handlers.items():
+                    for reply in handler:
+                        if reply.ok is None:
+                            continue
+                        try:
+                            ack = wire.decode_ack(reply.ok.payload.to_bytes(), robot=robot)
+                        except SwarmtreeError:
+                            continue
+                        if ack.ok:
+                            acked.add(robot)
+                        else:
+                            self.event("refused", robot=robot, round=r, reason=ack.reason)
+            todo = {
+                p: d for p, d in todo.items() if p not in acked and self.robots.get(p, Seen()).live
+            }
+            if not todo or self.connected():
+                break
+        return acked
+
+    def finish_push(self) -> None:
+        """After a restart: send the push that was in flight, then log its round."""
+        pending = self.state.pending
+        assert pending is not None
+        r = int(pending["round"])
+        folder = self.conf.out / "pending"
+        commands = {}
+        for robot in pending["robots"]:
+            try:
+                commands[robot] = wire.decode_command(
+                    (folder / f"{robot}.cmd").read_bytes(), trial=self.conf.trial
+                )
+            except (OSError, SwarmtreeError):
+                continue
+        self.say(f"round {r}: finishing the push that was in flight when the coordinator stopped")
+        self.event("recovered", round=r)
+        self._wait_for_robots()
+        time.sleep(0.5)
+        self.drain(timeout=0.2)
+        acked = self.push(r, commands)
+        line = dict(pending["line"])
+        missing = {p: "no ack" for p in commands if p not in acked}
+        line["recovered"] = True
+        self._close(r, line, "merged", sorted(commands), missing, {}, self.stale)
+
+    def _close(
+        self,
+        r: int,
+        line: dict[str, Any],
+        status: str,
+        participants: list[str],
+        missing: dict[str, str],
+        snaps: dict[str, wire.Snapshot],
+        stale_before: int,
+    ) -> None:
+        line.update(
+            status=status,
+            participants=participants,
+            missing=missing,
+            stale_rejected=self.stale - stale_before,
+            paused_s=self.paused_s,
+        )
+        if snaps:
+            line["leaves_before"] = {p: s.state_size for p, s in snaps.items()}
+            line["episodes"] = {p: s.episode for p, s in snaps.items()}
+        line.setdefault("leaves_after", line.get("leaves_before", {}))
+        line["finished"] = time.time()
+        if r not in self.state.logged:
+            with (self.conf.out / "rounds.jsonl").open("a") as stream:
+                stream.write(json.dumps(line, default=_plain) + "\n")
+            self.state.logged.append(r)
+        self.state.pending = None
+        self.state.next_round = r + 1
+        self.save()
+        gone = ", ".join(f"{p} {why}" for p, why in sorted(missing.items()))
+        self.say(
+            f"round {r}/{self.conf.rounds}: {status}, {len(participants)} robots"
+            + (f" ({gone})" if gone else "")
+            + f", wait {line.get('wait_s', 0):.1f} s, gather {line.get('gather_s', 0):.2f} s, "
+            f"combine {line.get('combine_s', 0):.2f} s, push {line.get('push_s', 0):.2f} s"
+        )
+
+    def stop_all(self) -> None:
+        """A stop command to every live robot."""
+        r = self.state.next_round
+        commands = {
+            p: wire.Command(kind="stop", round=r, trial=self.conf.trial, sent=time.time())
+            for p in self.live()
+        }
+        self.push(r, commands)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)
+
+
+def main(
+    conf: CoordinatorConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys.stderr
+) -> int:
+    """Run the rounds; exit 0 when they are done, 1 when the broker cannot be reached."""
+    try:
+        conf.out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        print(f"swarmtree coordinator: error: --out {conf.out}: {error.strerror}", file=stderr)
+        return 2
+    try:
+        session = open_client(conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file)
+    except ConfigError as error:
+        print(f"swarmtree coordinator: error: {error}", file=stderr)
+        return 1
+    with session:
+        try:
+            coordinator = Coordinator(conf, session, stdout)
+        except SwarmtreeError as error:
+            print(f"swarmtree coordinator: error: {error}", file=stderr)
+            return 2
+        for number in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(number, coordinator.stop)
+        declared = coordinator.listen()
+        try:
+            return coordinator.run()
+        except SwarmtreeError as error:
+            print(f"swarmtree coordinator: error: {error}", file=stderr)
+            return 1
+        finally:
+            undeclare(*declared)

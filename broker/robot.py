@@ -1,0 +1,705 @@
+"""A learning robot as a process: it learns episode after episode and serves its tree.
+
+One robot is one process with one Zenoh session (``main`` opens and closes it).
+The *learner loop* (the main thread) owns every piece of state: it runs
+episodes, and between two episodes it handles what arrived.  Zenoh callbacks
+only hand their query to a bounded inbox (``Inbox``); replies are encoded and
+sent by a sender thread (``Outbox``), so neither a slow network nor a large
+tree ever holds up learning.  What the robot does on the network:
+
+* a liveliness token ``swarmtree/<trial>/robots/<id>`` while its session lives;
+* a status heartbeat on ``.../status`` at least every ``heartbeat`` seconds
+  (episode, steps, leaves, round, state, recent figures, the time of the last
+  finished episode), published from the learner loop itself, so a robot hung in
+  its own code stops beating, which its token alone would never show;
+* the queryable ``.../tree``: a snapshot of the whole learner taken between
+  episodes, never a half-updated one.  A query with ``round=r`` is the
+  coordinator's gather: the robot answers with the snapshot tagged ``r`` and
+  then *waits* (no learning) until the round's result arrives (adopt), it is
+  told to resume, or ``wait_timeout`` passes.  If the query's ``deadline`` has
+  passed when it answers (it was stopped, or cut off), it also puts the result
+  on ``.../result``, so the coordinator hears of the late result and can count
+  it as stale;
+* the queryable ``.../command``: pause, resume, adopt (a learner state, for a
+  round), stop; every command is answered with an acknowledgement, and one for
+  a round older than the robot's own is refused.
+
+With a state folder the robot checkpoints its whole learner there every
+``checkpoint_every`` episodes and when it stops (SIGTERM, SIGINT or a stop
+command), atomically; started again on the same folder it resumes from the
+checkpoint (same tree, episode count continued) and appends to its
+``episodes.csv``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import queue
+import signal
+import sys
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from types import FrameType
+from typing import IO, Any, NamedTuple
+
+import numpy as np
+import zenoh
+
+from agents.combine import adopt
+from agents.learners import restore
+from agents.loop import Episode, Learner, Observation, Task, run_episode
+from broker import keys, wire
+from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, open_client
+from lab.checkpoints import load, run_state, save
+from lab.config import RunConfig, streams
+from swarmtree.errors import ConfigError, SwarmtreeError
+
+CHECKPOINT = "robot.ckpt"
+"""The robot's checkpoint file in its state folder."""
+EPISODES = "episodes.csv"
+"""The robot's per-episode log in its state folder."""
+COLUMNS = (
+    "episode",
+    "actions",
+    "reward",
+    "outcome",
+    "truncated",
+    "size",
+    "epsilon",
+    "round",
+    "time",
+)
+
+
+@dataclass(frozen=True)
+class RobotConf:
+    """Everything a robot process needs (the CLI builds it from flags)."""
+
+    robot: str
+    """The robot's id (``broker.keys`` names)."""
+    trial: str
+    """The trial it belongs to."""
+    run: RunConfig = field(default_factory=RunConfig)
+    """Task, learner and seed, as for ``swarmtree run``; ``episodes`` is the most the
+    robot learns before it leaves on its own."""
+    connect: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
+    """The broker's endpoints."""
+    state_dir: Path | None = None
+    """Checkpoint and episode log folder; None keeps nothing on disk."""
+    checkpoint_every: int = 1000
+    """Episodes between checkpoints (with a state folder)."""
+    heartbeat: float = 0.5
+    """Seconds between status heartbeats, at most."""
+    wait_timeout: float = 120.0
+    """Longest wait for a round's result after answering its gather, in seconds."""
+    lease_ms: int = DEFAULT_LEASE_MS
+    max_message_size: int = DEFAULT_MAX_MESSAGE_SIZE
+    config_file: Path | None = None
+    """A Zenoh JSON5 file laid over the built client configuration."""
+    fault: str = ""
+    """Test only: ``hang-after:N`` hangs the learner loop after N episodes (no heartbeats
+    from then on, the token stays); ``slow:S`` sleeps S seconds after every episode (a
+    straggler)."""
+
+    def __post_init__(self) -> None:
+        keys.check_name(self.robot, "robot id")
+        keys.check_name(self.trial, "trial name")
+        if self.checkpoint_every < 1:
+            raise ConfigError(f"checkpoint_every must be >= 1, got {self.checkpoint_every}")
+        if not 0 < self.heartbeat <= 60:
+            raise ConfigError(f"heartbeat must lie in (0, 60] seconds, got {self.heartbeat}")
+        if not self.wait_timeout > 0:
+            raise ConfigError(f"wait_timeout must be positive, got {self.wait_timeout}")
+        kind, _, value = self.fault.partition(":")
+        if self.fault and (kind not in ("hang-after", "slow") or not _number(value)):
+            raise ConfigError(f"unknown fault {self.fault!r}; valid: hang-after:N, slow:S")
+
+
+def _number(text: str) -> bool:
+    try:
+        return float(text) >= 0
+    except ValueError:
+        return False
+
+
+class RewardTap:
+    """The task, with the four expertness sums of every reward it hands out.
+
+    Weighted strategy sharing weighs a robot by its reward history (sum,
+    magnitudes, positive and negative parts, ``agents.sharing``), which needs
+    every step's reward, not an episode's total.
+    """
+
+    def __init__(self, task: Task) -> None:
+        self.task = task
+        self.feature_names = task.feature_names
+        self.action_names = task.action_names
+        self.n_actions = task.n_actions
+        self.sums = np.zeros(4)
+
+    @property
+    def np_random(self) -> np.random.Generator:
+        """The wrapped task's generator."""
+        return self.task.np_random
+
+    @np_random.setter
+    def np_random(self, rng: np.random.Generator) -> None:
+        self.task.np_random = rng
+
+    def reset(self) -> Observation:
+        """Start an episode."""
+        return self.task.reset()
+
+    def step(self, action: int) -> tuple[Observation, float, bool, bool, str]:
+        """One step; its reward enters the sums."""
+        result = self.task.step(action)
+        r = result[1]
+        sums = self.sums
+        sums[0] += r
+        if r > 0:
+            sums[1] += r
+            sums[2] += r
+        elif r < 0:
+            sums[1] -= r
+            sums[3] -= r
+        return result
+
+
+# ---------------------------------------------------------------- the robot's state
+
+
+class Robot:
+    """The robot's learner and everything the learner loop keeps (no network in here).
+
+    ``main`` drives it: ``learn`` one episode at a time, ``snapshot`` for tree
+    queries, ``command`` for commands, ``status`` for heartbeats.
+    """
+
+    def __init__(self, conf: RobotConf, log: IO[str] | None = None) -> None:
+        self.conf = conf
+        self.config = conf.run
+        seeds = streams(self.config.seed)
+        self.task = RewardTap(self.config.make_task(seeds["task"]))
+        self.learner: Learner = self.config.make_learner(
+            self.task, np.random.default_rng(seeds["learner"])
+        )
+        self.episode = 0
+        self.steps = 0
+        self.round = 0
+        self.version = 0
+        self.state = "learning"
+        self.waiting_for = 0
+        self.wait_until = 0.0
+        self.progress_at = time.time()
+        self.recent: deque[tuple[int, float, bool]] = deque(maxlen=100)
+        self.resumed_from: int | None = None
+        self.log = log
+        self.writer = csv.writer(log, lineterminator="\n") if log is not None else None
+
+    # ------------------------------------------------------------ checkpoints
+
+    def restore(self, path: Path) -> None:
+        """Continue from the checkpoint at ``path`` (``ConfigError`` if it is not ours)."""
+        state = load(path)
+        robot = state.get("robot")
+        if not isinstance(robot, dict):
+            raise ConfigError(f"{path} is a checkpoint but not a robot's")
+        if (robot.get("robot"), robot.get("trial")) != (self.conf.robot, self.conf.trial):
+            raise ConfigError(
+                f"{path} belongs to robot {robot.get('robot')!r} of trial {robot.get('trial')!r}, "
+                f"not {self.conf.robot!r} of {self.conf.trial!r}: use another --state-dir"
+            )
+        saved = RunConfig.from_dict(state["config"])
+        if replace(saved, episodes=self.config.episodes) != self.config:
+            raise ConfigError(
+                f"{path} holds a robot learning {saved.name}, not {self.config.name}: "
+                "start it with the same learner and task flags, or use another --state-dir"
+            )
+        learner_state = state.get("learner")
+        if not isinstance(learner_state, dict):
+            raise ConfigError(f"{path}: the learner is missing")
+        self.learner = restore(learner_state)
+        from agents.checkpoint import rng_from_state
+
+        self.task.np_random = rng_from_state(state.get("task_rng"))
+        numbers = {k: robot.get(k) for k in ("episode", "steps", "round", "version")}
+        if not all(type(v) is int and v >= 0 for v in numbers.values()):
+            raise ConfigError(f"{path}: the robot's counters are damaged")
+        self.episode, self.steps = numbers["episode"], numbers["steps"]  # type: ignore[assignment]
+        self.round, self.version = numbers["round"], numbers["version"]  # type: ignore[assignment]
+        sums = robot.get("expertness")
+        if isinstance(sums, np.ndarray) and sums.shape == (4,):
+            self.task.sums = sums.astype(np.float64)
+        self.resumed_from = self.episode
+
+    def checkpoint(self, path: Path) -> None:
+        """Save the whole learner and the robot's counters atomically."""
+        state = run_state(
+            self.config,
+            self.learner,
+            self.episode,
+            self.task.feature_names,
+            self.task.action_names,
+            self.task.np_random,
+        )
+        state["robot"] = {
+            "robot": self.conf.robot,
+            "trial": self.conf.trial,
+            "episode": self.episode,
+            "steps": self.steps,
+            "round": self.round,
+            "version": self.version,
+            "expertness": self.task.sums.copy(),
+        }
+        save(path, state)
+
+    # ------------------------------------------------------------ learning
+
+    def learn(self) -> Episode:
+        """One learning episode."""
+        episode = run_episode(self.learner, self.task)
+        self.episode += 1
+        self.steps += episode.actions
+        self.version += 1
+        self.progress_at = time.time()
+        self.recent.append((episode.actions, episode.reward, bool(episode.outcome)))
+        if self.writer is not None:
+            self.writer.writerow(
+                (
+                    self.episode,
+                    episode.actions,
+                    f"{episode.reward:.6g}",
+                    episode.outcome,
+                    int(episode.truncated),
+                    self.learner.size,
+                    f"{self.learner.epsilon:.6g}",
+                    self.round,
+                    f"{self.progress_at:.3f}",
+                )
+            )
+        return episode
+
+    # ------------------------------------------------------------ answers
+
+    def snapshot(self, round_: int) -> wire.Snapshot:
+        """The whole learner now (between episodes), tagged with ``round_``."""
+        return wire.snapshot_of(
+            self.learner,
+            robot=self.conf.robot,
+            trial=self.conf.trial,
+            episode=self.episode,
+            version=self.version,
+            round=round_,
+            sent=time.time(),
+            feature_names=self.task.feature_names,
+            action_names=self.task.action_names,
+            expertness=[float(x) for x in self.task.sums],
+            run=self.config.to_dict(),
+        )
+
+    def status(self, seq: int) -> wire.Status:
+        """The heartbeat's content."""
+        recent = list(self.recent)
+        figures: dict[str, float] = {"episodes": float(len(recent))}
+        if recent:
+            figures["actions"] = sum(r[0] for r in recent) / len(recent)
+            figures["reward"] = sum(r[1] for r in recent) / len(recent)
+            figures["scored"] = sum(r[2] for r in recent) / len(recent)
+        return wire.Status(
+            robot=self.conf.robot,
+            trial=self.conf.trial,
+            learner=self.config.learner,
+            criterion=wire.criterion_of(self.learner),
+            pid=os.getpid(),
+            episode=self.episode,
+            steps=self.steps,
+            leaves=self.learner.size,
+            round=self.round,
+            state=self.state,
+            version=self.version,
+            seq=seq,
+            sent=time.time(),
+            progress_at=self.progress_at if self.episode else None,
+            recent=figures,
+        )
+
+    def ack(self, round_: int, ok: bool, reason: str = "") -> wire.Ack:
+        """An acknowledgement of a command for ``round_``."""
+        return wire.Ack(
+            robot=self.conf.robot,
+            round=round_,
+            ok=ok,
+            reason=reason,
+            episode=self.episode,
+            version=self.version,
+        )
+
+    def answered(self, round_: int) -> None:
+        """A round's gather was answered: wait for its result."""
+        self.round = max(self.round, round_)
+        self.state = "waiting"
+        self.waiting_for = round_
+        self.wait_until = time.monotonic() + self.conf.wait_timeout
+
+    def command(self, command: wire.Command) -> wire.Ack:
+        """Carry out a command between episodes; the acknowledgement says how it went."""
+        if command.round < self.round:
+            return self.ack(
+                command.round,
+                False,
+                f"round {command.round} is older than this robot's round {self.round}",
+            )
+        if command.kind == "pause":
+            self.state = "paused"
+        elif command.kind == "resume":
+            if self.state == "waiting" and command.round != self.waiting_for:
+                return self.ack(command.round, False, f"waiting for round {self.waiting_for}")
+            self.state = "learning"
+            self.round = max(self.round, command.round)
+        elif command.kind == "adopt":
+            if command.round == self.round and self.state != "waiting":
+                # A repeated push (the coordinator restarted): acknowledged, not applied again.
+                return self.ack(command.round, True, f"round {command.round} adopted already")
+            if command.restored is None:
+                return self.ack(command.round, False, "an adopt command carries a learner")
+            try:
+                self.learner = adopt(self.learner, command.restored)
+            except SwarmtreeError as error:
+                return self.ack(command.round, False, f"cannot adopt: {error}")
+            self.round = command.round
+            self.version += 1
+            self.task.sums[:] = 0.0  # expertness counts from this round on
+            self.state = "learning"
+        elif command.kind == "stop":
+            self.state = "leaving"
+        return self.ack(command.round, True)
+
+
+# ---------------------------------------------------------------- network plumbing
+
+
+class Inbox:
+    """Zenoh callbacks put their query here and return at once; the loop takes them.
+
+    Bounded: when it is full, a query is answered with an error right in the
+    callback (cheap) instead of blocking Zenoh's thread.
+    """
+
+    def __init__(self, size: int = 256) -> None:
+        self.queue: queue.Queue[tuple[str, zenoh.Query]] = queue.Queue(maxsize=size)
+
+    def handler(self, kind: str) -> Callable[[zenoh.Query], None]:
+        """The callback for queries of ``kind`` ("tree" or "command")."""
+
+        def callback(query: zenoh.Query) -> None:
+            try:
+                self.queue.put_nowait((kind, query))
+            except queue.Full:
+                with query:
+                    query.reply_err("robot busy: inbox full")
+
+        return callback
+
+
+class _Outgoing(NamedTuple):
+    query: zenoh.Query
+    key: str
+    make: Callable[[], tuple[bytes, zenoh.Encoding]]
+    deadline: float
+
+
+class Outbox:
+    """A thread that encodes answers and replies, so the loop never waits on the network."""
+
+    def __init__(self, session: zenoh.Session, late_key: str, max_bytes: int) -> None:
+        self.session = session
+        self.late_key = late_key
+        self.max_bytes = max_bytes
+        self.queue: queue.Queue[_Outgoing | None] = queue.Queue()
+        self.thread = threading.Thread(target=self._run, name="outbox", daemon=True)
+        self.thread.start()
+
+    def send(
+        self,
+        query: zenoh.Query,
+        key: str,
+        make: Callable[[], tuple[bytes, zenoh.Encoding]],
+        deadline: float = 0.0,
+    ) -> None:
+        """Reply to ``query`` on ``key`` (the robot's own key: a wildcard query's key names
+        no robot) with what ``make`` encodes; ``deadline``: unix time, 0 for none."""
+        self.queue.put(_Outgoing(query, key, make, deadline))
+
+    def _run(self) -> None:
+        while True:
+            item = self.queue.get()
+            if item is None:
+                return
+            query, key, make, deadline = item
+            try:
+                payload, encoding = make()
+            except SwarmtreeError as error:
+                with query:
+                    query.reply_err(str(error))
+                continue
+            late = deadline > 0 and time.time() > deadline
+            try:
+                with query:
+                    query.reply(
+                        key,
+                        payload,
+                        encoding=encoding,
+                        congestion_control=zenoh.CongestionControl.BLOCK,
+                    )
+            except zenoh.ZError:
+                late = deadline > 0  # the query is gone: its querier stopped waiting
+            if late:
+                self.session.put(
+                    self.late_key,
+                    payload,
+                    encoding=encoding,
+                    congestion_control=zenoh.CongestionControl.BLOCK,
+                )
+
+    def close(self, timeout: float = 10.0) -> None:
+        """Send what is queued (within ``timeout``), then stop the thread."""
+        self.queue.put(None)
+        self.thread.join(timeout)
+
+
+def undeclare(*declared: Any) -> None:
+    """Undeclare Zenoh entities (their ``undeclare`` is untyped in zenoh-python's stubs)."""
+    for item in declared:
+        item.undeclare()
+
+
+def parameters(query: zenoh.Query) -> dict[str, str]:
+    """The query's ``k=v;k2=v2`` parameters."""
+    out = {}
+    for part in str(query.parameters).split(";"):
+        name, _, value = part.partition("=")
+        if name:
+            out[name] = value
+    return out
+
+
+def _int(params: dict[str, str], name: str, default: int) -> int:
+    try:
+        return int(params.get(name, default))
+    except ValueError:
+        raise ConfigError(f"query parameter {name}={params[name]!r} is not an integer") from None
+
+
+def _float(params: dict[str, str], name: str, default: float) -> float:
+    try:
+        return float(params.get(name, default))
+    except ValueError:
+        raise ConfigError(f"query parameter {name}={params[name]!r} is not a number") from None
+
+
+# ---------------------------------------------------------------- the process
+
+
+class _Stop:
+    def __init__(self) -> None:
+        self.signal: int | None = None
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        self.signal = signum
+
+    def requested(self) -> bool:
+        return self.signal is not None
+
+
+def _open_log(conf: RobotConf, robot_episodes: int) -> IO[str] | None:
+    """The state folder's episode log, cut back to the checkpoint's episodes."""
+    if conf.state_dir is None:
+        return None
+    path = conf.state_dir / EPISODES
+    rows: list[str] = []
+    if robot_episodes and path.exists():
+        with path.open() as stream:
+            rows = stream.read().splitlines()[1 : robot_episodes + 1]
+    stream = path.open("w", newline="")
+    stream.write(",".join(COLUMNS) + "\n")
+    for row in rows:
+        stream.write(row + "\n")
+    stream.flush()
+    return stream
+
+
+def main(conf: RobotConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys.stderr) -> int:
+    """Run the robot until SIGINT, SIGTERM, a stop command or its episode budget."""
+    stop = _Stop()
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, stop)
+    ckpt = conf.state_dir / CHECKPOINT if conf.state_dir is not None else None
+    robot = Robot(conf)
+    try:
+        if conf.state_dir is not None:
+            conf.state_dir.mkdir(parents=True, exist_ok=True)
+            if ckpt is not None and ckpt.exists():
+                robot.restore(ckpt)
+            (conf.state_dir / "config.json").write_text(
+                json.dumps(
+                    {"robot": asdict(conf) | {"state_dir": str(conf.state_dir)}},
+                    indent=2,
+                    default=str,
+                )
+                + "\n"
+            )
+    except (SwarmtreeError, OSError) as error:
+        print(f"swarmtree agent {conf.robot}: error: {error}", file=stderr)
+        return 2
+    log = _open_log(conf, robot.episode)
+    robot.log, robot.writer = log, (csv.writer(log, lineterminator="\n") if log else None)
+    try:
+        session = open_client(conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file)
+    except ConfigError as error:
+        print(f"swarmtree agent {conf.robot}: error: {error}", file=stderr)
+        return 1
+    with session:
+        code = _serve(conf, robot, session, stop, ckpt, stdout)
+    if log is not None:
+        log.close()
+    return code
+
+
+def _serve(
+    conf: RobotConf,
+    robot: Robot,
+    session: zenoh.Session,
+    stop: _Stop,
+    ckpt: Path | None,
+    stdout: IO[str],
+) -> int:
+    trial, rid = conf.trial, conf.robot
+    inbox = Inbox()
+    token = session.liveliness().declare_token(keys.robot_key(trial, rid))
+    tree_q = session.declare_queryable(keys.tree_key(trial, rid), inbox.handler("tree"))
+    command_q = session.declare_queryable(keys.command_key(trial, rid), inbox.handler("command"))
+    # Heartbeats may be dropped under congestion (the next one follows within a
+    # heartbeat period); blocking the learner loop on one would be worse.
+    status_pub = session.declare_publisher(
+        keys.status_key(trial, rid),
+        encoding=wire.STATUS.encoding,
+        congestion_control=zenoh.CongestionControl.DROP,
+    )
+    outbox = Outbox(session, keys.result_key(trial, rid), conf.max_message_size)
+    where = f", resumed at episode {robot.resumed_from}" if robot.resumed_from else ""
+    print(
+        f"swarmtree agent {rid} of trial {trial}: {conf.run.name} on {', '.join(conf.connect)}"
+        f"{where}",
+        file=stdout,
+        flush=True,
+    )
+    fault, _, value = conf.fault.partition(":")
+    hang_after = int(float(value)) if fault == "hang-after" else -1
+    slow = float(value) if fault == "slow" else 0.0
+    seq = 0
+    next_beat = 0.0
+    budget = conf.run.episodes
+    try:
+        while True:
+            now = time.monotonic()
+            if now >= next_beat:
+                seq += 1
+                status_pub.put(wire.encode_status(robot.status(seq)))
+                next_beat = now + conf.heartbeat
+            if stop.signal is not None or robot.state == "leaving":
+                break
+            try:
+                kind, query = (
+                    inbox.queue.get_nowait()
+                    if robot.state == "learning"
+                    else inbox.queue.get(timeout=max(0.0, next_beat - time.monotonic()))
+                )
+            except queue.Empty:
+                pass
+            else:
+                _answer(robot, kind, query, outbox, conf)
+                continue
+            if robot.state == "waiting" and time.monotonic() > robot.wait_until:
+                print(
+                    f"swarmtree agent {rid}: no result for round {robot.waiting_for} within "
+                    f"{conf.wait_timeout:g} s; learning on alone",
+                    file=stdout,
+                    flush=True,
+                )
+                robot.state = "learning"
+            if robot.state != "learning":
+                continue
+            if robot.episode >= budget:
+                robot.state = "leaving"
+                continue
+            if robot.episode == hang_after:
+                while not stop.requested():  # the fault: hung in its own code, no heartbeats
+                    time.sleep(0.05)
+                continue
+            robot.learn()
+            if slow:
+                time.sleep(slow)
+            if ckpt is not None and robot.episode % conf.checkpoint_every == 0:
+                robot.checkpoint(ckpt)
+        robot.state = "leaving"
+        status_pub.put(wire.encode_status(robot.status(seq + 1)))
+        if ckpt is not None:
+            robot.checkpoint(ckpt)
+        if robot.log is not None:
+            robot.log.flush()
+    finally:
+        outbox.close()
+        undeclare(status_pub, command_q, tree_q, token)
+    print(f"swarmtree agent {rid}: left after {robot.episode} episodes", file=stdout, flush=True)
+    return 0
+
+
+def _answer(robot: Robot, kind: str, query: zenoh.Query, outbox: Outbox, conf: RobotConf) -> None:
+    """Handle one query between episodes."""
+    if kind == "tree":
+        try:
+            params = parameters(query)
+            round_ = _int(params, "round", 0)
+            samples = _int(params, "samples", 1) != 0
+            deadline = _float(params, "deadline", 0.0)
+        except ConfigError as error:
+            with query:
+                query.reply_err(str(error))
+            return
+        only = params.get("only")
+        if round_ and only is not None and robot.conf.robot not in only.split(","):
+            with query:
+                query.reply_err(f"{robot.conf.robot} does not take part in round {round_}")
+            return
+        if round_ and round_ < robot.round:
+            with query:
+                query.reply_err(f"round {round_} is older than this robot's round {robot.round}")
+            return
+        snap = robot.snapshot(round_)
+        limit = conf.max_message_size
+
+        def make_tree() -> tuple[bytes, zenoh.Encoding]:
+            data = wire.encode_snapshot(snap, samples=samples, max_bytes=limit)
+            return data, wire.SNAPSHOT.encoding
+
+        outbox.send(query, keys.tree_key(conf.trial, conf.robot), make_tree, deadline)
+        if round_:
+            robot.answered(round_)
+        return
+    payload = query.payload
+    try:
+        command = wire.decode_command(
+            payload.to_bytes() if payload is not None else b"", trial=conf.trial
+        )
+    except SwarmtreeError as error:
+        ack = robot.ack(0, False, f"not a command: {error}")
+    else:
+        ack = robot.command(command)
+    data = wire.encode_ack(ack)
+    outbox.send(query, keys.command_key(conf.trial, conf.robot), lambda: (data, wire.ACK.encoding))

@@ -1,0 +1,374 @@
+"""``swarmtree trial``: a cooperative trial and its solo control, end to end.
+
+Without ``connect`` the trial starts everything itself, each as its own
+process: a broker on a free loopback port, one robot per member, and the
+coordinator; runs the rounds; stops every process it started (and kills any
+that does not stop in time), so nothing is left running.  Then it runs the
+*control*: the same robots, seeds and episodes with mode ``none`` (rounds
+that only gather), unless ``control`` is off.  With ``connect`` it coordinates
+the robots already registered on that broker under ``name`` (and runs no
+control: it did not start those robots, so it cannot start their twins).
+
+Every arm has a folder (``OUT/coop``, ``OUT/solo``) holding the coordinator's
+``rounds.jsonl`` and ``events.jsonl``, one state folder per robot (its
+checkpoint and ``episodes.csv``) and the processes' logs; ``lab.trial_report``
+then writes ``OUT/report.md``, ``OUT/summary.json`` and the plots.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import IO, Any
+
+from agents.utree.criteria import CRITERIA
+from broker import keys
+from broker.coordinator import MODES
+from lab.progress import Progress
+from swarmtree.errors import ConfigError
+
+LISTENING = re.compile(r"^swarmtree broker listening on (\S+)")
+
+
+@dataclass(frozen=True)
+class TrialConf:
+    """What a trial runs (the CLI builds it from flags)."""
+
+    out: Path
+    """The trial's folder."""
+    robots: int = 4
+    """Robots, each its own process."""
+    members: tuple[str, ...] = ("sands", "smgr", "var", "sands")
+    """Robot i learns with ``members[i % len(members)]``: a U-Tree criterion, or
+    ``sarsa`` for a flat table."""
+    mode: str = "class"
+    """The cooperative arm's mode: ``class``, ``wss`` or ``none``."""
+    rounds: int = 10
+    round_episodes: int = 1000
+    opponents: str = "offender"
+    reward_preset: str = "ch4"
+    seed: int = 0
+    """Robot i's seed is ``seed + i`` (the control uses the same seeds)."""
+    name: str = "trial"
+    """The trial's name on the broker (arms add ``-coop`` and ``-solo``)."""
+    connect: tuple[str, ...] = ()
+    """An existing broker (and its robots); empty: start our own."""
+    control: bool = True
+    """Also run the solo control."""
+    greedy_episodes: int = 1000
+    """Greedy evaluation episodes per robot after each arm."""
+    quorum: int = 0
+    """Fewest trees a round combines (0: half the robots, at least 2 in class mode)."""
+    deadline: float = 600.0
+    expertness: str = "absolute"
+    weighting: str = "all"
+    robot_args: tuple[str, ...] = ()
+    """Further flags for every robot (e.g. ``--tie-tolerance 0``)."""
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        keys.check_name(self.name, "trial name")
+        if self.mode not in MODES:
+            raise ConfigError(f"unknown --mode {self.mode!r}; valid: {', '.join(MODES)}")
+        if not 1 <= self.robots <= 64:
+            raise ConfigError(f"--robots must lie in 1..64, got {self.robots}")
+        valid = ("sarsa", *CRITERIA)
+        bad = [m for m in self.members if m not in valid]
+        if bad or not self.members:
+            raise ConfigError(
+                f"unknown --members {', '.join(bad) or '(none)'}; valid: {', '.join(valid)}"
+            )
+        kinds = {"sarsa" if m == "sarsa" else "utree" for m in self.robot_members()}
+        if self.mode == "class" and "sarsa" in kinds:
+            raise ConfigError(
+                "--mode class merges trees: --members must be U-Tree criteria, not sarsa "
+                "(use --mode wss for SARSA robots)"
+            )
+        if self.mode == "wss" and kinds == {"utree", "sarsa"}:
+            raise ConfigError("--mode wss shares one kind of knowledge: all sarsa or all trees")
+        if self.connect and self.control:
+            object.__setattr__(self, "control", False)
+
+    def robot_members(self) -> list[str]:
+        """Robot i's member."""
+        return [self.members[i % len(self.members)] for i in range(self.robots)]
+
+    def robot_ids(self) -> list[str]:
+        """``r0-sands``, ``r1-smgr``, ..."""
+        return [f"r{i}-{m}" for i, m in enumerate(self.robot_members())]
+
+    @property
+    def resolved_quorum(self) -> int:
+        if self.quorum:
+            return self.quorum
+        return max(2 if self.mode == "class" else 1, math.ceil(self.robots / 2))
+
+
+class Child:
+    """A process this trial started: its output in a log file, stopped by its pid."""
+
+    def __init__(
+        self,
+        name: str,
+        args: Sequence[str],
+        log: Path,
+        on_line: Callable[[str], None] | None = None,
+    ) -> None:
+        self.name = name
+        log.parent.mkdir(parents=True, exist_ok=True)
+        self.log_path = log
+        self.log: IO[str] = log.open("w")
+        self.popen = subprocess.Popen(
+            list(args),
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,  # a Ctrl-C reaches the trial, which stops its children
+        )
+        self.lines: list[str] = []
+        self.on_line = on_line
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
+
+    def _read(self) -> None:
+        assert self.popen.stdout is not None
+        for line in self.popen.stdout:
+            self.log.write(line)
+            self.log.flush()
+            self.lines.append(line.rstrip("\n"))
+            if self.on_line is not None:
+                self.on_line(self.lines[-1])
+
+    def wait_for(self, pattern: re.Pattern[str], timeout: float) -> re.Match[str]:
+        """The first output line matching ``pattern``; ``ConfigError`` after ``timeout``."""
+        deadline = time.monotonic() + timeout
+        seen = 0
+        while time.monotonic() < deadline:
+            for line in self.lines[seen:]:
+                seen += 1
+                match = pattern.search(line)
+                if match:
+                    return match
+            if self.popen.poll() is not None and seen >= len(self.lines):
+                break
+            time.sleep(0.02)
+        tail = " | ".join(self.lines[-3:])
+        raise ConfigError(f"{self.name} did not start (log {self.log_path}): {tail}")
+
+    def stop(self, grace: float = 10.0) -> int | None:
+        """SIGTERM, then SIGKILL after ``grace`` seconds; the exit code."""
+        if self.popen.poll() is None:
+            self.popen.send_signal(signal.SIGTERM)
+            try:
+                self.popen.wait(grace)
+            except subprocess.TimeoutExpired:
+                self.popen.kill()
+                self.popen.wait(10)
+        self.reader.join(5)
+        self.log.close()
+        return self.popen.returncode
+
+
+def _cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "broker.cli", *args]
+
+
+class Trial:
+    """One run of ``swarmtree trial``: its arms, then the report."""
+
+    def __init__(self, conf: TrialConf, stdout: IO[str]) -> None:
+        self.conf = conf
+        self.stdout = stdout
+        self.children: list[Child] = []
+
+    def say(self, text: str) -> None:
+        print(text, file=self.stdout, flush=True)
+
+    def run(self) -> int:
+        """Both arms and the report; the exit code."""
+        from lab import trial_report
+
+        conf = self.conf
+        conf.out.mkdir(parents=True, exist_ok=True)
+        arms = [("coop", conf.mode)]
+        if conf.control:
+            arms.append(("solo", "none"))
+        started = time.time()
+        for arm, mode in arms:
+            self.arm(arm, mode)
+        self.say("evaluating every robot greedily beside the exact optimum ...")
+        report = trial_report.write(
+            conf.out,
+            asdict(conf) | {"out": str(conf.out)},
+            [a for a, _ in arms],
+            greedy_episodes=conf.greedy_episodes,
+            seconds=time.time() - started,
+        )
+        self.say(trial_report.terminal_summary(conf.out))
+        self.say(f"report written to {report}")
+        return 0
+
+    def arm(self, arm: str, mode: str) -> None:
+        """Broker (unless given), robots and coordinator for one arm; all stopped after."""
+        conf = self.conf
+        folder = conf.out / arm
+        trial = f"{conf.name}-{arm}" if not conf.connect else conf.name
+        ids = conf.robot_ids()
+        self.say(
+            f"{arm}: {len(ids)} robots ({', '.join(ids)}), mode {mode}, {conf.rounds} rounds "
+            f"of {conf.round_episodes} episodes against {conf.opponents}"
+        )
+        try:
+            if conf.connect:
+                endpoint = conf.connect[0]
+            else:
+                router = self._start(
+                    "broker",
+                    _cli("broker", "--listen", "tcp/127.0.0.1:0"),
+                    folder / "logs" / "broker.log",
+                )
+                endpoint = router.wait_for(LISTENING, 30).group(1)
+                budget = conf.rounds * conf.round_episodes * 3 + 1000
+                for i, (rid, member) in enumerate(zip(ids, conf.robot_members(), strict=True)):
+                    learner = (
+                        ["--learner", "sarsa"]
+                        if member == "sarsa"
+                        else ["--learner", "utree", "--criterion", member]
+                    )
+                    self._start(
+                        rid,
+                        _cli(
+                            "agent",
+                            "--id",
+                            rid,
+                            "--trial",
+                            trial,
+                            "--connect",
+                            endpoint,
+                            "--state-dir",
+                            str(folder / "robots" / rid),
+                            "--opponents",
+                            conf.opponents,
+                            "--reward-preset",
+                            conf.reward_preset,
+                            "--seed",
+                            str(conf.seed + i),
+                            "--episodes",
+                            str(budget),
+                            *learner,
+                            *conf.robot_args,
+                        ),
+                        folder / "logs" / f"{rid}.log",
+                    )
+            bar = Progress(conf.rounds, arm, "rounds", enabled=conf.progress, stream=sys.stderr)
+            done = {"n": 0}
+
+            def on_line(line: str) -> None:
+                if line.startswith("round "):
+                    done["n"] += 1
+                    bar.update(done["n"])
+                    self.say(f"  {arm} {line}")
+                elif line.startswith("  "):
+                    self.say(f"  {arm}{line}")
+
+            coordinator = self._start(
+                "coordinator",
+                _cli(
+                    "coordinator",
+                    "--trial",
+                    trial,
+                    "--mode",
+                    mode,
+                    "--rounds",
+                    str(conf.rounds),
+                    "--round-episodes",
+                    str(conf.round_episodes),
+                    "--quorum",
+                    str(1 if mode == "none" else conf.resolved_quorum),
+                    "--deadline",
+                    str(conf.deadline),
+                    "--connect",
+                    endpoint,
+                    "--out",
+                    str(folder),
+                    "--expect",
+                    str(len(ids)),
+                    "--stop-robots",
+                    "--expertness",
+                    conf.expertness,
+                    "--weighting",
+                    conf.weighting,
+                ),
+                folder / "logs" / "coordinator.log",
+                on_line,
+            )
+            limit = conf.rounds * (conf.deadline + 120) + 120
+            try:
+                coordinator.popen.wait(limit)
+            except subprocess.TimeoutExpired:
+                raise ConfigError(f"the coordinator did not finish within {limit:g} s") from None
+            bar.close()
+            if coordinator.popen.returncode != 0:
+                tail = " | ".join(coordinator.lines[-3:])
+                raise ConfigError(f"the coordinator failed (log {coordinator.log_path}): {tail}")
+            robots = [c for c in self.children if c.name in ids]
+            deadline = time.monotonic() + 30
+            for child in robots:  # they were told to stop: give them time to checkpoint
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    child.popen.wait(max(0.1, deadline - time.monotonic()))
+        finally:
+            self.stop_all()
+
+    def _start(
+        self, name: str, args: list[str], log: Path, on_line: Callable[[str], None] | None = None
+    ) -> Child:
+        child = Child(name, args, log, on_line)
+        self.children.append(child)
+        return child
+
+    def stop_all(self) -> None:
+        """Stop every process this trial started: robots and coordinator, then the broker."""
+        order = [c for c in self.children if c.name != "broker"] + [
+            c for c in self.children if c.name == "broker"
+        ]
+        for child in order:
+            child.stop()
+        self.children.clear()
+
+
+def main(conf: TrialConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys.stderr) -> int:
+    """Run the trial; on SIGINT or SIGTERM stop every process it started, exit 130/143."""
+    trial = Trial(conf, stdout)
+    received: dict[str, int] = {}
+
+    def interrupt(signum: int, frame: Any) -> None:
+        received["signal"] = signum
+        raise KeyboardInterrupt
+
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, interrupt)
+    try:
+        return trial.run()
+    except KeyboardInterrupt:
+        trial.stop_all()
+        print("swarmtree trial: interrupted; every process it started was stopped", file=stderr)
+        return 128 + received.get("signal", signal.SIGINT)
+    except ConfigError as error:
+        trial.stop_all()
+        print(f"swarmtree trial: error: {error}", file=stderr)
+        return 1
+    finally:
+        trial.stop_all()
+
+
+__all__ = ["TrialConf", "main"]

@@ -1,0 +1,934 @@
+"""The service's messages on the wire: tree snapshots, commands, acks and heartbeats.
+
+Every message is one document of the codec (``agents.codec``): a versioned,
+checksummed msgpack envelope around a msgpack map whose numpy arrays travel
+as raw little-endian bytes.  Each kind of message is a codec *format* with
+its own version and its own Zenoh encoding (``FORMATS``):
+
+    Snapshot  swarmtree.tree     v1  a robot's learner and what it learned since the last round
+    Command   swarmtree.command  v1  coordinator -> robot: pause, resume, adopt, stop
+    Ack       swarmtree.ack      v1  robot -> coordinator: the reply to a command
+    Status    swarmtree.status   v1  a robot's heartbeat
+
+docs/wire.md describes the bytes field by field for clients in other
+languages (docs/wire_client.py is one that needs only zenoh, msgpack and
+numpy).
+
+Decoding trusts nothing.  A payload is refused with ``WireError`` (naming what
+was wrong) unless its size is within the limit, its envelope, format, version
+and checksum are right, it holds exactly the fields of its version with the
+right types and ranges, its sender is the one expected (the key a reply came
+on names the robot and the trial), and a learner state in it restores
+(``agents.learners.restore``) to a learner of the announced kind, criterion,
+features and actions within the leaf and sample limits.  Nothing else
+escapes: not a ``KeyError``, not a ``TypeError``, not a ``MemoryError``.
+
+Encoding refuses a message larger than the limit (``check_size``): Zenoh drops
+a message over the receiver's ``max_message_size`` silently, so the sender
+must know before it sends.
+
+Snapshots are sent uncompressed, with compact arrays (``SNAPSHOT_COMPRESSION``;
+decoders accept zlib too).  Measured on a 10,000-leaf U-Tree with full sample
+blocks (3.6 million samples of 9 small-integer features; best of 3 on a busy
+2-core machine):
+
+    compression  compact   message   encode   decode (codec only)
+    none         no        612 MB    3.5 s    2.2 s
+    none         yes       159 MB    1.5 s    0.5 s   <- the wire
+    zlib (1)     no         84 MB    6.0 s    3.2 s
+    zlib (1)     yes        45 MB    1.9 s    1.1 s
+
+and on a real 4,025-leaf tree (300 football episodes, 59,361 samples) 4.1 MB
+in 10 ms / 6 ms uncompressed, 1.0 MB in 36 ms / 15 ms with zlib.  Without
+zlib, encoding is 1.3 to 3.6 times faster and decoding 2.3 to 2.7 times, and
+the payload the receiver holds is no larger than the message (its limit
+bounds both).  The price is size: a tree with full sample blocks fits in
+256 MiB up to about 16,000 leaves (beyond, the encoder refuses it; send
+``samples=False`` or raise ``max_message_size``).  Restoring the learner
+dominates decoding anyway (``decode_snapshot`` of the tree above: 5.5 s).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import msgpack
+import numpy as np
+import zenoh
+
+from agents import codec
+from agents.ensemble import Ensemble
+from agents.learners import KINDS, restore
+from agents.loop import Learner
+from agents.sarsa import Sarsa
+from agents.utree.criteria import CRITERIA
+from agents.utree.learner import UTree
+from broker import keys
+from broker.config import DEFAULT_MAX_MESSAGE_SIZE
+from swarmtree.errors import CheckpointError, ConfigError, WireError
+
+# ---------------------------------------------------------------- formats
+
+
+@dataclass(frozen=True)
+class Format:
+    """One kind of message: its codec format name and version, and its Zenoh encoding."""
+
+    name: str
+    """The envelope's ``format``."""
+    version: int
+    """The envelope's ``version``: incremented by any change of the fields or their meaning."""
+
+    @property
+    def encoding(self) -> zenoh.Encoding:
+        """The Zenoh encoding a message of this format is sent with.
+
+        Examples
+        --------
+        >>> str(SNAPSHOT.encoding)
+        'application/x-swarmtree+msgpack;swarmtree.tree/1'
+        """
+        return zenoh.Encoding(f"{MIME_TYPE};{self.name}/{self.version}")
+
+
+MIME_TYPE = "application/x-swarmtree+msgpack"
+"""The Zenoh encoding of every message before its schema (``;<format>/<version>``)."""
+
+SNAPSHOT = Format("swarmtree.tree", 1)
+COMMAND = Format("swarmtree.command", 1)
+ACK = Format("swarmtree.ack", 1)
+STATUS = Format("swarmtree.status", 1)
+FORMATS = (SNAPSHOT, COMMAND, ACK, STATUS)
+"""Every message format of the service."""
+SNAPSHOT_ENCODING = SNAPSHOT.encoding
+"""``application/x-swarmtree+msgpack;swarmtree.tree/1``."""
+COMMAND_ENCODING = COMMAND.encoding
+"""``application/x-swarmtree+msgpack;swarmtree.command/1``."""
+ACK_ENCODING = ACK.encoding
+"""``application/x-swarmtree+msgpack;swarmtree.ack/1``."""
+STATUS_ENCODING = STATUS.encoding
+"""``application/x-swarmtree+msgpack;swarmtree.status/1``."""
+
+SNAPSHOT_COMPRESSION = "none"
+"""Snapshots travel uncompressed: faster to encode and decode (module docstring)."""
+
+# ---------------------------------------------------------------- limits
+
+MAX_MESSAGE = DEFAULT_MAX_MESSAGE_SIZE
+"""Largest snapshot or command in bytes: the sessions' ``max_message_size``, 256 MiB
+(``broker.config``); a larger one would be dropped silently by the receiver."""
+MAX_SMALL_MESSAGE = 64 * 1024
+"""Largest ack or status in bytes (they are a few hundred)."""
+MAX_LEAVES = 1_000_000
+"""Most leaves a learner on the wire may have, all trees of an ensemble together
+(states of a flat SARSA table); restoring takes time in proportion."""
+MAX_SAMPLES = 50_000_000
+"""Most stored samples a learner on the wire may hold, all trees together."""
+MAX_FEATURES = 1024
+"""Most observation features a learner on the wire may have (football: 9)."""
+MAX_ACTIONS = 1024
+"""Most actions a learner on the wire may have (football: 6)."""
+MAX_CAPACITY = 1 << 16
+"""Largest per-leaf sample capacity a tree on the wire may have (thesis: 360): restoring
+reserves room for ``capacity`` samples per leaf."""
+MAX_MEMBERS = 64
+"""Most trees an ensemble on the wire may have."""
+MAX_NAME = 128
+"""Longest feature or action name, or name of a heartbeat's figure, in characters."""
+MAX_REASON = 1000
+"""Longest reason of an ack, in characters."""
+MAX_INT = 2**63 - 1
+"""Largest integer of any field (msgpack and the learners' counters are 64-bit)."""
+
+COMMAND_KINDS = ("pause", "resume", "adopt", "stop")
+"""What a command tells a robot to do."""
+ADOPT_MODES = ("class", "wss")
+"""How an adopted learner was combined: CLASS merging or weighted strategy sharing."""
+ROBOT_STATES = ("learning", "paused", "waiting", "adopting", "leaving")
+"""What a robot is doing, as its heartbeat says."""
+RECENT_EPISODES = 100
+"""Episodes a heartbeat's ``recent`` figures are taken over."""
+
+_HEX64 = re.compile(r"[0-9a-f]{64}")
+
+
+def check_size(payload: bytes | bytearray | memoryview, limit: int, what: str = "message") -> None:
+    """Refuse a payload larger than ``limit`` bytes with ``WireError`` (naming both).
+
+    Parameters
+    ----------
+    payload
+        The encoded message (or one received).
+    limit
+        The largest size allowed, in bytes (``MAX_MESSAGE``, ``MAX_SMALL_MESSAGE``).
+    what
+        What the payload is, for the message.
+
+    Examples
+    --------
+    >>> check_size(bytes(10), 16)
+    >>> check_size(bytes(20), 16, "snapshot")
+    Traceback (most recent call last):
+    ...
+    swarmtree.errors.WireError: snapshot of 20 bytes exceeds the limit of 16 bytes
+    """
+    if len(payload) > limit:
+        raise WireError(f"{what} of {len(payload):,} bytes exceeds the limit of {limit:,} bytes")
+
+
+def check_encoding(encoding: zenoh.Encoding | str, expected: Format) -> None:
+    """Refuse a sample or reply whose Zenoh encoding is not ``expected``'s.
+
+    Examples
+    --------
+    >>> check_encoding(SNAPSHOT.encoding, SNAPSHOT)
+    >>> check_encoding("zenoh/bytes", SNAPSHOT)
+    Traceback (most recent call last):
+    ...
+    swarmtree.errors.WireError: encoding 'zenoh/bytes' is not that of swarmtree.tree v1 \
+('application/x-swarmtree+msgpack;swarmtree.tree/1')
+    """
+    if str(encoding) != str(expected.encoding):
+        raise WireError(
+            f"encoding {str(encoding)!r} is not that of {expected.name} v{expected.version}"
+            f" ({str(expected.encoding)!r})"
+        )
+
+
+# ---------------------------------------------------------------- field checks
+
+
+def _show(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _int(value: Any, what: str, low: int = 0, high: int = MAX_INT) -> int:
+    if type(value) is not int or not low <= value <= high:
+        raise WireError(f"{what} must be an integer in {low}..{high:,}, not {_show(value)}")
+    return value
+
+
+def _float(value: Any, what: str, low: float = 0.0) -> float:
+    if type(value) not in (int, float) or not (math.isfinite(value) and value >= low):
+        raise WireError(f"{what} must be a finite number >= {low}, not {_show(value)}")
+    return float(value)
+
+
+def _bool(value: Any, what: str) -> bool:
+    if type(value) is not bool:
+        raise WireError(f"{what} must be true or false, not {_show(value)}")
+    return value
+
+
+def _text(value: Any, what: str, max_chars: int, choices: Sequence[str] = ()) -> str:
+    if not isinstance(value, str) or len(value) > max_chars:
+        raise WireError(f"{what} must be a string of at most {max_chars} characters")
+    if choices and value not in choices:
+        raise WireError(f"{what} {_show(value)} is not one of {', '.join(choices)}")
+    return value
+
+
+def _name(value: Any, what: str) -> str:
+    try:
+        return keys.check_name(value, what)
+    except ConfigError as error:
+        raise WireError(str(error)) from None
+
+
+def _names(value: Any, what: str, most: int) -> tuple[str, ...]:
+    if not isinstance(value, list | tuple) or not 1 <= len(value) <= most:
+        raise WireError(f"{what} must be a list of 1 to {most} names")
+    for name in value:
+        if not isinstance(name, str) or not 1 <= len(name) <= MAX_NAME:
+            raise WireError(f"{what} must be strings of 1 to {MAX_NAME} characters")
+    if len(set(value)) != len(value):
+        raise WireError(f"{what} must be distinct")
+    return tuple(value)
+
+
+def _criterion(kind: str, criterion: Any) -> str | None:
+    """Check that ``criterion`` suits a learner of ``kind`` (None for a flat table)."""
+    if kind == "sarsa":
+        if criterion is not None:
+            raise WireError(f"a sarsa learner has no criterion, not {_show(criterion)}")
+        return None
+    if not isinstance(criterion, str):
+        raise WireError(f"a {kind} learner names its criterion, not {_show(criterion)}")
+    parts = criterion.split("+")
+    if (kind == "utree" and len(parts) != 1) or len(parts) > MAX_MEMBERS:
+        raise WireError(f"criterion {_show(criterion)} does not suit a {kind} learner")
+    for part in parts:
+        if part not in CRITERIA:
+            raise WireError(f"unknown criterion {_show(part)}; valid: {', '.join(CRITERIA)}")
+    return criterion
+
+
+def _kind(value: Any, what: str = "learner kind") -> str:
+    if not isinstance(value, str) or value not in KINDS:
+        raise WireError(f"{what} {_show(value)} is not one of {', '.join(KINDS)}")
+    return value
+
+
+def _fields(doc: Mapping[str, Any], names: Sequence[str], what: str) -> None:
+    """Check that ``doc`` has exactly the fields ``names``."""
+    missing = [name for name in names if name not in doc]
+    if missing:
+        raise WireError(f"{what} lacks {', '.join(missing)}")
+    unknown = sorted(set(doc) - set(names))
+    if unknown:
+        raise WireError(f"{what} has unknown fields {_show(unknown)} (valid: {', '.join(names)})")
+
+
+def _document(data: Any, fmt: Format, max_bytes: int) -> dict[str, Any]:
+    if not isinstance(data, bytes | bytearray | memoryview):
+        raise WireError(f"a message is bytes, not {type(data).__name__}")
+    check_size(data, max_bytes, fmt.name)
+    return codec.decode(
+        bytes(data), format=fmt.name, version=fmt.version, error=WireError, max_payload=max_bytes
+    )
+
+
+def _encode(doc: dict[str, Any], fmt: Format, max_bytes: int, compression: str = "none") -> bytes:
+    data = codec.encode(
+        doc,
+        format=fmt.name,
+        version=fmt.version,
+        compression=compression,
+        compact=True,
+        error=WireError,
+    )
+    check_size(data, max_bytes, fmt.name)
+    return data
+
+
+# ---------------------------------------------------------------- learner states
+
+
+@dataclass(frozen=True)
+class Limits:
+    """How large a learner received over the wire may be."""
+
+    leaves: int = MAX_LEAVES
+    """Most leaves (states of a flat table), all trees together."""
+    samples: int = MAX_SAMPLES
+    """Most stored samples, all trees together."""
+
+
+def _rows(value: Any) -> int:
+    return int(value.shape[0]) if isinstance(value, np.ndarray) and value.ndim else 0
+
+
+def _bound_tree(state: Mapping[str, Any]) -> tuple[int, int]:
+    """Check what a tree state makes a restore allocate; return its (nodes, samples)."""
+    for key, most in (("n_features", MAX_FEATURES), ("n_actions", MAX_ACTIONS)):
+        if isinstance(state.get(key), int) and state[key] > most:
+            raise WireError(f"a tree of {state[key]:,} {key[2:]} is larger than {most:,}")
+    config = state.get("config")
+    capacity = config.get("capacity") if isinstance(config, dict) else None
+    if isinstance(capacity, int) and capacity > MAX_CAPACITY:
+        raise WireError(f"sample capacity {capacity:,} per leaf is larger than {MAX_CAPACITY:,}")
+    tree, store = state.get("tree"), state.get("store")
+    nodes = _rows(tree.get("feature")) if isinstance(tree, dict) else 0
+    if not isinstance(store, dict):
+        return nodes, 0
+    if nodes and _rows(store.get("fill")) > (nodes + 1) // 2 + 1:
+        raise WireError("a tree has more sample blocks than leaves")
+    return nodes, _rows(store.get("obs"))
+
+
+def _bound(state: Mapping[str, Any], limits: Limits) -> None:
+    """Refuse, before restoring it, a state whose sizes exceed ``limits``: restoring
+    allocates by the sizes a state declares."""
+    kind = state.get("kind")
+    if kind == "sarsa":
+        n_actions = state.get("n_actions")
+        if isinstance(n_actions, int) and n_actions > MAX_ACTIONS:
+            raise WireError(f"a table of {n_actions:,} actions is larger than {MAX_ACTIONS:,}")
+        if _rows(state.get("keys")) > limits.leaves:
+            raise WireError(f"a table of more than {limits.leaves:,} states")
+        return
+    members = state.get("members") if kind == "ensemble" else [state]
+    if not isinstance(members, list) or len(members) > MAX_MEMBERS:
+        raise WireError(f"an ensemble has a list of at most {MAX_MEMBERS} members")
+    nodes = samples = 0
+    for member in members:
+        if isinstance(member, dict):
+            more_nodes, more_samples = _bound_tree(member)
+            nodes, samples = nodes + more_nodes, samples + more_samples
+    if (nodes + len(members)) // 2 > limits.leaves:
+        raise WireError(f"trees of more than {limits.leaves:,} leaves")
+    if samples > limits.samples:
+        raise WireError(f"trees holding {samples:,} samples, more than {limits.samples:,}")
+
+
+def state_size(state: Mapping[str, Any]) -> int:
+    """The size of the learner ``state`` holds (as ``Learner.size``), read off its arrays.
+
+    Examples
+    --------
+    >>> from agents.learners import build
+    >>> state_size(build("utree", 2, 3, np.random.default_rng(0)).state())
+    1
+    """
+    if state.get("kind") == "sarsa":
+        return _rows(state.get("keys"))
+    members = state.get("members") if state.get("kind") == "ensemble" else [state]
+    trees = [m.get("tree") for m in members or [] if isinstance(m, dict)]
+    return sum((_rows(t.get("feature")) + 1) // 2 for t in trees if isinstance(t, dict))
+
+
+def samples_held(learner: Learner) -> int:
+    """Samples stored in all the learner's trees (0 for a flat table)."""
+    return sum(int(t.store.fill[: t.store.n_blocks].sum()) for t in learner.members)
+
+
+def criterion_of(learner: Learner) -> str | None:
+    """The learner's criterion: None for a flat table, the members' joined by ``+``.
+
+    Examples
+    --------
+    >>> from agents.learners import build
+    >>> from agents.utree.learner import UTreeConfig
+    >>> rng = np.random.default_rng(0)
+    >>> members = [UTreeConfig(criterion="sands"), UTreeConfig(criterion="smgr")]
+    >>> criterion_of(build("ensemble", 2, 3, rng, members=members))
+    'sands+smgr'
+    """
+    return "+".join(t.config.criterion for t in learner.members) or None
+
+
+def learner_shape(learner: Learner) -> tuple[int | None, int]:
+    """``(features, actions)`` of a learner; features None for a table with no states."""
+    if isinstance(learner, UTree | Ensemble):
+        tree = learner.members[0]
+        return tree.n_features, tree.n_actions
+    if isinstance(learner, Sarsa):
+        keys_ = learner.table.keys()
+        return (len(keys_[0]) if keys_ else None), learner.n_actions  # type: ignore[arg-type]
+    raise WireError(f"a learner of class {type(learner).__name__} is not one of the service's")
+
+
+def restore_state(state: Any, limits: Limits = Limits()) -> Learner:
+    """The learner of a state received over the wire; ``WireError`` for anything invalid.
+
+    Sizes are checked against ``limits`` before restoring (which allocates by
+    them) and again after it.
+    """
+    if not isinstance(state, dict):
+        raise WireError("a learner state must be a map")
+    _kind(state.get("kind"))
+    _bound(state, limits)
+    try:
+        learner = restore(state)
+    except CheckpointError as error:
+        raise WireError(f"invalid learner state: {error}") from None
+    except MemoryError:
+        # Sizes within the limits can still ask more than this host has (a deep ensemble).
+        raise WireError("restoring the learner needs more memory than this process has") from None
+    if learner.size > limits.leaves:
+        raise WireError(f"a learner of {learner.size:,} {learner.size_name}, more than allowed")
+    if samples_held(learner) > limits.samples:
+        raise WireError(f"a learner holding more than {limits.samples:,} samples")
+    return learner
+
+
+def _empty_store(store: Mapping[str, Any]) -> dict[str, Any]:
+    """A sample store's arrays holding no sample: empty rows, zero counts, the same blocks."""
+    emptied = {name: array[:0].copy() for name, array in store.items()}
+    emptied["fill"] = np.zeros_like(store["fill"])
+    emptied["added"] = np.zeros_like(store["added"])
+    emptied["free"] = store["free"].copy()
+    return emptied
+
+
+def without_samples(state: Mapping[str, Any]) -> dict[str, Any]:
+    """A learner state with its trees' sample stores emptied (the blocks kept, empty).
+
+    What remains restores (``agents.learners.restore``) to the same trees with
+    no samples: enough to act and to show, not to split or to be merged by
+    CLASS (which pools the samples).  The input is not changed.
+
+    Examples
+    --------
+    >>> from agents.learners import build
+    >>> tree = build("utree", 2, 3, np.random.default_rng(0))
+    >>> tree.store.add(0, (1.0, 2.0), 0, 0.5, (1.0, 3.0), False, 0, np.random.default_rng(1))
+    >>> empty = without_samples(tree.state())
+    >>> empty["store"]["obs"].shape, int(empty["store"]["fill"].sum()), restore(empty).size
+    ((0, 2), 0, 1)
+    """
+    kind = state.get("kind")
+    if kind == "utree":
+        return {**state, "store": _empty_store(state["store"])}
+    if kind == "ensemble":
+        return {**state, "members": [without_samples(m) for m in state["members"]]}
+    return dict(state)
+
+
+def digest_of(state: Mapping[str, Any]) -> str:
+    """The hex sha256 of a learner state: of its msgpack as the codec packs it (plain
+    arrays, no compression); the ``digest`` of an adopt command.
+
+    Examples
+    --------
+    >>> digest_of({"kind": "demo", "q": np.zeros(2)})[:12]
+    '8fa31fb622c4'
+    """
+    packed: bytes = msgpack.packb(codec.pack_value(dict(state), WireError), use_bin_type=True)
+    return hashlib.sha256(packed).hexdigest()
+
+
+# ---------------------------------------------------------------- snapshots
+
+SNAPSHOT_FIELDS = (
+    "robot",
+    "trial",
+    "learner",
+    "criterion",
+    "episode",
+    "version",
+    "round",
+    "sent",
+    "feature_names",
+    "action_names",
+    "expertness",
+    "run",
+    "state",
+)
+"""The fields of a snapshot's payload map, all required."""
+MAX_RUN_FIELDS = 64
+"""Most entries in a snapshot's ``run`` map."""
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """A robot's learner as it serves it on its tree key, with what it learned since the
+    last round.  Construction checks every field but ``state``; ``decode_snapshot``
+    checks that too.  Equality compares the fields other than ``state``."""
+
+    robot: str
+    """The robot's id (``broker.keys`` rules)."""
+    trial: str
+    """The trial's name (``broker.keys`` rules)."""
+    learner: str
+    """The learner's kind, a key of ``agents.learners.KINDS``."""
+    criterion: str | None
+    """The splitting criterion (``criterion_of``): None for sarsa, an ensemble's members'
+    joined by ``+``."""
+    episode: int
+    """Learning episodes the robot has finished."""
+    version: int
+    """Increases with every change of the robot's learner (an episode, an adoption)."""
+    round: int
+    """The round this snapshot answers (0 outside rounds)."""
+    sent: float
+    """Unix time the snapshot was made."""
+    feature_names: tuple[str, ...]
+    """The task's observation features, in order."""
+    action_names: tuple[str, ...]
+    """The task's actions, in order."""
+    expertness: tuple[float, ...]
+    """Sums of the rewards since the last round: normal, absolute, positive, negative
+    (``agents.sharing.HISTORY_COLUMNS``); the last three are >= 0."""
+    state: dict[str, Any] = field(repr=False, compare=False)
+    """The learner's ``state()``."""
+    restored: Learner | None = field(default=None, repr=False, compare=False)
+    """The learner rebuilt from ``state`` by ``decode_snapshot`` (None on one built to send);
+    it shares no array with ``state``."""
+    run: dict[str, Any] = field(default_factory=dict, compare=False)
+    """The robot's run configuration (``lab.config.RunConfig.to_dict``: task, opponents,
+    learner settings, seed), so a fetched tree can be saved as a run checkpoint; a map
+    of at most ``MAX_RUN_FIELDS`` plain values, ``{}`` when the robot does not say."""
+
+    def __post_init__(self) -> None:
+        _name(self.robot, "robot id")
+        _name(self.trial, "trial name")
+        _criterion(_kind(self.learner), self.criterion)
+        if not isinstance(self.run, dict) or len(self.run) > MAX_RUN_FIELDS:
+            raise WireError(f"run must be a map of at most {MAX_RUN_FIELDS} settings")
+        if not all(isinstance(k, str) for k in self.run):
+            raise WireError("run's keys must be strings")
+        for name in ("episode", "version", "round"):
+            _int(getattr(self, name), name)
+        _float(self.sent, "sent")
+        object.__setattr__(
+            self, "feature_names", _names(self.feature_names, "feature names", MAX_FEATURES)
+        )
+        object.__setattr__(
+            self, "action_names", _names(self.action_names, "action names", MAX_ACTIONS)
+        )
+        object.__setattr__(self, "expertness", _expertness(self.expertness))
+        if not isinstance(self.state, dict) or self.state.get("kind") != self.learner:
+            raise WireError(f"the state is not that of a {self.learner} learner")
+
+    @property
+    def state_size(self) -> int:
+        """The learner's size: leaves of all its trees, or states of a flat table."""
+        if self.restored is not None:
+            return self.restored.size
+        return state_size(self.state)
+
+
+def _expertness(value: Any) -> tuple[float, ...]:
+    if not isinstance(value, list | tuple) or len(value) != 4:
+        raise WireError("expertness must be 4 numbers: normal, absolute, positive, negative")
+    return (
+        _float(value[0], "normal expertness", -math.inf),
+        _float(value[1], "absolute expertness"),
+        _float(value[2], "positive expertness"),
+        _float(value[3], "negative expertness"),
+    )
+
+
+def snapshot_of(
+    learner: Learner,
+    *,
+    robot: str,
+    trial: str,
+    episode: int,
+    version: int,
+    round: int,
+    sent: float,
+    feature_names: Sequence[str],
+    action_names: Sequence[str],
+    expertness: Sequence[float],
+    run: dict[str, Any] | None = None,
+) -> Snapshot:
+    """The snapshot of ``learner`` (its kind and criterion read from it)."""
+    state = learner.state()
+    return Snapshot(
+        robot=robot,
+        trial=trial,
+        learner=str(state["kind"]),
+        criterion=criterion_of(learner),
+        episode=episode,
+        version=version,
+        round=round,
+        sent=sent,
+        feature_names=tuple(feature_names),
+        action_names=tuple(action_names),
+        expertness=tuple(expertness),
+        state=state,
+        run=dict(run or {}),
+    )
+
+
+def encode_snapshot(
+    snapshot: Snapshot, *, samples: bool = True, max_bytes: int = MAX_MESSAGE
+) -> bytes:
+    """The bytes of ``snapshot``; ``WireError`` naming the size if they exceed ``max_bytes``.
+
+    Parameters
+    ----------
+    snapshot
+        What to send.
+    samples
+        Send the trees' stored samples (a coordinator merging trees needs them);
+        False empties the stores (``without_samples``): a user's ``tree get``.
+    max_bytes
+        The receiver's ``max_message_size``: a larger message would be dropped
+        silently, so it is refused here, before anything is sent.
+    """
+    doc = {name: getattr(snapshot, name) for name in SNAPSHOT_FIELDS}
+    doc["feature_names"] = list(snapshot.feature_names)
+    doc["action_names"] = list(snapshot.action_names)
+    doc["expertness"] = list(snapshot.expertness)
+    if not samples:
+        doc["state"] = without_samples(snapshot.state)
+    return _encode(doc, SNAPSHOT, max_bytes, SNAPSHOT_COMPRESSION)
+
+
+def decode_snapshot(
+    data: bytes,
+    *,
+    robot: str | None = None,
+    trial: str | None = None,
+    max_bytes: int = MAX_MESSAGE,
+    max_leaves: int = MAX_LEAVES,
+    max_samples: int = MAX_SAMPLES,
+) -> Snapshot:
+    """The snapshot in ``data``, every field checked and its learner restored.
+
+    Parameters
+    ----------
+    data
+        The payload as received.
+    robot, trial
+        Whom the snapshot must come from (the robot and trial of the key the
+        reply came on); None accepts any.
+    max_bytes, max_leaves, max_samples
+        Limits on the payload's size and on the learner's leaves and samples.
+
+    Raises
+    ------
+    WireError
+        For anything that is not a valid snapshot, naming what was wrong.
+    """
+    doc = _document(data, SNAPSHOT, max_bytes)
+    _fields(doc, SNAPSHOT_FIELDS, "a snapshot")
+    snapshot = Snapshot(**doc)
+    for name, expected in (("robot", robot), ("trial", trial)):
+        if expected is not None and getattr(snapshot, name) != expected:
+            raise WireError(
+                f"snapshot of {name} {getattr(snapshot, name)!r} came where {name} {expected!r}"
+                " was asked"
+            )
+    learner = restore_state(snapshot.state, Limits(max_leaves, max_samples))
+    _check_learner(learner, snapshot)
+    return replace(snapshot, restored=learner)
+
+
+def _check_learner(learner: Learner, snapshot: Snapshot) -> None:
+    if criterion_of(learner) != snapshot.criterion:
+        raise WireError(
+            f"the snapshot names criterion {snapshot.criterion!r}, its learner has"
+            f" {criterion_of(learner)!r}"
+        )
+    features, actions = learner_shape(learner)
+    if features not in (None, len(snapshot.feature_names)):
+        raise WireError(
+            f"the learner has {features} features, the snapshot names {len(snapshot.feature_names)}"
+        )
+    if actions != len(snapshot.action_names):
+        raise WireError(
+            f"the learner has {actions} actions, the snapshot names {len(snapshot.action_names)}"
+        )
+
+
+# ---------------------------------------------------------------- commands
+
+COMMAND_FIELDS = ("kind", "round", "trial", "sent")
+"""The fields of every command's payload map."""
+ADOPT_FIELDS = (*COMMAND_FIELDS, "state", "mode", "digest")
+"""The fields of an adopt command's payload map."""
+
+
+@dataclass(frozen=True)
+class Command:
+    """What the coordinator tells a robot on its command key; the robot answers with an
+    ``Ack``.  Construction checks every field but ``state``; ``decode_command`` checks
+    that too.  Equality compares the fields other than ``state``."""
+
+    kind: str
+    """One of ``COMMAND_KINDS``."""
+    round: int
+    """The round the command belongs to (0 outside rounds)."""
+    trial: str
+    """The trial's name."""
+    sent: float
+    """Unix time the command was made."""
+    state: dict[str, Any] | None = field(default=None, repr=False, compare=False)
+    """adopt: the learner state to adopt (a combined learner); None otherwise."""
+    mode: str | None = None
+    """adopt: how the learner was combined, one of ``ADOPT_MODES``; None otherwise."""
+    digest: str | None = None
+    """adopt: ``digest_of(state)``, for the logs of both sides; None otherwise."""
+    restored: Learner | None = field(default=None, repr=False, compare=False)
+    """adopt: the learner rebuilt from ``state`` by ``decode_command``."""
+
+    def __post_init__(self) -> None:
+        _text(self.kind, "command kind", 16, COMMAND_KINDS)
+        _int(self.round, "round")
+        _name(self.trial, "trial name")
+        _float(self.sent, "sent")
+        if self.kind != "adopt":
+            if (self.state, self.mode, self.digest) != (None, None, None):
+                raise WireError(f"a {self.kind} command carries no state, mode or digest")
+            return
+        if not isinstance(self.state, dict):
+            raise WireError("an adopt command carries a learner state")
+        _text(self.mode, "adopt mode", 16, ADOPT_MODES)
+        if not isinstance(self.digest, str) or _HEX64.fullmatch(self.digest) is None:
+            raise WireError("an adopt command's digest is 64 lowercase hex digits (sha256)")
+
+
+def encode_command(command: Command, *, max_bytes: int = MAX_MESSAGE) -> bytes:
+    """The bytes of ``command``; ``WireError`` if they exceed ``max_bytes``."""
+    names = ADOPT_FIELDS if command.kind == "adopt" else COMMAND_FIELDS
+    return _encode({name: getattr(command, name) for name in names}, COMMAND, max_bytes)
+
+
+def decode_command(
+    data: bytes,
+    *,
+    trial: str | None = None,
+    max_bytes: int = MAX_MESSAGE,
+    max_leaves: int = MAX_LEAVES,
+    max_samples: int = MAX_SAMPLES,
+) -> Command:
+    """The command in ``data``, every field checked (an adopted state restored);
+    ``WireError`` otherwise.  ``trial``: the trial it must belong to."""
+    doc = _document(data, COMMAND, max_bytes)
+    _fields(doc, ADOPT_FIELDS if doc.get("kind") == "adopt" else COMMAND_FIELDS, "a command")
+    command = Command(**doc)
+    if trial is not None and command.trial != trial:
+        raise WireError(f"command of trial {command.trial!r} came where trial {trial!r} was asked")
+    if command.state is None:
+        return command
+    learner = restore_state(command.state, Limits(max_leaves, max_samples))
+    return replace(command, restored=learner)
+
+
+# ---------------------------------------------------------------- acks
+
+ACK_FIELDS = ("robot", "round", "ok", "reason", "episode", "version")
+"""The fields of an ack's payload map."""
+
+
+@dataclass(frozen=True)
+class Ack:
+    """A robot's reply to a command."""
+
+    robot: str
+    """The robot's id."""
+    round: int
+    """The round of the command answered."""
+    ok: bool
+    """Whether the robot did what it was told."""
+    reason: str
+    """Why not (or a note when it did; ``""`` for none)."""
+    episode: int
+    """Learning episodes the robot has finished."""
+    version: int
+    """The robot's learner version after the command (``Snapshot.version``)."""
+
+    def __post_init__(self) -> None:
+        _name(self.robot, "robot id")
+        _int(self.round, "round")
+        _bool(self.ok, "ok")
+        _text(self.reason, "reason", MAX_REASON)
+        _int(self.episode, "episode")
+        _int(self.version, "version")
+
+
+def encode_ack(ack: Ack, *, max_bytes: int = MAX_SMALL_MESSAGE) -> bytes:
+    """The bytes of ``ack``."""
+    return _encode({name: getattr(ack, name) for name in ACK_FIELDS}, ACK, max_bytes)
+
+
+def decode_ack(data: bytes, *, robot: str | None = None, max_bytes: int = MAX_SMALL_MESSAGE) -> Ack:
+    """The ack in ``data``, every field checked; ``robot``: who must have sent it."""
+    doc = _document(data, ACK, max_bytes)
+    _fields(doc, ACK_FIELDS, "an ack")
+    ack = Ack(**doc)
+    if robot is not None and ack.robot != robot:
+        raise WireError(f"ack of robot {ack.robot!r} came where robot {robot!r} was asked")
+    return ack
+
+
+# ---------------------------------------------------------------- heartbeats
+
+STATUS_FIELDS = (
+    "robot",
+    "trial",
+    "learner",
+    "criterion",
+    "pid",
+    "episode",
+    "steps",
+    "leaves",
+    "round",
+    "state",
+    "version",
+    "seq",
+    "sent",
+    "progress_at",
+    "recent",
+)
+"""The fields of a status's payload map."""
+MAX_RECENT = 32
+"""Most entries in a status's ``recent`` map."""
+
+
+def _recent(value: Any) -> dict[str, float]:
+    if not isinstance(value, dict) or not 1 <= len(value) <= MAX_RECENT:
+        raise WireError(f"recent must be a map of 1 to {MAX_RECENT} figures")
+    for name, figure in value.items():
+        _text(name, "a recent figure's name", MAX_NAME)
+        _float(figure, f"recent {name}", -math.inf)
+    episodes = value.get("episodes")
+    if episodes is None or not 0 <= episodes <= RECENT_EPISODES:
+        raise WireError(f"recent episodes must be a number in 0..{RECENT_EPISODES}")
+    return {name: float(figure) for name, figure in value.items()}
+
+
+@dataclass(frozen=True)
+class Status:
+    """A robot's heartbeat, published on its status key."""
+
+    robot: str
+    """The robot's id."""
+    trial: str
+    """The trial's name."""
+    learner: str
+    """The learner's kind (``Snapshot.learner``)."""
+    criterion: str | None
+    """The learner's criterion (``Snapshot.criterion``)."""
+    pid: int
+    """The robot's process id."""
+    episode: int
+    """Learning episodes finished."""
+    steps: int
+    """Learning steps taken (actions), all episodes together."""
+    leaves: int
+    """The learner's size: leaves of all trees (states of a flat table)."""
+    round: int
+    """The round the robot is in or last answered (0 before any)."""
+    state: str
+    """What the robot is doing, one of ``ROBOT_STATES``."""
+    version: int
+    """The learner's version (``Snapshot.version``)."""
+    seq: int
+    """Heartbeat counter: 0, 1, 2, ... from the robot's start (a gap is a lost heartbeat)."""
+    sent: float
+    """Unix time the heartbeat was made."""
+    progress_at: float | None
+    """Unix time the last learning episode finished (None before the first)."""
+    recent: dict[str, float]
+    """Figures of the last ``RECENT_EPISODES`` episodes: ``episodes`` (how many there were,
+    required) and, as the robot has them, means such as ``actions`` and ``reward``."""
+
+    def __post_init__(self) -> None:
+        _name(self.robot, "robot id")
+        _name(self.trial, "trial name")
+        _criterion(_kind(self.learner), self.criterion)
+        _int(self.pid, "pid", 1)
+        for name in ("episode", "steps", "leaves", "round", "version", "seq"):
+            _int(getattr(self, name), name)
+        _text(self.state, "robot state", 16, ROBOT_STATES)
+        _float(self.sent, "sent")
+        if self.progress_at is not None:
+            _float(self.progress_at, "progress_at")
+        object.__setattr__(self, "recent", _recent(self.recent))
+
+
+def encode_status(status: Status, *, max_bytes: int = MAX_SMALL_MESSAGE) -> bytes:
+    """The bytes of ``status``."""
+    doc = {name: getattr(status, name) for name in STATUS_FIELDS}
+    return _encode(doc, STATUS, max_bytes)
+
+
+def decode_status(
+    data: bytes,
+    *,
+    robot: str | None = None,
+    trial: str | None = None,
+    max_bytes: int = MAX_SMALL_MESSAGE,
+) -> Status:
+    """The status in ``data``, every field checked; ``robot``, ``trial``: whose it must be."""
+    doc = _document(data, STATUS, max_bytes)
+    _fields(doc, STATUS_FIELDS, "a status")
+    status = Status(**doc)
+    for name, expected in (("robot", robot), ("trial", trial)):
+        if expected is not None and getattr(status, name) != expected:
+            raise WireError(
+                f"status of {name} {getattr(status, name)!r} came where {name} {expected!r}"
+                " was asked"
+            )
+    return status
