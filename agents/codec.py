@@ -56,6 +56,8 @@ MAX_DEPTH = 32
 """Deepest nesting of maps and lists a document may have (trees are arrays, not nests)."""
 MAX_PAYLOAD = 8 << 30
 """Default limit on a payload's size once inflated: 8 GiB (a checkpoint's bound)."""
+MAX_DIMENSION = 1 << 40
+"""Largest length of one array dimension."""
 DTYPES = ("<f8", "<i8", "<i4", "<i2", "|i1", "|b1")
 """Array dtypes a document may carry (little-endian float64, integers, booleans)."""
 COMPACT_DTYPES = ("|i1", "<i2", "<i4")
@@ -149,6 +151,9 @@ def unpack_array(spec: Any, error: type[CodecError] = CodecError) -> NDArray[Any
         raise error(f"array shape {shape!r} must be a list of non-negative integers")
     if len(shape) > MAX_DEPTH:
         raise error(f"array has {len(shape)} dimensions, more than {MAX_DEPTH}")
+    if any(n > MAX_DIMENSION for n in shape):
+        # numpy refuses such shapes even with a zero-size dimension beside them
+        raise error(f"array shape {shape} has a dimension over {MAX_DIMENSION:,}")
     if not isinstance(data, bytes):
         raise error("array data must be bytes")
     count = math.prod(shape)

@@ -552,8 +552,7 @@ class Snapshot:
         _criterion(_kind(self.learner), self.criterion)
         if not isinstance(self.run, dict) or len(self.run) > MAX_RUN_FIELDS:
             raise WireError(f"run must be a map of at most {MAX_RUN_FIELDS} settings")
-        if not all(isinstance(k, str) for k in self.run):
-            raise WireError("run's keys must be strings")
+        _plain(self.run, "run")
         for name in ("episode", "version", "round"):
             _int(getattr(self, name), name)
         _float(self.sent, "sent")
@@ -573,6 +572,27 @@ class Snapshot:
         if self.restored is not None:
             return self.restored.size
         return state_size(self.state)
+
+
+def _plain(value: Any, what: str, depth: int = 0) -> None:
+    """Check that ``value`` is made of maps (string keys), lists, strings, booleans,
+    numbers and None only, nested at most 4 deep (no arrays: settings, not data)."""
+    if depth > 4:
+        raise WireError(f"{what} nests too deep")
+    if isinstance(value, dict):
+        if len(value) > MAX_RUN_FIELDS or not all(isinstance(k, str) for k in value):
+            raise WireError(f"{what} must be a map of at most {MAX_RUN_FIELDS} named settings")
+        for k, v in value.items():
+            _plain(v, f"{what}.{k}", depth + 1)
+    elif isinstance(value, list):
+        if len(value) > MAX_RUN_FIELDS:
+            raise WireError(f"{what} is too long")
+        for v in value:
+            _plain(v, what, depth + 1)
+    elif not (value is None or isinstance(value, bool | int | float | str)):
+        raise WireError(f"{what} holds a {type(value).__name__}, not a plain setting")
+    elif isinstance(value, str) and len(value) > MAX_NAME:
+        raise WireError(f"{what} is longer than {MAX_NAME} characters")
 
 
 def _expertness(value: Any) -> tuple[float, ...]:

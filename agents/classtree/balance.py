@@ -54,33 +54,61 @@ class _Solved:
     qsum: FloatArray  # mass-weighted sum of the leaves' values
     count: int  # leaves covered
     usum: FloatArray  # plain sum of the leaves' values
+    act: int = -1
+    """The greedy action of the box's values (eq. 5.1; see the module docstring)."""
+
+    def __post_init__(self) -> None:
+        self.act = int(np.argmax(self.qsum if self.mass > 0 else self.usum))
 
     def greedy(self) -> int:
-        """The greedy action of the box's values (eq. 5.1; see the module docstring)."""
-        return int(np.argmax(self.qsum if self.mass > 0 else self.usum))
+        """The greedy action of the box's values."""
+        return self.act
 
 
 def _key(lo: FloatArray, hi: FloatArray) -> tuple[bytes, bytes]:
     return lo.tobytes(), hi.tobytes()
 
 
+SMALL_BOX = 48
+"""Boxes of at most this many leaves find their cuts by one comparison of every leaf
+with every other (m x m x d booleans); larger ones sort each feature once."""
+
+
 def _cuts(
     lo: FloatArray, hi: FloatArray, members: IntArray, box_lo: FloatArray, box_hi: FloatArray
 ) -> list[tuple[int, float]]:
-    """Every (feature, coordinate) that splits the box without cutting a leaf."""
-    cuts = []
-    for f in range(lo.shape[1]):
-        leaf_lo, leaf_hi = lo[members, f], hi[members, f]
-        order = np.argsort(leaf_lo, kind="stable")
-        sorted_lo = leaf_lo[order]
-        reach = np.maximum.accumulate(leaf_hi[order])
-        for a in np.unique(leaf_hi):
-            if not box_lo[f] < a < box_hi[f]:
-                continue
-            k = int(np.searchsorted(sorted_lo, a, side="left"))  # leaves starting below a
-            if 0 < k < len(members) and reach[k - 1] <= a:
-                cuts.append((f, float(a)))
-    return cuts
+    """Every (feature, coordinate) that splits the box without cutting a leaf, by feature,
+    then coordinate.
+
+    A leaf's upper edge ``a`` on feature f cuts the box cleanly when it lies strictly
+    inside the box, some leaves start below it (``0 < k < m``), and none of those
+    reaches past it.  All features and all candidate edges at once.
+    """
+    low, high = lo[members], hi[members]  # (m, d)
+    m, d = low.shape
+    inside = (box_lo < high) & (high < box_hi)
+    if m <= SMALL_BOX:
+        below = low[None, :, :] < high[:, None, :]  # (candidate i, leaf j, feature)
+        k = below.sum(axis=1)
+        reach = np.where(below, high[None, :, :], -np.inf).max(axis=1)
+    else:
+        order = np.argsort(low, axis=0, kind="stable")
+        sorted_lo = np.take_along_axis(low, order, axis=0)
+        running = np.maximum.accumulate(np.take_along_axis(high, order, axis=0), axis=0)
+        k = np.empty((m, d), dtype=np.int64)
+        for f in range(d):
+            k[:, f] = np.searchsorted(sorted_lo[:, f], high[:, f], side="left")
+        reach = np.take_along_axis(running, np.maximum(k - 1, 0), axis=0)
+    ok = inside & (k > 0) & (k < m) & (reach <= high)
+    rows, features = np.nonzero(ok)
+    if rows.size == 0:
+        return []
+    values = high[rows, features]
+    ordered = np.lexsort((values, features))
+    f_sorted, v_sorted = features[ordered], values[ordered]
+    keep = np.ones(len(ordered), dtype=bool)
+    keep[1:] = (f_sorted[1:] != f_sorted[:-1]) | (v_sorted[1:] != v_sorted[:-1])
+    return list(zip(f_sorted[keep].tolist(), v_sorted[keep].tolist(), strict=True))
 
 
 def solve(
@@ -91,12 +119,16 @@ def solve(
         raise ValueError(f"unknown balance factor {factor!r}; valid: {', '.join(FACTORS)}")
     n = len(lo)
     weight = mass if mass.sum() > 0 else np.ones(n)
+    weighted = q * weight[:, None]
     root_lo = lo.min(axis=0)
     root_hi = hi.max(axis=0)
     memo: dict[tuple[bytes, bytes], _Solved] = {}
     root = _key(root_lo, root_hi)
-    # Stack entries: (box lo, box hi, member leaves, cuts or None when first seen).
-    stack: list[tuple[FloatArray, FloatArray, IntArray, list[tuple[int, float]] | None]] = [
+    similarity_first = factor == "similarity"
+    Pending = list[tuple[int, float, tuple[bytes, bytes], tuple[bytes, bytes]]]
+    # Stack entries: (box lo, box hi, member leaves, the cuts with their children's keys, or
+    # None when first seen).  A box is pushed again below its children, so it is solved after.
+    stack: list[tuple[FloatArray, FloatArray, IntArray, Pending | None]] = [
         (root_lo, root_hi, np.arange(n), None)
     ]
     while stack:
@@ -107,56 +139,56 @@ def solve(
         if len(members) == 1:
             leaf = int(members[0])
             memo[key] = _Solved(
-                None, None, None, 0, 0.0, float(weight[leaf]), q[leaf] * weight[leaf], 1, q[leaf]
+                None, None, None, 0, 0.0, float(weight[leaf]), weighted[leaf], 1, q[leaf]
             )
             continue
         if cuts is None:
-            cuts = _cuts(lo, hi, members, box_lo, box_hi)
-            if not cuts:
+            found = _cuts(lo, hi, members, box_lo, box_hi)
+            if not found:
                 raise ValueError("the leaves do not tile their box: not a tree's partition")
-            stack.append((box_lo, box_hi, members, cuts))
-            for f, a in cuts:
-                left = members[hi[members, f] <= a]
-                right = members[lo[members, f] >= a]
+            pending: Pending = []
+            stack.append((box_lo, box_hi, members, pending))
+            for f, a in found:
                 l_hi, r_lo = box_hi.copy(), box_lo.copy()
                 l_hi[f], r_lo[f] = a, a
-                if _key(box_lo, l_hi) not in memo:
-                    stack.append((box_lo, l_hi, left, None))
-                if _key(r_lo, box_hi) not in memo:
-                    stack.append((r_lo, box_hi, right, None))
+                lk, rk = (key[0], l_hi.tobytes()), (r_lo.tobytes(), key[1])
+                pending.append((f, a, lk, rk))
+                if lk not in memo:
+                    stack.append((box_lo, l_hi, members[hi[members, f] <= a], None))
+                if rk not in memo:
+                    stack.append((r_lo, box_hi, members[lo[members, f] >= a], None))
             continue
-        best: _Solved | None = None
-        for f, a in cuts:
-            l_hi, r_lo = box_hi.copy(), box_lo.copy()
-            l_hi[f], r_lo[f] = a, a
-            lk, rk = _key(box_lo, l_hi), _key(r_lo, box_hi)
+        # Every sub-tree over this box has the same mass and values (they depend only on
+        # the leaves covered), so only similarity and cost differ between the cuts.
+        box_mass = float(weight[members].sum())
+        best = None
+        best_similarity, best_cost = -1, np.inf
+        for f, a, lk, rk in cuts:
             ls, rs = memo[lk], memo[rk]
-            mass_sum = ls.mass + rs.mass
-            cost = ls.cost + rs.cost + mass_sum
-            agree = int(ls.greedy() == rs.greedy())
-            similarity = ls.similarity + rs.similarity + agree
-            candidate = _Solved(
-                (f, a),
-                lk,
-                rk,
-                similarity,
-                cost,
-                mass_sum,
-                ls.qsum + rs.qsum,
-                ls.count + rs.count,
-                ls.usum + rs.usum,
-            )
-            if best is None or _better(candidate, best, factor):
-                best = candidate
+            cost = ls.cost + rs.cost + box_mass
+            similarity = ls.similarity + rs.similarity + (ls.act == rs.act)
+            if best is None:
+                better = True
+            elif similarity_first and similarity != best_similarity:
+                better = similarity > best_similarity
+            else:
+                better = cost < best_cost - 1e-12
+            if better:
+                best, best_similarity, best_cost = (f, a, lk, rk), similarity, cost
         assert best is not None
-        memo[key] = best
+        f, a, lk, rk = best
+        memo[key] = _Solved(
+            (f, a),
+            lk,
+            rk,
+            best_similarity,
+            best_cost,
+            box_mass,
+            weighted[members].sum(axis=0),
+            len(members),
+            q[members].sum(axis=0),
+        )
     return memo, root
-
-
-def _better(a: _Solved, b: _Solved, factor: str) -> bool:
-    if factor == "similarity" and a.similarity != b.similarity:
-        return a.similarity > b.similarity
-    return a.cost < b.cost - 1e-12
 
 
 def balance(tree: Tree, mass: FloatArray, factor: str = "similarity") -> tuple[Tree, IntArray]:

@@ -172,6 +172,7 @@ def test_compact_arrays_are_smaller() -> None:
         (["|i1", [2], "ab", "<f8"], "must be bytes"),
         (["|i1", [1], b"\x01", "<f8", "<f8"], "must be"),
         (["|i1", [1]], "must be"),
+        (["<f8", [0, 2**62], b""], "a dimension over"),  # numpy refuses the shape itself
     ],
 )
 def test_malformed_array_entries_are_refused(entry: list[Any], message: str) -> None:

@@ -941,6 +941,7 @@ def meta(doc: dict[str, Any], rng: random.Random) -> None:
             "feature_names": ["x"] * 9,
             "action_names": ["Left"],
             "expertness": [math.nan, 0.0, 0.0, 0.0],
+            "run": {str(k): k for k in range(100)},
         }[key]
 
 
