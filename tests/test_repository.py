@@ -26,5 +26,22 @@ def test_ci_runs_exactly_the_readme_test_command() -> None:
     assert "||" not in ci[0] and ";" not in ci[0]
 
 
-def test_readme_has_the_main_job_command() -> None:
-    assert any(c.endswith("swarmtree run") for c in readme_commands())
+def test_readme_first_command_is_the_main_job() -> None:
+    commands = readme_commands()
+    assert commands[0] == "python -m pip install . && swarmtree trial"
+
+
+def test_the_readme_python_example_runs_in_a_new_interpreter() -> None:
+    """Issue 9: pettingzoo.make failed with NamespaceNotFound in a new interpreter; the
+    README's example (importing env first) must run as printed."""
+    import subprocess
+    import sys
+
+    text = (ROOT / "README.md").read_text()
+    blocks = re.findall(r"^```python\n(.+?)\n```", text, flags=re.MULTILINE | re.DOTALL)
+    assert blocks
+    for block in blocks:
+        result = subprocess.run(
+            [sys.executable, "-c", block], capture_output=True, text=True, cwd="/", timeout=120
+        )
+        assert result.returncode == 0, result.stderr

@@ -636,3 +636,16 @@ def test_the_default_utree_learns_where_the_thesis_settings_are_trapped(tmp_path
     trapped = json.loads((tmp_path / "t" / "summary.json").read_text())
     assert default["test_actions_mean"] < 500
     assert trapped["test_actions_mean"] > 900
+
+
+@pytest.mark.integration
+def test_a_run_logged_to_a_file_writes_plain_progress_lines(run_dir: Path) -> None:
+    """Issue 9: reproductions and runs wrote carriage-return redraws into redirected logs.
+    With stderr a file (not a terminal) the progress is plain lines, the last one final."""
+    result = run_cli(
+        "run", "--episodes", "3000", "--greedy-episodes", "0", "--out", str(run_dir)
+    )
+    assert result.returncode == 0, result.stderr
+    assert "\r" not in result.stderr
+    lines = [line for line in result.stderr.splitlines() if " ep (" in line]
+    assert lines and lines[-1].startswith("football-static-sarsa-s0: 3,000/3,000 ep (100%)")
