@@ -742,6 +742,14 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
         help="longest wait for a round's result after sending its tree; "
         f"default {rc.wait_timeout:g}",
     )
+    agent.add_argument(
+        "--max-message-size",
+        type=_positive_int,
+        default=DEFAULT_MAX_MESSAGE_SIZE,
+        metavar="BYTES",
+        help="largest message it receives, and the largest tree it sends (a larger one is "
+        f"refused with an error reply); default {DEFAULT_MAX_MESSAGE_SIZE}",
+    )
     agent.add_argument("--fault", default="", help=argparse.SUPPRESS)  # tests only
     _add_run_flags(agent, robot=True)
 
@@ -796,6 +804,21 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
         metavar="S",
         help=f"a robot silent for this long is stalled; default {cc['stall_after']:g}",
     )
+    coord.add_argument(
+        "--gather-timeout",
+        type=_positive_float,
+        default=cc["gather_timeout"],
+        metavar="S",
+        help=f"seconds a gather waits for the trees; default {cc['gather_timeout']:g}",
+    )
+    coord.add_argument(
+        "--push-timeout",
+        type=_positive_float,
+        default=cc["push_timeout"],
+        metavar="S",
+        help=f"seconds a command waits for its acknowledgement; default {cc['push_timeout']:g}",
+    )
+    coord.add_argument("--fault", default="", help=argparse.SUPPRESS)  # tests only
     coord.add_argument("--stop-robots", action="store_true", help="stop every robot at the end")
     coord.add_argument(
         "--out", type=_path, required=True, help="rounds.jsonl and checkpoint folder"
@@ -1022,6 +1045,7 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 checkpoint_every=args.checkpoint_every,
                 heartbeat=args.heartbeat,
                 wait_timeout=args.wait_timeout,
+                max_message_size=args.max_message_size,
                 config_file=args.config,
                 fault=args.fault,
             )
@@ -1042,9 +1066,12 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 expertness=args.expertness,
                 weighting=args.weighting,
                 stall_after=args.stall_after,
+                gather_timeout=args.gather_timeout,
+                push_timeout=args.push_timeout,
                 stop_robots=args.stop_robots,
                 connect=_connect(args),
                 config_file=args.config,
+                fault=args.fault,
             )
         )
     if args.command == "agents":

@@ -117,7 +117,10 @@ def fetch_tree(
     """
     key = keys.tree_key(trial, robot)
     errors = []
-    for reply in session.get(f"{key}?samples={int(samples)}", timeout=timeout):
+    # The reply takes the query's congestion control: BLOCK, so a large tree is not dropped.
+    selector = f"{key}?samples={int(samples)}"
+    block = zenoh.CongestionControl.BLOCK
+    for reply in session.get(selector, timeout=timeout, congestion_control=block):
         if reply.ok is None:
             errors.append(reply.err.payload.to_string() if reply.err is not None else "error")
             continue

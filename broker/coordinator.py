@@ -8,26 +8,38 @@ A round r has four stages, each timed in its ``rounds.jsonl`` line:
    were leaving); robots whose heartbeats stopped are *stalled*; robots short of
    their episodes at the deadline are *late*.  The others take part.
 2. **gather**: one wildcard query for the participants' trees, tagged with the
-   round, with a timeout.  Each reply is checked: it must come from the key of
-   the robot it names, for this round, with a version newer than the last one
-   accepted from that robot; anything else is rejected and counted
-   (``stale_rejected``), as is a late result a robot puts after its query was
-   gone.  Below ``quorum`` no result is made and the robots keep their trees.
+   round, sent with ``BLOCK`` (the replies take the query's congestion
+   control), until every participant has answered or the timeout (a robot that
+   is not taking part, even a hung one, is not waited for).  Each reply is
+   checked: it must come from the key of the robot it names, for this round,
+   with a version newer than the last one accepted from that robot; anything
+   else is rejected and counted (``stale_rejected``), as is a late result a
+   robot puts after its query was gone.  A participant's error reply (its tree
+   too large to send, say) is kept in ``rejected`` and it is missing as
+   ``error``.  Below ``quorum`` no result is made and the robots keep their
+   trees.
 3. **combine**: ``class`` (CLASS folded over the trees in robot-id order,
    ``agents.combine.class_round``: every robot adopts the one result), ``wss``
    (weighted strategy sharing over flat tables or same-shaped trees: robot i
    adopts its own row), or ``none`` (the control: gather only).
-4. **push**: an adopt command to every participant (``resume`` in mode none),
-   request/reply with acknowledgements.
+4. **push**: an adopt command to every participant whose tree was accepted
+   (``resume`` in mode none, and for every participant asked whose tree was not:
+   it may be waiting for the round's result), request/reply with
+   acknowledgements.
 
 The coordinator's state (the next round, the versions accepted, a push in
 flight) is checkpointed in ``OUT/coordinator.json`` before and after every
 push, and the commands of a push in flight in ``OUT/pending/``: restarted, it
 finishes that push (robots acknowledge a repeated adopt without applying it
 again) and goes on with the next round; a round is never applied twice nor
-logged twice.  When its own link to the router is down it does not take the
-vanished tokens for dead robots: it pauses, waits for the clients to come
-back, and redoes the stage it was in.
+logged twice (the rounds in ``rounds.jsonl`` count as logged and done, even if
+the checkpoint was not saved after the line was written).  When its own link to
+the router is down it does not take the vanished tokens for dead robots (a robot
+is lost only when a liveliness query over a live link no longer finds its token):
+it pauses, waits for the clients to come back, and redoes the stage it was in.
+Events are stamped with the time their sample arrived, not the time the round
+loop got to them; a loss with the time a liveliness query confirmed it (a few
+milliseconds later).
 """
 
 from __future__ import annotations
@@ -108,9 +120,14 @@ class CoordinatorConf:
     lease_ms: int = DEFAULT_LEASE_MS
     max_message_size: int = DEFAULT_MAX_MESSAGE_SIZE
     config_file: Path | None = None
+    fault: str = ""
+    """Test only: ``gather-drop`` sends the gather with ``CongestionControl.DROP`` (its
+    replies then may be dropped on a full queue)."""
 
     def __post_init__(self) -> None:
         keys.check_name(self.trial, "trial name")
+        if self.fault not in ("", "gather-drop"):
+            raise ConfigError(f"unknown fault {self.fault!r}; valid: gather-drop")
         if self.mode not in MODES:
             raise ConfigError(f"unknown mode {self.mode!r}; valid: {', '.join(MODES)}")
         if self.expertness not in EXPERTNESS:
@@ -175,7 +192,7 @@ class Coordinator:
         self.session = session
         self.log = log
         self.robots: dict[str, Seen] = {}
-        self.events: queue.Queue[tuple[str, Any]] = queue.Queue()
+        self.events: queue.Queue[tuple[str, Any, float]] = queue.Queue()
         self.stale = 0
         self.stop = Stop()
         self.paused_s = 0.0
@@ -191,7 +208,7 @@ class Coordinator:
         try:
             data = json.loads(self.state_file.read_text())
         except FileNotFoundError:
-            return State(self.conf.trial, self.conf.mode)
+            data = {"trial": self.conf.trial, "mode": self.conf.mode}
         except (OSError, ValueError) as error:
             raise ConfigError(f"{self.state_file} cannot be read ({error})") from None
         if (data.get("trial"), data.get("mode")) != (self.conf.trial, self.conf.mode):
@@ -200,15 +217,43 @@ class Coordinator:
                 f"{data.get('mode')!r}, not {self.conf.trial!r} in {self.conf.mode!r}: "
                 "use another --out"
             )
-        return State(**data)
+        state = State(**data)
+        done = self._logged_rounds()
+        state.logged = sorted(set(state.logged) | done)
+        if done:  # a round whose line was written is finished, push and all
+            state.next_round = max(state.next_round, max(done) + 1)
+            if state.pending is not None and int(state.pending["round"]) in done:
+                state.pending = None
+        return state
+
+    def _logged_rounds(self) -> set[int]:
+        """The rounds ``rounds.jsonl`` holds a line for."""
+        try:
+            text = (self.conf.out / "rounds.jsonl").read_text()
+        except FileNotFoundError:
+            return set()
+        except OSError as error:
+            raise ConfigError(
+                f"{self.conf.out / 'rounds.jsonl'} cannot be read ({error})"
+            ) from None
+        done = set()
+        for row in text.splitlines():
+            try:
+                r = json.loads(row).get("round")
+            except (ValueError, AttributeError):
+                continue  # a line cut short by a kill
+            if type(r) is int:
+                done.add(r)
+        return done
 
     def save(self) -> None:
         """Checkpoint the state atomically."""
         write_atomic(self.state_file, self.state.to_json().encode())
 
-    def event(self, kind: str, **fields: Any) -> None:
-        """Append one line to ``events.jsonl`` (and say it on the terminal)."""
-        line = {"t": time.time(), "event": kind, **fields}
+    def event(self, kind: str, t: float | None = None, **fields: Any) -> None:
+        """Append one line to ``events.jsonl``; ``t``: when it happened (unix time, now
+        by default)."""
+        line = {"t": time.time() if t is None else t, "event": kind, **fields}
         with (self.conf.out / "events.jsonl").open("a") as stream:
             stream.write(json.dumps(line) + "\n")
 
@@ -223,13 +268,16 @@ class Coordinator:
         put = self.events.put
 
         def status(sample: zenoh.Sample) -> None:
-            put(("status", (str(sample.key_expr), sample.payload.to_bytes())))
+            put(("status", (str(sample.key_expr), sample.payload.to_bytes()), time.time()))
 
         def token(sample: zenoh.Sample) -> None:
-            put(("token", (str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)))
+            # Whether the link was up when the token went: a router outage removes every
+            # token, and the loop may get to the event only after the link is back.
+            alive = sample.kind == zenoh.SampleKind.PUT
+            put(("token", (str(sample.key_expr), alive, self.connected()), time.time()))
 
         def late(sample: zenoh.Sample) -> None:
-            put(("late", (str(sample.key_expr), sample.payload.to_bytes())))
+            put(("late", (str(sample.key_expr), sample.payload.to_bytes()), time.time()))
 
         return [
             self.session.declare_subscriber(keys.all_statuses(trial), status),
@@ -253,7 +301,7 @@ class Coordinator:
             except queue.Empty:
                 return
 
-    def _apply(self, kind: str, data: Any) -> None:
+    def _apply(self, kind: str, data: Any, t: float) -> None:
         key = data[0]
         try:
             parts = keys.parse_key(key)
@@ -263,12 +311,12 @@ class Coordinator:
             return
         seen = self.robots.setdefault(parts.robot, Seen())
         if kind == "token":
-            alive = bool(data[1])
+            alive, linked = bool(data[1]), bool(data[2])
             if alive and not seen.live:
                 seen.live = True
                 seen.heard = time.monotonic()
-                self.event("joined", robot=parts.robot)
-            elif not alive and seen.live and self.connected():
+                self.event("joined", t, robot=parts.robot)
+            elif not alive and seen.live and linked and self._gone(key):
                 seen.live = False
                 leaving = seen.status is not None and seen.status.state == "leaving"
                 self.event("left" if leaving else "lost", robot=parts.robot)
@@ -283,7 +331,15 @@ class Coordinator:
             return
         if kind == "late":
             self.stale += 1
-            self.event("stale", robot=parts.robot, why="late result put after its query closed")
+            self.event("stale", t, robot=parts.robot, why="late result put after its query closed")
+
+    def _gone(self, key: str) -> bool:
+        """Whether the token at ``key`` is really gone: a liveliness query over a live link
+        finds nothing.  When the router dies every token vanishes, and the link may still
+        look up when the deletions arrive; the query ends with the link, which is then
+        seen down."""
+        replies = list(self.session.liveliness().get(key, timeout=1.0))
+        return self.connected() and not any(reply.ok is not None for reply in replies)
 
     def connected(self) -> bool:
         """Whether this session has a router link now."""
@@ -372,42 +428,58 @@ class Coordinator:
         stale_before = self.stale
         t0 = time.monotonic()
         participants, missing = self.wait_stage()
+        if self.stop.signal is not None:
+            return  # stopped while waiting: the round did not happen (a restart redoes it)
         line["wait_s"] = time.monotonic() - t0
         if len(participants) < conf.quorum:
             self._close(r, line, "quorum_lost", participants, missing, {}, stale_before)
             return
         t1 = time.monotonic()
-        snaps, rejected = self.gather(r, participants)
-        missing.update({p: "late" for p in participants if p not in snaps})
-        for robot in list(missing):
-            if missing[robot] == "late" and robot in self.robots and not self.robots[robot].live:
+        snaps, rejected, refused = self.gather(r, participants)
+        self.drain()  # a robot lost during the gather is lost, not late
+        for robot in participants:
+            if robot in snaps:
+                continue
+            if not self.robots[robot].live:
                 missing[robot] = "lost"
+            else:
+                missing[robot] = "error" if robot in refused else "late"
         line["gather_s"] = time.monotonic() - t1
         line["rejected"] = rejected
+        # Asked, no tree accepted: it may be waiting for this round's result.
+        resume = {p: self._resume(r) for p in participants if missing.get(p) in ("late", "error")}
         if len(snaps) < conf.quorum:
-            self.push(r, {p: self._resume(r) for p in snaps})
+            self.push(r, {p: self._resume(r) for p in snaps} | resume)
             self._close(r, line, "quorum_lost", sorted(snaps), missing, snaps, stale_before)
             return
         t2 = time.monotonic()
         try:
             commands, digest, extra = self.combine(r, snaps)
         except SwarmtreeError as error:
-            self.push(r, {p: self._resume(r) for p in snaps})
+            self.push(r, {p: self._resume(r) for p in snaps} | resume)
             line["error"] = str(error)
             self._close(r, line, "combine_failed", sorted(snaps), missing, snaps, stale_before)
             return
         line["combine_s"] = time.monotonic() - t2
         line["digest"] = digest
         line.update(extra)
+        line["leaves_before"] = {p: s.state_size for p, s in snaps.items()}
+        line["episodes"] = {p: s.episode for p, s in snaps.items()}
         t3 = time.monotonic()
-        self.state.pending = {"round": r, "robots": sorted(commands), "line": line}
-        self._write_pending(r, commands)
-        self.save()
-        acked = self.push(r, commands)
-        missing.update({p: "no ack" for p in commands if p not in acked})
-        line["push_s"] = time.monotonic() - t3
         for robot, snap in snaps.items():
             self.state.versions[robot] = snap.version
+        self.state.pending = {
+            "round": r,
+            "robots": sorted(commands | resume),
+            "participants": sorted(snaps),
+            "missing": missing,
+            "line": line,
+        }
+        self._write_pending(r, commands | resume)
+        self.save()
+        acked = self.push(r, commands | resume)
+        missing.update({p: "no ack" for p in commands if p not in acked})
+        line["push_s"] = time.monotonic() - t3
         status = "merged" if conf.mode != "none" else "gathered"
         self._close(r, line, status, sorted(snaps), missing, snaps, stale_before)
 
@@ -420,11 +492,15 @@ class Coordinator:
             seen = self.robots[robot]
             seen.base = seen.status.episode if seen.status is not None else 0
         deadline = time.monotonic() + conf.deadline
+        flagged: set[str] = set()
         while time.monotonic() < deadline and self.stop.signal is None:
             with self.outage_guard():
                 self.drain(timeout=0.05)
             ready = [r for r in self.live() if self._done(r)]
             pending = [r for r in self.live() if r not in ready and not self.stalled(r)]
+            for robot in set(self.live()) - set(ready) - set(pending) - flagged:
+                flagged.add(robot)  # noticed now: the event says when
+                self.event("stalled", robot=robot)
             if not pending and ready:
                 break
         missing: dict[str, str] = {}
@@ -438,7 +514,8 @@ class Coordinator:
                 continue
             if self.stalled(robot):
                 missing[robot] = "stalled"
-                self.event("stalled", robot=robot)
+                if robot not in flagged:
+                    self.event("stalled", robot=robot)
             elif not self._done(robot):
                 missing[robot] = "late"
             else:
@@ -453,21 +530,30 @@ class Coordinator:
 
     def gather(
         self, r: int, participants: list[str]
-    ) -> tuple[dict[str, wire.Snapshot], dict[str, str]]:
-        """One wildcard query for the participants' trees; the accepted snapshots."""
+    ) -> tuple[dict[str, wire.Snapshot], dict[str, str], set[str]]:
+        """One wildcard query for the participants' trees: the accepted snapshots, what
+        was rejected and why, and the participants that answered with an error."""
         conf = self.conf
         samples = 0 if conf.mode == "none" else 1
-        deadline = time.time() + conf.gather_timeout
-        selector = (
-            f"{keys.all_trees(conf.trial)}?round={r};samples={samples};"
-            f"deadline={deadline:.3f};only={','.join(participants)}"
-        )
-        with self.outage_guard():
-            replies = list(self.session.get(selector, timeout=conf.gather_timeout))
+        while True:
+            with self.outage_guard():
+                deadline = time.time() + conf.gather_timeout
+                selector = (
+                    f"{keys.all_trees(conf.trial)}?round={r};samples={samples};"
+                    f"deadline={deadline:.3f};only={','.join(participants)}"
+                )
+                replies = self._ask(selector, participants, conf.gather_timeout)
+            if self.connected():
+                break  # else the router went away during the gather: ask again after it
         accepted: dict[str, wire.Snapshot] = {}
         rejected: dict[str, str] = {}
+        refused: set[str] = set()
         for reply in replies:
             if reply.ok is None:
+                robot, why = _error_of(reply)
+                if robot in participants:
+                    refused.add(robot)
+                    rejected[robot] = f"answered with an error: {why}"
                 continue
             key = str(reply.ok.key_expr)
             try:
@@ -490,7 +576,39 @@ class Coordinator:
                 self.event("stale", robot=snap.robot, why=why)
                 continue
             accepted[snap.robot] = snap
-        return accepted, rejected
+        return accepted, rejected, refused
+
+    def _ask(self, selector: str, participants: list[str], timeout: float) -> list[zenoh.Reply]:
+        """The replies to one get, until every participant has answered (a tree on its
+        key, or an error naming it), every queryable is done, or ``timeout`` passes."""
+        replies: queue.Queue[zenoh.Reply | None] = queue.Queue()
+        congestion = (
+            zenoh.CongestionControl.DROP
+            if self.conf.fault == "gather-drop"
+            else zenoh.CongestionControl.BLOCK
+        )
+        self.session.get(
+            selector,
+            zenoh.handlers.Callback(replies.put, lambda: replies.put(None)),
+            timeout=timeout,
+            congestion_control=congestion,
+            # Each reply as it comes: the default consolidation holds them all until the
+            # last queryable is done, and a hung robot's never is.
+            consolidation=zenoh.ConsolidationMode.NONE,
+        )
+        waiting = set(participants)
+        got: list[zenoh.Reply] = []
+        deadline = time.monotonic() + timeout + 1.0  # the query's own end comes first
+        while waiting and (left := deadline - time.monotonic()) > 0:
+            try:
+                reply = replies.get(timeout=left)
+            except queue.Empty:
+                break
+            if reply is None:
+                break  # the query is finished
+            got.append(reply)
+            waiting.discard(_replier(reply))
+        return got
 
     def _stale(self, snap: wire.Snapshot, r: int, participants: list[str]) -> str:
         if snap.round != r:
@@ -519,6 +637,8 @@ class Coordinator:
             trees = [t for t in learners if isinstance(t, UTree)]
             if len(trees) != len(learners):
                 raise ConfigError("mode class combines U-Tree robots only")
+            if len(trees) < 2:
+                raise ConfigError(f"CLASS combines at least two trees, got {len(trees)}")
             result = class_round(
                 trees,
                 expertness=conf.expertness,
@@ -644,9 +764,12 @@ class Coordinator:
         self.drain(timeout=0.2)
         acked = self.push(r, commands)
         line = dict(pending["line"])
-        missing = {p: "no ack" for p in commands if p not in acked}
+        participants = list(pending.get("participants", sorted(commands)))
+        missing = dict(pending.get("missing", {}))
+        missing.update({p: "no ack" for p in participants if p in commands and p not in acked})
         line["recovered"] = True
-        self._close(r, line, "merged", sorted(commands), missing, {}, self.stale)
+        status = "merged" if self.conf.mode != "none" else "gathered"
+        self._close(r, line, status, participants, missing, {}, self.stale)
 
     def _close(
         self,
@@ -693,6 +816,24 @@ class Coordinator:
             for p in self.live()
         }
         self.push(r, commands)
+
+
+def _error_of(reply: zenoh.Reply) -> tuple[str, str]:
+    """The robot an error reply names (robots start them with ``"<id>: "``) and the rest."""
+    err = reply.err
+    text = err.payload.to_string() if err is not None else ""
+    robot, sep, why = text.partition(": ")
+    return (robot, why) if sep else ("", text)
+
+
+def _replier(reply: zenoh.Reply) -> str:
+    """The robot a reply comes from: its tree key's, or the one its error names."""
+    if reply.ok is None:
+        return _error_of(reply)[0]
+    try:
+        return keys.parse_key(str(reply.ok.key_expr)).robot or ""
+    except ConfigError:
+        return ""
 
 
 def _plain(value: Any) -> Any:

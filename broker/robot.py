@@ -19,10 +19,18 @@ tree ever holds up learning.  What the robot does on the network:
   told to resume, or ``wait_timeout`` passes.  If the query's ``deadline`` has
   passed when it answers (it was stopped, or cut off), it also puts the result
   on ``.../result``, so the coordinator hears of the late result and can count
-  it as stale;
+  it as stale (once the coordinator can be reached again: a robot that was
+  stopped or cut off puts it only when the coordinator's token answers, since a
+  put into a link that died while it slept is lost);
+* a reply goes with the congestion control of the query it answers (Zenoh 1.10
+  ignores the replier's): the coordinator's gathers and commands are sent with
+  ``BLOCK``, so their replies are never dropped on a full queue;
+* an error reply to a tree query starts with the robot's id and ``": "``, so a
+  wildcard gather can tell whose tree was refused (an oversized one, say);
 * the queryable ``.../command``: pause, resume, adopt (a learner state, for a
   round), stop; every command is answered with an acknowledgement, and one for
-  a round older than the robot's own is refused.
+  a round older than the robot's own is refused; an adopt for a round adopted
+  already is acknowledged and not applied again.
 
 With a state folder the robot checkpoints its whole learner there every
 ``checkpoint_every`` episodes and when it stops (SIGTERM, SIGINT or a stop
@@ -100,12 +108,14 @@ class RobotConf:
     """Longest wait for a round's result after answering its gather, in seconds."""
     lease_ms: int = DEFAULT_LEASE_MS
     max_message_size: int = DEFAULT_MAX_MESSAGE_SIZE
+    """Largest message in bytes: the session's receive limit, and the limit the encoder
+    holds a tree to before sending it (a larger one is refused with an error reply)."""
     config_file: Path | None = None
     """A Zenoh JSON5 file laid over the built client configuration."""
     fault: str = ""
     """Test only: ``hang-after:N`` hangs the learner loop after N episodes (no heartbeats
-    from then on, the token stays); ``slow:S`` sleeps S seconds after every episode (a
-    straggler)."""
+    from then on, the token stays); ``slow:S`` sleeps S seconds after every episode and
+    before carrying out every command (a straggler, slow to acknowledge too)."""
 
     def __post_init__(self) -> None:
         keys.check_name(self.robot, "robot id")
@@ -192,6 +202,8 @@ class Robot:
         self.episode = 0
         self.steps = 0
         self.round = 0
+        self.adopted = 0
+        """The last round whose result this robot adopted."""
         self.version = 0
         self.state = "learning"
         self.waiting_for = 0
@@ -233,13 +245,24 @@ class Robot:
             raise ConfigError(f"{path}: the robot's counters are damaged")
         self.episode, self.steps = numbers["episode"], numbers["steps"]  # type: ignore[assignment]
         self.round, self.version = numbers["round"], numbers["version"]  # type: ignore[assignment]
+        adopted = robot.get("adopted", self.round)
+        self.adopted = (
+            adopted if type(adopted) is int and 0 <= adopted <= self.round else self.round
+        )
         sums = robot.get("expertness")
         if isinstance(sums, np.ndarray) and sums.shape == (4,):
             self.task.sums = sums.astype(np.float64)
         self.resumed_from = self.episode
 
     def checkpoint(self, path: Path) -> None:
-        """Save the whole learner and the robot's counters atomically."""
+        """Save the whole learner and the robot's counters atomically.
+
+        The episode log is flushed first, so that it always holds at least the
+        checkpoint's episodes (a killed robot loses what sat in the log's buffer, and its
+        restart cuts the log back to the checkpoint).
+        """
+        if self.log is not None:
+            self.log.flush()
         state = run_state(
             self.config,
             self.learner,
@@ -255,6 +278,7 @@ class Robot:
             "steps": self.steps,
             "round": self.round,
             "version": self.version,
+            "adopted": self.adopted,
             "expertness": self.task.sums.copy(),
         }
         save(path, state)
@@ -300,7 +324,8 @@ class Robot:
             feature_names=self.task.feature_names,
             action_names=self.task.action_names,
             expertness=[float(x) for x in self.task.sums],
-            run=self.config.to_dict(),
+            # plain settings only on the wire: the JSON round trip turns tuples into lists
+            run=json.loads(json.dumps(self.config.to_dict())),
         )
 
     def status(self, seq: int) -> wire.Status:
@@ -363,8 +388,9 @@ class Robot:
             self.state = "learning"
             self.round = max(self.round, command.round)
         elif command.kind == "adopt":
-            if command.round == self.round and self.state != "waiting":
+            if command.round <= self.adopted:
                 # A repeated push (the coordinator restarted): acknowledged, not applied again.
+                # A first adopt is applied even after the wait timed out (the round counts it).
                 return self.ack(command.round, True, f"round {command.round} adopted already")
             if command.restored is None:
                 return self.ack(command.round, False, "an adopt command carries a learner")
@@ -372,7 +398,7 @@ class Robot:
                 self.learner = adopt(self.learner, command.restored)
             except SwarmtreeError as error:
                 return self.ack(command.round, False, f"cannot adopt: {error}")
-            self.round = command.round
+            self.round = self.adopted = command.round
             self.version += 1
             self.task.sums[:] = 0.0  # expertness counts from this round on
             self.state = "learning"
@@ -407,6 +433,10 @@ class Inbox:
         return callback
 
 
+LATE_TIMEOUT_S = 10.0
+"""How long a late result waits for the coordinator to be reachable before it is dropped."""
+
+
 class _Outgoing(NamedTuple):
     query: zenoh.Query
     key: str
@@ -417,10 +447,13 @@ class _Outgoing(NamedTuple):
 class Outbox:
     """A thread that encodes answers and replies, so the loop never waits on the network."""
 
-    def __init__(self, session: zenoh.Session, late_key: str, max_bytes: int) -> None:
+    def __init__(
+        self, session: zenoh.Session, late_key: str, robot: str, coordinator_key: str
+    ) -> None:
         self.session = session
         self.late_key = late_key
-        self.max_bytes = max_bytes
+        self.robot = robot
+        self.coordinator_key = coordinator_key
         self.queue: queue.Queue[_Outgoing | None] = queue.Queue()
         self.thread = threading.Thread(target=self._run, name="outbox", daemon=True)
         self.thread.start()
@@ -446,26 +479,33 @@ class Outbox:
                 payload, encoding = make()
             except SwarmtreeError as error:
                 with query:
-                    query.reply_err(str(error))
+                    query.reply_err(f"{self.robot}: {error}")
                 continue
             late = deadline > 0 and time.time() > deadline
             try:
                 with query:
-                    query.reply(
-                        key,
-                        payload,
-                        encoding=encoding,
-                        congestion_control=zenoh.CongestionControl.BLOCK,
-                    )
+                    # The reply's congestion control is the query's (BLOCK from the coordinator).
+                    query.reply(key, payload, encoding=encoding)
             except zenoh.ZError:
                 late = deadline > 0  # the query is gone: its querier stopped waiting
-            if late:
+            if late and self._coordinator_reachable():
                 self.session.put(
                     self.late_key,
                     payload,
                     encoding=encoding,
                     congestion_control=zenoh.CongestionControl.BLOCK,
                 )
+
+    def _coordinator_reachable(self, timeout: float = LATE_TIMEOUT_S) -> bool:
+        """Wait until the coordinator's token answers a liveliness query (a round trip over
+        a live link), at most ``timeout`` seconds."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            replies = self.session.liveliness().get(self.coordinator_key, timeout=1.0)
+            if any(reply.ok is not None for reply in replies):
+                return True
+            time.sleep(0.1)
+        return False
 
     def close(self, timeout: float = 10.0) -> None:
         """Send what is queued (within ``timeout``), then stop the thread."""
@@ -591,7 +631,7 @@ def _serve(
         encoding=wire.STATUS.encoding,
         congestion_control=zenoh.CongestionControl.DROP,
     )
-    outbox = Outbox(session, keys.result_key(trial, rid), conf.max_message_size)
+    outbox = Outbox(session, keys.result_key(trial, rid), rid, keys.coordinator_key(trial))
     where = f", resumed at episode {robot.resumed_from}" if robot.resumed_from else ""
     print(
         f"swarmtree agent {rid} of trial {trial}: {conf.run.name} on {', '.join(conf.connect)}"
@@ -623,6 +663,8 @@ def _serve(
             except queue.Empty:
                 pass
             else:
+                if kind == "command" and slow:
+                    time.sleep(slow)
                 _answer(robot, kind, query, outbox, conf)
                 continue
             if robot.state == "waiting" and time.monotonic() > robot.wait_until:
@@ -669,19 +711,20 @@ def _answer(robot: Robot, kind: str, query: zenoh.Query, outbox: Outbox, conf: R
             samples = _int(params, "samples", 1) != 0
             deadline = _float(params, "deadline", 0.0)
         except ConfigError as error:
-            with query:
-                query.reply_err(str(error))
+            _refuse(query, robot, str(error))
             return
         only = params.get("only")
         if round_ and only is not None and robot.conf.robot not in only.split(","):
-            with query:
-                query.reply_err(f"{robot.conf.robot} does not take part in round {round_}")
+            _refuse(query, robot, f"does not take part in round {round_}")
             return
         if round_ and round_ < robot.round:
-            with query:
-                query.reply_err(f"round {round_} is older than this robot's round {robot.round}")
+            _refuse(query, robot, f"round {round_} is older than this robot's round {robot.round}")
             return
-        snap = robot.snapshot(round_)
+        try:
+            snap = robot.snapshot(round_)
+        except SwarmtreeError as error:
+            _refuse(query, robot, f"cannot describe its learner: {error}")
+            return
         limit = conf.max_message_size
 
         def make_tree() -> tuple[bytes, zenoh.Encoding]:
@@ -703,3 +746,9 @@ def _answer(robot: Robot, kind: str, query: zenoh.Query, outbox: Outbox, conf: R
         ack = robot.command(command)
     data = wire.encode_ack(ack)
     outbox.send(query, keys.command_key(conf.trial, conf.robot), lambda: (data, wire.ACK.encoding))
+
+
+def _refuse(query: zenoh.Query, robot: Robot, why: str) -> None:
+    """An error reply to a tree query, naming the robot first (``"<id>: <why>"``)."""
+    with query:
+        query.reply_err(f"{robot.conf.robot}: {why}")

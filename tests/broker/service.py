@@ -5,11 +5,19 @@ time fails the test (with its stderr), and every process started is killed
 by its pid when its ``with`` block ends (SIGTERM, then SIGKILL).  Sessions
 connect to ``tcp/127.0.0.1`` only, with multicast scouting off
 (``broker.config.client_settings``).
+
+The service's own processes are started as an operator would start them,
+``python -m broker.cli broker|agent|coordinator ...`` (``broker``, ``agent``,
+``coordinator``); ``read_jsonl``, ``read_episodes`` and ``robot_counters``
+read what they leave on disk, and ``Heartbeats`` records the robots' status
+heartbeats as a test session hears them.
 """
 
 from __future__ import annotations
 
 import contextlib
+import csv
+import json
 import os
 import queue
 import re
@@ -25,6 +33,7 @@ from typing import IO, Any
 
 import zenoh
 
+from broker import keys, wire
 from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, client_config
 
 REPO = Path(__file__).resolve().parents[2]
@@ -222,3 +231,160 @@ def pid_exists(pid: int) -> bool:
     except ProcessLookupError:
         return False
     return True
+
+
+# ---------------------------------------------------------------- the service's processes
+
+
+def cli_args(*args: str) -> list[str]:
+    """The command line of ``swarmtree ARGS`` (as ``python -m broker.cli``)."""
+    return [sys.executable, "-m", "broker.cli", *args]
+
+
+@contextlib.contextmanager
+def broker(*extra: str, port: int | None = None) -> Iterator[tuple[Process, str]]:
+    """``swarmtree broker`` on ``tcp/127.0.0.1:PORT`` (a free port by default).
+
+    Yields the process and the endpoint it reported on its ready line.
+    """
+    endpoint = f"tcp/127.0.0.1:{free_port() if port is None else port}"
+    with process(cli_args("broker", "--listen", endpoint, *extra)) as started:
+        match = started.wait_for_line(LISTENING, READY_TIMEOUT_S)
+        yield started, match["endpoints"].split()[0]
+
+
+ROBOT_FLAGS = ("--learner", "utree", "--opponents", "static", "--checkpoint-every", "5")
+"""A small robot: a U-Tree against static opponents (about 40 ms an episode)."""
+
+
+def agent_args(
+    endpoint: str, trial: str, robot: str, state_dir: Path | None, *extra: str
+) -> list[str]:
+    """The command line of ``swarmtree agent`` for ``robot`` (``ROBOT_FLAGS`` unless
+    ``extra`` names a learner)."""
+    args = ["agent", "--id", robot, "--trial", trial, "--connect", endpoint]
+    if state_dir is not None:
+        args += ["--state-dir", str(state_dir)]
+    base = ROBOT_FLAGS if "--learner" not in extra else ()
+    return cli_args(*args, *base, *extra)
+
+
+def agent_ready(robot: str) -> re.Pattern[str]:
+    """The line a robot prints once its session is open and it has declared itself."""
+    return re.compile(rf"^swarmtree agent {re.escape(robot)} of trial \S+: ")
+
+
+def start_agents(
+    stack: contextlib.ExitStack,
+    endpoint: str,
+    trial: str,
+    folder: Path,
+    robots: Sequence[str],
+    extra: dict[str, Sequence[str]] | None = None,
+    common: Sequence[str] = (),
+) -> dict[str, Process]:
+    """Start one robot process per id (state folders ``folder/<id>``, seeds 0, 1, ...),
+    all at once, then wait for every ready line; stopped when ``stack`` closes."""
+    extra = extra or {}
+    started = {}
+    for seed, robot in enumerate(robots):
+        args = agent_args(
+            endpoint,
+            trial,
+            robot,
+            folder / robot,
+            "--seed",
+            str(seed),
+            *common,
+            *extra.get(robot, ()),
+        )
+        started[robot] = stack.enter_context(process(args))
+    for robot, proc in started.items():
+        proc.wait_for_line(agent_ready(robot), 3 * READY_TIMEOUT_S)
+    return started
+
+
+def coordinator_args(endpoint: str, trial: str, out: Path, *extra: str) -> list[str]:
+    """The command line of ``swarmtree coordinator`` (CLASS rounds unless ``extra`` says)."""
+    return cli_args(
+        "coordinator", "--trial", trial, "--connect", endpoint, "--out", str(out), *extra
+    )
+
+
+ROUND_LINE = re.compile(r"^round (?P<round>\d+)/(?P<rounds>\d+): (?P<status>\S+),")
+"""The line the coordinator prints when a round closes."""
+
+
+# ---------------------------------------------------------------- what they leave on disk
+
+
+def read_jsonl(path: Path) -> list[dict[str, Any]]:
+    """The JSON lines of ``path`` (``rounds.jsonl``, ``events.jsonl``); [] if it is missing."""
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def events_of(out: Path, kind: str, robot: str | None = None) -> list[dict[str, Any]]:
+    """The coordinator's events of ``kind`` (for ``robot``) in ``out/events.jsonl``."""
+    return [
+        e
+        for e in read_jsonl(out / "events.jsonl")
+        if e["event"] == kind and (robot is None or e.get("robot") == robot)
+    ]
+
+
+def read_episodes(state_dir: Path) -> list[dict[str, str]]:
+    """A robot's ``episodes.csv`` rows."""
+    with (state_dir / "episodes.csv").open() as stream:
+        return list(csv.DictReader(stream))
+
+
+def robot_counters(state_dir: Path) -> dict[str, Any]:
+    """The counters in a robot's checkpoint: episode, steps, round, version, adopted.
+
+    Every episode and every adopted round adds one to ``version``, so a robot that
+    was never restarted on an older checkpoint adopted ``version - episode`` results.
+    """
+    from lab.checkpoints import load
+
+    robot: dict[str, Any] = load(state_dir / "robot.ckpt")["robot"]
+    return robot
+
+
+# ---------------------------------------------------------------- heartbeats
+
+
+class Heartbeats:
+    """The robots' status heartbeats of one trial, as a test session receives them.
+
+    ``beats[robot]`` is a list of (arrival time in unix seconds, status).
+    """
+
+    def __init__(self, session: zenoh.Session, trial: str) -> None:
+        self.trial = trial
+        self.beats: dict[str, list[tuple[float, wire.Status]]] = {}
+        self._lock = threading.Lock()
+        self._sub = session.declare_subscriber(keys.all_statuses(trial), self._heard)
+
+    def _heard(self, sample: zenoh.Sample) -> None:
+        robot = keys.parse_key(str(sample.key_expr)).robot
+        if robot is None:
+            return
+        status = wire.decode_status(sample.payload.to_bytes(), robot=robot, trial=self.trial)
+        with self._lock:
+            self.beats.setdefault(robot, []).append((time.time(), status))
+
+    def of(self, robot: str) -> list[tuple[float, wire.Status]]:
+        """``robot``'s heartbeats so far."""
+        with self._lock:
+            return list(self.beats.get(robot, []))
+
+    def last(self, robot: str) -> wire.Status | None:
+        """``robot``'s latest heartbeat, if any came."""
+        beats = self.of(robot)
+        return beats[-1][1] if beats else None
+
+    def close(self) -> None:
+        """Stop listening."""
+        self._sub.undeclare()  # type: ignore[no-untyped-call]
