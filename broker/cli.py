@@ -81,6 +81,17 @@ is read from OUT/plan.json (flags that contradict it are refused).
 --report-only never starts a run.
 """
 
+COOPERATION_HELP = """\
+Run the thesis's claim on the service: do cooperating robots learn faster or
+better than the same robots alone?  One 'swarmtree trial' (with its solo
+control) per cell and seed: CLASS over heterogeneous (SANDS, SMGR, VAR, SANDS)
+and homogeneous (SANDS) U-Tree robots, and weighted strategy sharing over
+SARSA robots, against offenders (ch4 rewards) and the intelligent opponent
+(ch5 rewards).  Writes OUT/report.md (cooperative beside solo, over seeds,
+with 95% intervals and the paired difference), OUT/summary.json, and every
+trial's own folder.  A rerun skips finished trials.
+"""
+
 CLASS_HELP = """\
 Combine two learned abstraction trees with CLASS (thesis sec. 5.3.2): balance
 (by similarity of the children's greedy actions) and prune each, merge them
@@ -467,6 +478,47 @@ def _add_reproduce_flags(commands: Any) -> None:
         action="store_true",
         help="write the report from the runs finished so far; start no run (the scale comes "
         "from OUT/plan.json, or from the flags for a folder that has none)",
+    )
+    from lab.cooperation import CELLS, StudyPlan
+
+    sp = StudyPlan(out=Path("unused"))
+    coop = _sub(
+        chapters,
+        "cooperation",
+        "the thesis's claim on the service: cooperating robots beside the same robots alone",
+        COOPERATION_HELP,
+    )
+    coop.add_argument("--out", type=_path, required=True, help="output folder")
+    coop.add_argument("--seeds", type=_positive_int, default=sp.seeds, help=f"default {sp.seeds}")
+    coop.add_argument(
+        "--robots",
+        type=_positive_int,
+        default=sp.robots,
+        help=f"robots per trial; default {sp.robots}",
+    )
+    coop.add_argument(
+        "--rounds", type=_positive_int, default=sp.rounds, help=f"default {sp.rounds}"
+    )
+    coop.add_argument(
+        "--round-episodes",
+        type=_positive_int,
+        default=sp.round_episodes,
+        help=f"default {_default(sp.round_episodes)}",
+    )
+    coop.add_argument(
+        "--greedy-episodes",
+        type=_nonnegative_int,
+        default=sp.greedy_episodes,
+        help=f"greedy episodes per robot; default {sp.greedy_episodes}",
+    )
+    coop.add_argument(
+        "--cells",
+        type=_names,
+        default=sp.cells,
+        help="comma-separated cells; default all: " + ",".join(c.label for c in CELLS),
+    )
+    coop.add_argument(
+        "--report-only", action="store_true", help="write the report from the trials finished"
     )
     p5 = {f.name: f.default for f in dataclasses.fields(Chapter5Plan)}
     ch5 = _sub(chapters, "chapter5", "Tables 5.1-5.2 (ensembles and CLASS)", REPRODUCE_HELP)
@@ -986,6 +1038,22 @@ def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
 def _reproduce(args: argparse.Namespace) -> int:
     from lab import chapter4, chapter5, commands
     from lab.jobs import default_workers
+
+    if args.chapter == "cooperation":
+        from lab import cooperation
+
+        study = cooperation.StudyPlan(
+            out=args.out,
+            seeds=args.seeds,
+            robots=args.robots,
+            rounds=args.rounds,
+            round_episodes=args.round_episodes,
+            greedy_episodes=args.greedy_episodes,
+            cells=tuple(args.cells),
+        )
+        report = cooperation.write_report(study) if args.report_only else cooperation.run(study)
+        print(f"report written to {report}")
+        return 0
 
     workers = args.workers or default_workers()
     chapter5_ = args.chapter == "chapter5"
