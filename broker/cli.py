@@ -14,6 +14,7 @@ import argparse
 import dataclasses
 import math
 import os
+import shlex
 import sys
 from collections.abc import Callable, Sequence
 from datetime import datetime
@@ -901,8 +902,8 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
         "--members",
         type=_names,
         default=tc["members"],
-        help="criteria (or sarsa) of the robots, cycled; default "
-        + ",".join(TrialConf(out=Path("unused")).members),
+        help="criteria (criterion or criterion:threshold) or sarsa of the robots, cycled; "
+        "default " + ",".join(TrialConf(out=Path("unused")).members),
     )
     trial.add_argument("--mode", choices=MODES, default=tc["mode"], help=f"default {tc['mode']}")
     trial.add_argument(
@@ -943,6 +944,12 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
         type=_nonnegative_int,
         default=tc["greedy_episodes"],
         help=f"greedy evaluation episodes per robot; default {tc['greedy_episodes']}",
+    )
+    trial.add_argument(
+        "--robot-args",
+        default="",
+        metavar="FLAGS",
+        help='further flags for every robot, quoted, e.g. "--epsilon 0.1 --tie-tolerance 0"',
     )
     trial.add_argument("--no-control", action="store_true", help="skip the solo control")
     trial.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -1166,6 +1173,7 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 control=not args.no_control,
                 greedy_episodes=args.greedy_episodes,
                 quorum=args.quorum or 0,
+                robot_args=tuple(shlex.split(args.robot_args)),
                 progress=not args.no_progress,
             )
         )

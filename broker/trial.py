@@ -48,7 +48,8 @@ class TrialConf:
     robots: int = 4
     """Robots, each its own process."""
     members: tuple[str, ...] = ("sands", "smgr", "var", "sands")
-    """Robot i learns with ``members[i % len(members)]``: a U-Tree criterion, or
+    """Robot i learns with ``members[i % len(members)]``: a U-Tree criterion (with its
+    threshold as ``criterion:threshold``, else the criterion's default), or
     ``sarsa`` for a flat table."""
     mode: str = "class"
     """The cooperative arm's mode: ``class``, ``wss`` or ``none``."""
@@ -82,12 +83,14 @@ class TrialConf:
         if not 1 <= self.robots <= 64:
             raise ConfigError(f"--robots must lie in 1..64, got {self.robots}")
         valid = ("sarsa", *CRITERIA)
-        bad = [m for m in self.members if m not in valid]
+        bad = [m for m in self.members if _member(m)[0] not in valid or not _threshold_ok(m)]
         if bad or not self.members:
             raise ConfigError(
                 f"unknown --members {', '.join(bad) or '(none)'}; valid: {', '.join(valid)}"
             )
         kinds = {"sarsa" if m == "sarsa" else "utree" for m in self.robot_members()}
+        if "sarsa" in kinds and any(":" in m for m in self.members):
+            raise ConfigError("--members: sarsa takes no threshold")
         if self.mode == "class" and "sarsa" in kinds:
             raise ConfigError(
                 "--mode class merges trees: --members must be U-Tree criteria, not sarsa "
@@ -104,13 +107,29 @@ class TrialConf:
 
     def robot_ids(self) -> list[str]:
         """``r0-sands``, ``r1-smgr``, ..."""
-        return [f"r{i}-{m}" for i, m in enumerate(self.robot_members())]
+        return [f"r{i}-{_member(m)[0]}" for i, m in enumerate(self.robot_members())]
 
     @property
     def resolved_quorum(self) -> int:
         if self.quorum:
             return self.quorum
         return max(2 if self.mode == "class" else 1, math.ceil(self.robots / 2))
+
+
+def _member(text: str) -> tuple[str, str | None]:
+    """``sands:0.001`` -> ("sands", "0.001"); ``sands`` -> ("sands", None)."""
+    name, _, threshold = text.partition(":")
+    return name, threshold or None
+
+
+def _threshold_ok(text: str) -> bool:
+    threshold = _member(text)[1]
+    if threshold is None:
+        return True
+    try:
+        return float(threshold) >= 0
+    except ValueError:
+        return False
 
 
 class Child:
@@ -240,10 +259,12 @@ class Trial:
                 endpoint = router.wait_for(LISTENING, 30).group(1)
                 budget = conf.rounds * conf.round_episodes * 3 + 1000
                 for i, (rid, member) in enumerate(zip(ids, conf.robot_members(), strict=True)):
+                    criterion, threshold = _member(member)
                     learner = (
                         ["--learner", "sarsa"]
-                        if member == "sarsa"
-                        else ["--learner", "utree", "--criterion", member]
+                        if criterion == "sarsa"
+                        else ["--learner", "utree", "--criterion", criterion]
+                        + ([] if threshold is None else ["--threshold", threshold])
                     )
                     self._start(
                         rid,

@@ -41,15 +41,26 @@ class Cell:
     """Further flags of ``swarmtree trial`` for this cell."""
 
 
+CH5 = ("--robot-args", "--epsilon 0.1")
+"""The thesis's ch. 5 exploration rate.  Its thresholds (the committed chapter-5
+reproduction's better ones, docs/results/chapter5) go with the members: the ch5 step
+penalty is a hundredth of ch4's, and the default thresholds are ch4's."""
+SANDS5, SMGR5, VAR5 = "sands:0.000388", "smgr:0.0277", "var:0.000722"
+
 CELLS: tuple[Cell, ...] = (
     Cell("offender-class-hetero", "offender", "class", ("sands", "smgr", "var", "sands")),
     Cell("offender-class-homo", "offender", "class", ("sands",)),
     Cell("offender-wss-sarsa", "offender", "wss", ("sarsa",)),
     Cell(
-        "intelligent-class-hetero", "intelligent", "class", ("sands", "smgr", "var", "sands"), "ch5"
+        "intelligent-class-hetero",
+        "intelligent",
+        "class",
+        (SANDS5, SMGR5, VAR5, SANDS5),
+        "ch5",
+        CH5,
     ),
-    Cell("intelligent-class-homo", "intelligent", "class", ("sands",), "ch5"),
-    Cell("intelligent-wss-sarsa", "intelligent", "wss", ("sarsa",), "ch5"),
+    Cell("intelligent-class-homo", "intelligent", "class", (SANDS5,), "ch5", CH5),
+    Cell("intelligent-wss-sarsa", "intelligent", "wss", ("sarsa",), "ch5", CH5),
 )
 """The study's cells: CLASS over heterogeneous and homogeneous U-Tree robots and
 weighted strategy sharing over SARSA robots, against offenders (ch4 rewards) and
