@@ -62,15 +62,18 @@ import numpy as np
 import zenoh
 
 from agents import codec
+from agents.checkpoint import require, rng_from_state
 from agents.ensemble import Ensemble
 from agents.learners import KINDS, restore
 from agents.loop import Learner
-from agents.sarsa import Sarsa
+from agents.sarsa import Sarsa, SarsaConfig
 from agents.utree.criteria import CRITERIA
-from agents.utree.learner import UTree
+from agents.utree.learner import UTree, UTreeConfig
+from agents.utree.samples import check_arrays
+from agents.utree.tree import Tree, distinct
 from broker import keys
 from broker.config import DEFAULT_MAX_MESSAGE_SIZE
-from swarmtree.errors import CheckpointError, ConfigError, WireError
+from swarmtree.errors import CheckpointError, ConfigError, TreeError, WireError
 
 # ---------------------------------------------------------------- formats
 
@@ -690,6 +693,14 @@ def decode_snapshot(
     WireError
         For anything that is not a valid snapshot, naming what was wrong.
     """
+    snapshot = _snapshot_fields(data, robot, trial, max_bytes)
+    learner = restore_state(snapshot.state, Limits(max_leaves, max_samples))
+    _check_learner(learner, snapshot)
+    return replace(snapshot, restored=learner)
+
+
+def _snapshot_fields(data: bytes, robot: str | None, trial: str | None, max_bytes: int) -> Snapshot:
+    """The snapshot in ``data`` with every field but ``state`` checked, and its sender."""
     doc = _document(data, SNAPSHOT, max_bytes)
     _fields(doc, SNAPSHOT_FIELDS, "a snapshot")
     snapshot = Snapshot(**doc)
@@ -699,18 +710,167 @@ def decode_snapshot(
                 f"snapshot of {name} {getattr(snapshot, name)!r} came where {name} {expected!r}"
                 " was asked"
             )
-    learner = restore_state(snapshot.state, Limits(max_leaves, max_samples))
-    _check_learner(learner, snapshot)
-    return replace(snapshot, restored=learner)
+    return snapshot
+
+
+def decode_tree(
+    data: bytes,
+    *,
+    robot: str | None = None,
+    trial: str | None = None,
+    max_bytes: int = MAX_MESSAGE,
+    max_leaves: int = MAX_LEAVES,
+) -> tuple[Snapshot, list[Tree]]:
+    """The snapshot in ``data`` and its learner's trees, checked as ``decode_snapshot``
+    checks them, without restoring the learner: what ``swarmtree tree get`` needs.
+
+    A snapshot sent without samples (``samples=0``, ``encode_snapshot(samples=False)``)
+    carries empty sample stores; rebuilding the learner would still allocate
+    ``capacity`` rows for every leaf's block and index them.  Here every codec,
+    field, sender and size check of ``decode_snapshot`` runs, and every check of
+    the learner state that ``agents.learners.restore`` makes (configuration,
+    generator, ``Tree.from_arrays`` on each tree's arrays, the store's arrays with
+    ``agents.utree.samples.check_arrays``, the leaf-to-block map, the marked
+    leaves, the counters), in the same order and with the same messages; but no
+    sample store is built.  A state that holds samples is refused: decode it with
+    ``decode_snapshot``.
+
+    Parameters
+    ----------
+    data
+        The payload as received.
+    robot, trial
+        Whom the snapshot must come from; None accepts any.
+    max_bytes, max_leaves
+        Limits on the payload's size and on the learner's leaves.
+
+    Returns
+    -------
+    snapshot, trees
+        The snapshot (``restored`` is None, except for a flat SARSA table, which is
+        restored: it has no tree) and its trees, one per member (none for a table).
+
+    Raises
+    ------
+    WireError
+        For anything ``decode_snapshot`` would refuse, and for a state holding samples.
+    """
+    snapshot = _snapshot_fields(data, robot, trial, max_bytes)
+    state = snapshot.state
+    if state.get("kind") == "sarsa":
+        table = restore_state(state, Limits(max_leaves, MAX_SAMPLES))
+        _check_learner(table, snapshot)
+        return replace(snapshot, restored=table), []
+    _kind(state.get("kind"))
+    _bound(state, Limits(max_leaves, MAX_SAMPLES))
+    try:
+        members = _trees_of_state(state)
+    except CheckpointError as error:
+        raise WireError(f"invalid learner state: {error}") from None
+    trees = [tree for tree, _, _ in members]
+    leaves = sum(t.n_leaves for t in trees)
+    if leaves > max_leaves:
+        raise WireError(f"a learner of {leaves:,} leaves, more than allowed")
+    criterion = "+".join(config.criterion for _, config, _ in members)
+    _check_shape(criterion, (trees[0].n_features, trees[0].n_actions), snapshot)
+    # Last, so that a state decode_snapshot refuses is refused here for the same reason
+    # (but for its samples' next leaves, which are not looked at).
+    held = sum(n for _, _, n in members)
+    if held:
+        raise WireError(
+            f"the learner holds {held:,} samples: decode_tree reads snapshots sent without "
+            "samples (samples=0); decode this one with decode_snapshot"
+        )
+    return snapshot, trees
+
+
+Member = tuple[Tree, UTreeConfig, int]
+"""A tree checked by ``_tree_of_state``, its configuration and the samples its store holds."""
+
+
+def _trees_of_state(state: dict[str, Any]) -> list[Member]:
+    """The trees of a U-Tree or ensemble state, checked in the order of
+    ``UTree.from_state`` and ``Ensemble.from_state``; ``CheckpointError``."""
+    if state.get("kind") == "utree":
+        return [_tree_of_state(state)]
+    members = require(state, "members", list)
+    if not members or not all(isinstance(m, dict) for m in members):
+        raise CheckpointError("an ensemble checkpoint needs a list of member states")
+    checked = [_tree_of_state(m) for m in members]
+    if len({(t.n_features, t.n_actions) for t, _, _ in checked}) != 1:
+        raise CheckpointError("ensemble members disagree on features or actions")
+    rng_from_state(require(state, "rng", dict))
+    return checked
+
+
+def _tree_of_state(state: dict[str, Any]) -> Member:
+    """One U-Tree state's tree, with every check of ``UTree.from_state`` (same order,
+    same messages) but the range of the samples' next leaves; its sample store's
+    arrays are checked (``check_arrays``), the store is not built."""
+    try:
+        config = UTreeConfig.from_dict(require(state, "config", dict))
+        SarsaConfig(**require(state, "sarsa", dict))
+    except (TypeError, ConfigError) as error:
+        raise CheckpointError(f"invalid U-Tree configuration ({error})") from None
+    n_features = require(state, "n_features", int)
+    n_actions = require(state, "n_actions", int)
+    if n_features < 1 or n_actions < 1:
+        raise CheckpointError("a U-Tree needs at least one feature and one action")
+    rng_from_state(require(state, "rng", dict))
+    unbiased = config.spec.unbiased
+    if config.capacity % n_actions and unbiased:  # what UTree's constructor refuses
+        raise CheckpointError(
+            f"invalid U-Tree configuration (capacity {config.capacity} must divide evenly over "
+            f"{n_actions} actions for the unbiased store of {config.spec.name})"
+        )
+    arrays = (require(state, "tree", dict), require(state, "store", dict))
+    if not all(isinstance(a, np.ndarray) for part in arrays for a in part.values()):
+        raise CheckpointError("tree and sample fields must be arrays")
+    per_segment = config.capacity // (n_actions if unbiased else 1)
+    try:
+        tree = Tree.from_arrays(n_features, n_actions, arrays[0])
+        fill = check_arrays(arrays[1], n_features, n_actions, unbiased, per_segment)
+    except (TreeError, ValueError, KeyError) as error:
+        raise CheckpointError(f"invalid U-Tree arrays ({error})") from None
+    free = set(np.asarray(arrays[1]["free"], dtype=np.int64).tolist())
+    block_of = require(state, "block_of", np.ndarray).astype(np.int64)
+    dirty = require(state, "dirty", np.ndarray).astype(np.int64)
+    if block_of.ndim != 1 or dirty.ndim != 1:
+        raise CheckpointError("the leaf-to-block map and the marked leaves must be lists")
+    leaves = tree.feature[: tree.n_nodes] < 0
+    blocks = block_of[leaves] if len(block_of) == tree.n_nodes else np.zeros(0)
+    if (
+        len(block_of) != tree.n_nodes
+        or np.any(block_of[~leaves] != -1)
+        or not distinct(blocks)
+        or np.any(blocks < 0)
+        or np.any(blocks >= len(fill))
+        or set(blocks.tolist()) & free
+    ):
+        raise CheckpointError("leaf-to-sample-block map does not match the tree")
+    if np.any(dirty < 0) or np.any(dirty >= tree.n_nodes) or not np.all(leaves[dirty]):
+        raise CheckpointError("nodes marked for examination must be leaves")
+    if "vmax" in state:
+        vmax = require(state, "vmax", np.ndarray)
+        if vmax.shape != (tree.n_nodes,) or vmax.dtype.kind != "f":
+            raise CheckpointError("examined values must be one number per node")
+    require(state, "epsilon", (float, int))
+    require(state, "episodes", int)
+    require(state, "splits", int)
+    return tree, config, int(fill.sum())
 
 
 def _check_learner(learner: Learner, snapshot: Snapshot) -> None:
-    if criterion_of(learner) != snapshot.criterion:
+    _check_shape(criterion_of(learner), learner_shape(learner), snapshot)
+
+
+def _check_shape(criterion: str | None, shape: tuple[int | None, int], snapshot: Snapshot) -> None:
+    """Refuse a learner whose criterion, features or actions are not the snapshot's."""
+    if criterion != snapshot.criterion:
         raise WireError(
-            f"the snapshot names criterion {snapshot.criterion!r}, its learner has"
-            f" {criterion_of(learner)!r}"
+            f"the snapshot names criterion {snapshot.criterion!r}, its learner has {criterion!r}"
         )
-    features, actions = learner_shape(learner)
+    features, actions = shape
     if features not in (None, len(snapshot.feature_names)):
         raise WireError(
             f"the learner has {features} features, the snapshot names {len(snapshot.feature_names)}"

@@ -30,7 +30,7 @@ from agents.utree.criteria import (
     get_criterion,
 )
 from agents.utree.samples import SampleStore
-from agents.utree.tree import Tree
+from agents.utree.tree import Tree, distinct
 from swarmtree.errors import CheckpointError, ConfigError, TreeError
 
 LEGACY: dict[str, Any] = {"tie_tolerance": 0.0, "value_resolution": 0.0, "examine": "changed"}
@@ -484,7 +484,9 @@ class UTree:
         """Rebuild what is derived from ``block_of``: the block owners and the examined
         values (taken as the current ones); with ``refs`` also the store's reverse
         index (``SampleStore.load`` and ``load_block`` keep it already)."""
-        self.owner = {b: leaf for leaf, b in enumerate(self.block_of) if b >= 0}
+        blocks = np.asarray(self.block_of, dtype=np.int64)
+        leaves_owning = np.flatnonzero(blocks >= 0)
+        self.owner = dict(zip(blocks[leaves_owning].tolist(), leaves_owning.tolist(), strict=True))
         leaves = self.tree.leaves()
         self.vmax = dict(
             zip(leaves.tolist(), self.tree.q[leaves].max(axis=1).tolist(), strict=True)
@@ -560,13 +562,13 @@ class UTree:
         if (
             len(block_of) != tree.n_nodes
             or np.any(block_of[~leaves] != -1)
-            or len(np.unique(blocks)) != int(leaves.sum())
+            or not distinct(blocks)
             or np.any(blocks < 0)
             or np.any(blocks >= store.n_blocks)
             or set(blocks.tolist()) & set(store.free)
         ):
             raise CheckpointError("leaf-to-sample-block map does not match the tree")
-        next_leaf = store.next_leaf[np.concatenate([store.rows(int(b)) for b in blocks])]
+        next_leaf = store.next_leaf[store.rows_of(blocks.astype(np.int64))]
         if next_leaf.size and (next_leaf.min() < 0 or next_leaf.max() >= tree.n_nodes):
             raise CheckpointError("samples refer to nodes outside the tree")
         if np.any(dirty < 0) or np.any(dirty >= tree.n_nodes) or not np.all(leaves[dirty]):
@@ -577,7 +579,8 @@ class UTree:
             vmax = require(state, "vmax", np.ndarray)
             if vmax.shape != (tree.n_nodes,) or vmax.dtype.kind != "f":
                 raise CheckpointError("examined values must be one number per node")
-            learner.vmax = {leaf: float(vmax[leaf]) for leaf in learner.vmax}
+            kept = np.fromiter(learner.vmax, dtype=np.int64, count=len(learner.vmax))
+            learner.vmax = dict(zip(kept.tolist(), vmax[kept].astype(float).tolist(), strict=True))
         learner.dirty = set(dirty.tolist())
         learner.epsilon = float(require(state, "epsilon", (float, int)))
         learner.episodes = require(state, "episodes", int)

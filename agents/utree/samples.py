@@ -26,7 +26,123 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.utree.tree import distinct
+
 _ROW_ARRAYS = ("obs", "next_obs", "action", "reward", "done", "next_leaf")
+
+
+def block_rows(
+    blocks: NDArray[np.int64], fill: NDArray[np.int64], capacity: int, per_segment: int
+) -> NDArray[np.int64]:
+    """Row indices of the samples of many blocks at once, block by block, segment by segment.
+
+    Parameters
+    ----------
+    blocks
+        The blocks, in the order their rows are wanted.
+    fill
+        ``(len(blocks), segments)``: the samples each of those blocks holds per segment.
+    capacity, per_segment
+        Rows per block and per segment.
+
+    Examples
+    --------
+    >>> block_rows(np.array([2, 0]), np.array([[1, 2], [0, 1]]), capacity=4, per_segment=2)
+    array([ 8, 10, 11,  2])
+    """
+    segments = fill.shape[1]
+    counts = np.asarray(fill, dtype=np.int64).reshape(-1)
+    starts = (
+        np.asarray(blocks, dtype=np.int64)[:, None] * capacity
+        + np.arange(segments, dtype=np.int64) * per_segment
+    ).reshape(-1)
+    # Row k of a segment is its start plus k: subtract, from a running count of all
+    # the rows before, the count before the segment began.
+    before = np.cumsum(counts) - counts
+    return np.repeat(starts - before, counts) + np.arange(int(counts.sum()), dtype=np.int64)
+
+
+def reverse_index(nodes: NDArray[np.int64], blocks: NDArray[np.int64]) -> dict[int, dict[int, int]]:
+    """``node -> {block: count}`` of the pairs ``(nodes[i], blocks[i])``; blocks ascending.
+
+    Examples
+    --------
+    >>> reverse_index(np.array([5, 3, 5, 5]), np.array([1, 0, 0, 1]))
+    {3: {0: 1}, 5: {0: 1, 1: 2}}
+    """
+    if not len(nodes):
+        return {}
+    low, high = int(nodes.min()), int(nodes.max())
+    width = int(blocks.max()) + 1
+    if (high - low + 1) * width < 2**62:
+        # One int64 key per pair: sorting one array is several times faster than lexsort.
+        keys, counts = np.unique((nodes - low) * width + blocks, return_counts=True)
+        node, block = np.divmod(keys, width)
+        node += low
+    else:  # nodes far apart (a hostile state, refused later): no key fits in 64 bits
+        order = np.lexsort((blocks, nodes))
+        node, block = nodes[order], blocks[order]
+        first = np.flatnonzero(np.r_[True, (node[1:] != node[:-1]) | (block[1:] != block[:-1])])
+        counts = np.diff(np.r_[first, len(node)])
+        node, block = node[first], block[first]
+    starts = np.flatnonzero(np.r_[True, node[1:] != node[:-1]]).tolist()
+    ends = [*starts[1:], len(node)]
+    nodes_, blocks_, counts_ = node.tolist(), block.tolist(), counts.tolist()
+    return {
+        nodes_[s]: dict(zip(blocks_[s:e], counts_[s:e], strict=True))
+        for s, e in zip(starts, ends, strict=True)
+    }
+
+
+def check_arrays(
+    arrays: dict[str, NDArray[np.generic]],
+    n_features: int,
+    n_actions: int,
+    unbiased: bool,
+    per_segment: int,
+) -> NDArray[np.int64]:
+    """Check that ``arrays`` are the ``arrays()`` of a store of these settings; return
+    its ``fill``.
+
+    ``ValueError`` naming what is wrong: the fill counts, the shapes of the row
+    arrays, the actions (each in its own segment in an unbiased store), the
+    free blocks and the added counts.  Nothing is allocated by the sizes the
+    arrays declare.
+    """
+    segments = n_actions if unbiased else 1
+    fill = np.asarray(arrays["fill"], dtype=np.int64)
+    if fill.ndim != 2 or fill.shape[1] != segments:
+        raise ValueError(f"sample fill has shape {fill.shape}, expected (blocks, {segments})")
+    if np.any(fill < 0) or np.any(fill > per_segment):
+        raise ValueError(f"sample fill counts must lie in 0..{per_segment}")
+    n_rows = int(fill.sum())
+    for name in _ROW_ARRAYS:
+        shape = np.shape(arrays[name])
+        if not shape or shape[0] != n_rows:
+            raise ValueError(
+                f"sample array {name!r} holds {shape[0] if shape else 'no'} rows, not {n_rows}"
+            )
+        want = (n_rows, n_features) if name in ("obs", "next_obs") else (n_rows,)
+        if shape != want:
+            raise ValueError(f"sample array {name!r} has shape {shape}, expected {want}")
+    blocks = len(fill)
+    # The learners index by a sample's action: out of range, it would crash them later.
+    action = np.asarray(arrays["action"])
+    if unbiased:
+        ok = np.array_equal(action, np.repeat(np.tile(np.arange(segments), blocks), fill.ravel()))
+    else:
+        ok = bool(np.all((action >= 0) & (action < n_actions) & (action % 1 == 0)))
+    if not ok:
+        raise ValueError(
+            f"sample actions must lie in 0..{n_actions - 1}"
+            + (", each in its own action's segment" if unbiased else "")
+        )
+    free = np.asarray(arrays["free"], dtype=np.int64)
+    if free.ndim != 1 or np.shape(arrays["added"]) != (blocks,):
+        raise ValueError(f"free blocks and added counts must be lists (of {blocks} counts)")
+    if np.any((free < 0) | (free >= blocks)) or not distinct(free):
+        raise ValueError("free sample blocks must be distinct blocks of the store")
+    return fill
 
 
 class SampleStore:
@@ -182,6 +298,11 @@ class SampleStore:
         starts = base + np.arange(self.segments) * self.per_segment
         return np.concatenate([np.arange(s, s + n) for s, n in zip(starts, fill, strict=True)])
 
+    def rows_of(self, blocks: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Row indices of the samples of ``blocks``, block by block (``rows`` of each, joined)."""
+        blocks = np.asarray(blocks, dtype=np.int64)
+        return block_rows(blocks, self.fill[blocks], self.capacity, self.per_segment)
+
     def split(self, block: int, go_left: NDArray[np.bool_]) -> tuple[int, int]:
         """Move ``block``'s samples into two new blocks by ``go_left`` (over ``rows``).
 
@@ -254,23 +375,18 @@ class SampleStore:
 
     def refs_from_rows(self) -> dict[int, dict[int, int]]:
         """``refs`` computed afresh from the rows (what ``refs`` must equal)."""
-        out: dict[int, dict[int, int]] = {}
-        for block in range(self.n_blocks):
-            for node, count in zip(*self._counts(self.rows(block)), strict=True):
-                out.setdefault(node, {})[block] = count
-        return out
+        rows = self.rows_of(np.arange(self.n_blocks))
+        live = rows[~self.done[rows]]
+        return reverse_index(self.next_leaf[live], live // self.capacity)
 
     # ------------------------------------------------------------ arrays
 
     def arrays(self) -> dict[str, NDArray[np.generic]]:
         """The store as arrays: per-block fill and counters, and the held rows."""
-        rows = (
-            np.concatenate([self.rows(b) for b in range(self.n_blocks)])
-            if self.n_blocks
-            else np.zeros(0, dtype=np.int64)
-        )
+        rows = self.rows_of(np.arange(self.n_blocks))
+        # take copies, and gathers rows of a 2-D array twice as fast as indexing does
         out: dict[str, NDArray[np.generic]] = {
-            name: getattr(self, name)[rows].copy() for name in _ROW_ARRAYS
+            name: np.take(getattr(self, name), rows, axis=0) for name in _ROW_ARRAYS
         }
         out["fill"] = self.fill[: self.n_blocks].copy()
         out["added"] = self.added[: self.n_blocks].copy()
@@ -278,54 +394,18 @@ class SampleStore:
         return out
 
     def load(self, arrays: dict[str, NDArray[np.generic]]) -> None:
-        """Replace the contents by ``arrays()`` output; ``ValueError`` if inconsistent."""
-        fill = np.asarray(arrays["fill"], dtype=np.int64)
-        if fill.ndim != 2 or fill.shape[1] != self.segments:
-            raise ValueError(
-                f"sample fill has shape {fill.shape}, expected (blocks, {self.segments})"
-            )
-        if np.any(fill < 0) or np.any(fill > self.per_segment):
-            raise ValueError(f"sample fill counts must lie in 0..{self.per_segment}")
-        n_rows = int(fill.sum())
-        for name in _ROW_ARRAYS:
-            shape = np.shape(arrays[name])
-            if not shape or shape[0] != n_rows:
-                raise ValueError(
-                    f"sample array {name!r} holds {shape[0] if shape else 'no'} rows, not {n_rows}"
-                )
-            want = (n_rows, self.n_features) if name in ("obs", "next_obs") else (n_rows,)
-            if shape != want:
-                raise ValueError(f"sample array {name!r} has shape {shape}, expected {want}")
+        """Replace the contents by ``arrays()`` output; ``ValueError`` if inconsistent
+        (``check_arrays``)."""
+        fill = check_arrays(
+            arrays, self.n_features, self.n_actions, self.unbiased, self.per_segment
+        )
         blocks = len(fill)
-        # The learners index by a sample's action: out of range, it would crash them later.
-        action = np.asarray(arrays["action"])
-        if self.unbiased:
-            ok = np.array_equal(
-                action, np.repeat(np.tile(np.arange(self.segments), blocks), fill.ravel())
-            )
-        else:
-            ok = bool(np.all((action >= 0) & (action < self.n_actions) & (action % 1 == 0)))
-        if not ok:
-            raise ValueError(
-                f"sample actions must lie in 0..{self.n_actions - 1}"
-                + (", each in its own action's segment" if self.unbiased else "")
-            )
-        free_array = np.asarray(arrays["free"], dtype=np.int64)
-        if free_array.ndim != 1 or np.shape(arrays["added"]) != (blocks,):
-            raise ValueError(f"free blocks and added counts must be lists (of {blocks} counts)")
-        free = free_array.tolist()
-        if any(not 0 <= b < blocks for b in free) or len(set(free)) != len(free):
-            raise ValueError("free sample blocks must be distinct blocks of the store")
         self._allocate_arrays(max(4, blocks))
         self.n_blocks = blocks
-        self.free = free
+        self.free = np.asarray(arrays["free"], dtype=np.int64).tolist()
         self.fill[:blocks] = fill
         self.added[:blocks] = np.asarray(arrays["added"], dtype=np.int64)
-        rows = (
-            np.concatenate([self.rows(b) for b in range(blocks)])
-            if blocks
-            else np.zeros(0, dtype=np.int64)
-        )
+        rows = self.rows_of(np.arange(blocks))
         for name in _ROW_ARRAYS:
             getattr(self, name)[rows] = arrays[name]
         self.refs = self.refs_from_rows() if self.track_refs else {}

@@ -192,6 +192,21 @@ class Tree:
         return tree
 
 
+def distinct(values: NDArray[np.generic]) -> bool:
+    """Whether no value of the 1-D integer array ``values`` repeats.
+
+    By sorting: numpy 2's ``np.unique`` (a hash table for integers) is about 80
+    times slower on the node ids of a 60,000-leaf tree.
+
+    Examples
+    --------
+    >>> distinct(np.array([3, 1, 2])), distinct(np.array([3, 1, 3])), distinct(np.array([]))
+    (True, False, True)
+    """
+    ordered = np.sort(values)
+    return bool(np.all(ordered[1:] != ordered[:-1]))
+
+
 def validate(n_features: int, n_actions: int, arrays: dict[str, NDArray[np.generic]]) -> None:
     """Check that ``arrays`` describe a binary tree rooted at 0; ``TreeError`` if not.
 
@@ -229,7 +244,7 @@ def validate(n_features: int, n_actions: int, arrays: dict[str, NDArray[np.gener
         if np.any(child <= ids[inner]) or np.any(child >= n):
             raise TreeError("children must have larger ids than their parent, within the tree")
     children = np.concatenate([left[inner], right[inner]])
-    if len(np.unique(children)) != len(children) or len(children) != n - 1:
+    if not distinct(children) or len(children) != n - 1:
         raise TreeError("every node but the root must be the child of exactly one node")
     expected_parent = np.full(n, -1)
     expected_parent[left[inner]] = ids[inner]

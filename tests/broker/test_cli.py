@@ -642,9 +642,7 @@ def test_the_default_utree_learns_where_the_thesis_settings_are_trapped(tmp_path
 def test_a_run_logged_to_a_file_writes_plain_progress_lines(run_dir: Path) -> None:
     """Issue 9: reproductions and runs wrote carriage-return redraws into redirected logs.
     With stderr a file (not a terminal) the progress is plain lines, the last one final."""
-    result = run_cli(
-        "run", "--episodes", "3000", "--greedy-episodes", "0", "--out", str(run_dir)
-    )
+    result = run_cli("run", "--episodes", "3000", "--greedy-episodes", "0", "--out", str(run_dir))
     assert result.returncode == 0, result.stderr
     assert "\r" not in result.stderr
     lines = [line for line in result.stderr.splitlines() if " ep (" in line]

@@ -1,5 +1,6 @@
 """The service's wire format: round trips of real learners, identity, sizes, fuzzing,
-commands, acks and heartbeats, and the documentation's client."""
+the tree-only decoder beside the full one, commands, acks and heartbeats, and the
+documentation's client."""
 
 from __future__ import annotations
 
@@ -276,6 +277,62 @@ def test_a_bad_field_is_refused(
     _set(path, value)(doc)
     with pytest.raises(WireError, match=message):
         wire.decode_snapshot(rewrapped(doc))
+
+
+def learner_trees(learner: Learner) -> list[Tree]:
+    return [member.tree for member in learner.members]
+
+
+def same_trees(got: list[Tree], expected: list[Tree]) -> bool:
+    return len(got) == len(expected) and all(
+        same(a.arrays(), b.arrays()) for a, b in zip(got, expected, strict=True)
+    )
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_decode_tree_reads_a_snapshot_sent_without_samples(
+    kind: str, learners: dict[str, tuple[Learner, Task]]
+) -> None:
+    learner, task = learners[kind]
+    sent = snapshot(learner, task)
+    data = wire.encode_snapshot(sent, samples=False)
+    got, trees = wire.decode_tree(data, robot=ROBOT, trial=TRIAL)
+    full = wire.decode_snapshot(data, robot=ROBOT, trial=TRIAL)
+    assert got == sent == full
+    assert same(got.state, wire.without_samples(sent.state))
+    assert full.restored is not None
+    assert same_trees(trees, learner_trees(full.restored))
+    assert same_trees(trees, learner_trees(learner))
+    assert got.state_size == learner.size
+    if kind == "sarsa":  # a table has no tree: it is restored, as small as it is
+        assert trees == [] and got.restored is not None and got.restored.size == learner.size
+    else:
+        assert got.restored is None and sum(t.n_leaves for t in trees) == learner.size
+    with pytest.raises(WireError, match="snapshot of robot 'a' came where robot 'b' was asked"):
+        wire.decode_tree(data, robot="b")
+    with pytest.raises(WireError, match="exceeds the limit"):
+        wire.decode_tree(data, max_bytes=len(data) - 1)
+    if kind != "sarsa":
+        with pytest.raises(WireError, match="leaves"):
+            wire.decode_tree(data, max_leaves=learner.size - 1)
+        with pytest.raises(WireError, match="decode this one with decode_snapshot"):
+            wire.decode_tree(wire.encode_snapshot(sent))  # with its samples
+
+
+@pytest.mark.parametrize(("path", "value", "message"), REFUSED_SNAPSHOTS)
+def test_decode_tree_refuses_a_bad_field_as_decode_snapshot_does(
+    path: str, value: Any, message: str, learners: dict[str, tuple[Learner, Task]]
+) -> None:
+    sent = snapshot(*learners["utree"])
+    doc = payload(replace(sent, state=wire.without_samples(sent.state)))
+    doc["state"] = copy.deepcopy(doc["state"])
+    _set(path, value)(doc)
+    data = rewrapped(doc)
+    with pytest.raises(WireError, match=message) as refused:
+        wire.decode_snapshot(data)
+    with pytest.raises(WireError) as also:
+        wire.decode_tree(data)
+    assert str(also.value) == str(refused.value)
 
 
 def _table_state(states: int) -> dict[str, Any]:
@@ -994,8 +1051,51 @@ def check_valid(snap: wire.Snapshot) -> None:
             run_episode(learner, task)
 
 
+NEXT_LEAVES = "invalid learner state: samples refer to nodes outside the tree"
+"""The one check of ``decode_snapshot`` that ``decode_tree`` does not make (it refuses
+every state holding samples instead)."""
+
+
+def tree_disagreement(
+    n: int, name: str, data: bytes, snap: wire.Snapshot | None, refusal: str
+) -> list[str]:
+    """How ``decode_tree`` disagrees with ``decode_snapshot`` on ``data`` (which decoded to
+    ``snap``, or was refused with ``refusal``): nothing, or the failure to report.
+
+    It must refuse what ``decode_snapshot`` refuses, with the same message (unless that
+    names the samples' next leaves, which it does not look at), and a snapshot holding
+    samples; and it must decode the others to the same snapshot and the same trees.
+    """
+    where = f"{n} {name}: decode_tree"
+    try:
+        got, trees = wire.decode_tree(data)
+    except WireError as error:
+        message = str(error)
+        if snap is None:
+            # A refusal for the next leaves stopped decode_snapshot before checks that
+            # decode_tree makes: it reports the next fault (or the samples) instead.
+            if message != refusal and refusal != NEXT_LEAVES:
+                return [f"{where} refused with {message!r}, decode_snapshot with {refusal!r}"]
+            return []
+        assert snap.restored is not None
+        if wire.samples_held(snap.restored) and "decode this one with decode_snapshot" in message:
+            return []
+        return [f"{where} refused a valid snapshot without samples: {message}"]
+    except Exception as error:  # the failure this test is for
+        return [f"{where}: {type(error).__name__}: {error}"]
+    if snap is None:
+        return [f"{where} accepted what decode_snapshot refused ({refusal})"]
+    assert snap.restored is not None
+    if wire.samples_held(snap.restored):
+        return [f"{where} accepted a snapshot holding samples"]
+    if got != snap or not same_trees(trees, learner_trees(snap.restored)):
+        return [f"{where} decoded another snapshot or other trees"]
+    return []
+
+
 @pytest.mark.slow
 def test_fuzzed_payloads_decode_to_valid_snapshots_or_raise_wire_error() -> None:
+    """... and ``decode_tree`` refuses the same payloads, and those holding samples."""
     bases = fuzz_bases()
     for data in bases:
         check_valid(wire.decode_snapshot(data))
@@ -1006,16 +1106,21 @@ def test_fuzzed_payloads_decode_to_valid_snapshots_or_raise_wire_error() -> None
         warnings.simplefilter("ignore", RuntimeWarning)  # overflow in mutated values
         for n, (name, data) in enumerate(corpus(bases, 10_500)):
             started = time.perf_counter()
+            snap: wire.Snapshot | None = None
+            refusal = ""
             try:
                 snap = wire.decode_snapshot(data)
-            except WireError:
-                outcomes[name, "refused"] += 1
-                continue
+            except WireError as error:
+                refusal = str(error)
             except Exception as error:  # the failure this test is for
                 failures.append(f"{n} {name}: {type(error).__name__}: {error}")
                 continue
             finally:
                 slowest = max(slowest, time.perf_counter() - started)
+            failures += tree_disagreement(n, name, data, snap, refusal)
+            if snap is None:
+                outcomes[name, "refused"] += 1
+                continue
             outcomes[name, "decoded"] += 1
             try:
                 check_valid(snap)

@@ -42,8 +42,10 @@ def mean(items: list[dict[str, str]], key: str, scale: float = 1.0) -> str:
 
 def main(before: Path, after: Path, label: str = "after") -> None:
     old, new = rows(before), rows(after)
-    print(f"| opponents | method | test actions: before | {label} | greedy actions: before | "
-          f"{label} | leaves: before | {label} | minutes per run: before | {label} |")
+    print(
+        f"| opponents | method | test actions: before | {label} | greedy actions: before | "
+        f"{label} | leaves: before | {label} | minutes per run: before | {label} |"
+    )
     print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for key in sorted(new, key=lambda k: (["static", "offender", "midfielder"].index(k[0]), k[1])):
         b, a = old.get(key, []), new[key]

@@ -6,8 +6,10 @@ import collections
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from agents.utree.samples import SampleStore
+from agents.utree.samples import SampleStore, block_rows, reverse_index
 
 
 def fill(store: SampleStore, block: int, n: int, actions, rng, start: int = 0) -> None:
@@ -106,3 +108,65 @@ def test_load_refuses_inconsistent_arrays() -> None:
     arrays["fill"][0, 0] = 11
     with pytest.raises(ValueError, match="fill counts"):
         SampleStore(2, 3, capacity=30, unbiased=True).load(arrays)
+
+
+# ---------------------------------------------------------------- many blocks at once
+
+
+def _rows_one_by_one(store: SampleStore, blocks: list[int]) -> np.ndarray:
+    """The brute-force reference of ``rows_of``: ``rows`` of each block, joined."""
+    parts = [store.rows(b) for b in blocks]
+    return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+
+
+def _refs_one_by_one(store: SampleStore) -> dict[int, dict[int, int]]:
+    """The brute-force reference of ``refs_from_rows``: one block at a time."""
+    out: dict[int, dict[int, int]] = {}
+    for block in range(store.n_blocks):
+        rows = store.rows(block)
+        for node in store.next_leaf[rows[~store.done[rows]]].tolist():
+            entry = out.setdefault(node, {})
+            entry[block] = entry.get(block, 0) + 1
+    return out
+
+
+@st.composite
+def stores(draw: st.DrawFn) -> SampleStore:
+    """A store of random blocks, fills, terminal flags and next leaves (some released)."""
+    a = draw(st.integers(1, 4))
+    unbiased = draw(st.booleans())
+    store = SampleStore(2, a, capacity=a * draw(st.integers(1, 4)), unbiased=unbiased)
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    blocks = [store.allocate() for _ in range(draw(st.integers(0, 9)))]
+    for block in blocks:
+        for i in range(draw(st.integers(0, 2 * store.capacity))):
+            action = int(rng.integers(a))
+            done = bool(rng.random() < 0.3)
+            next_leaf = int(rng.choice([0, 1, 5, 2**40, -3]))
+            store.add(block, (i, 0), action, 0.0, (i, 1), done, next_leaf, rng)
+    for block in blocks[::3]:
+        store.release(block)
+    return store
+
+
+@settings(max_examples=80, deadline=None)
+@given(store=stores(), data=st.data())
+def test_rows_of_and_the_reverse_index_equal_their_block_by_block_references(
+    store: SampleStore, data: st.DataObject
+) -> None:
+    everything = list(range(store.n_blocks))
+    np.testing.assert_array_equal(
+        store.rows_of(np.arange(store.n_blocks)), _rows_one_by_one(store, everything)
+    )
+    some = data.draw(st.lists(st.sampled_from(everything), max_size=12)) if everything else []
+    got = store.rows_of(np.array(some, dtype=np.int64))
+    assert got.dtype == np.int64
+    np.testing.assert_array_equal(got, _rows_one_by_one(store, some))
+    assert store.refs_from_rows() == _refs_one_by_one(store)
+
+
+def test_reverse_index_of_nodes_too_far_apart_for_one_key() -> None:
+    nodes = np.array([2**62, -(2**62), 2**62, 7], dtype=np.int64)
+    blocks = np.array([3, 1, 3, 0], dtype=np.int64)
+    assert reverse_index(nodes, blocks) == {-(2**62): {1: 1}, 7: {0: 1}, 2**62: {3: 2}}
+    assert block_rows(np.zeros(0, np.int64), np.zeros((0, 2), np.int64), 4, 2).shape == (0,)
