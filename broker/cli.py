@@ -703,8 +703,9 @@ then runs the solo control (the same robots, seeds and episodes, rounds that
 only gather) unless --no-control.  It writes OUT/report.md (cooperative beside
 solo with 95% intervals, greedy evaluation beside the exact optimum, every
 round), OUT/summary.json and plots.  The defaults (4 robots: SANDS, SMGR, VAR,
-SANDS; CLASS rounds; 10 rounds of 1,000 episodes against offenders) take one
-to three minutes on two cores.
+SANDS; CLASS rounds; 10 rounds of 300 episodes against static opponents)
+take about 2.5 minutes on two cores.  Offenders need about ten times the
+episodes (--opponents offender --round-episodes 1000: about 13 minutes).
 """
 
 

@@ -54,8 +54,11 @@ class TrialConf:
     mode: str = "class"
     """The cooperative arm's mode: ``class``, ``wss`` or ``none``."""
     rounds: int = 10
-    round_episodes: int = 1000
-    opponents: str = "offender"
+    round_episodes: int = 300
+    """Episodes every robot does between rounds.  With ``rounds`` and ``opponents``
+    these defaults finish in one to three minutes on two cores (measured: 2.6 min);
+    offenders need about 10 times the episodes (10 rounds of 1,000: 12.8 min)."""
+    opponents: str = "static"
     reward_preset: str = "ch4"
     seed: int = 0
     """Robot i's seed is ``seed + i`` (the control uses the same seeds)."""
@@ -65,8 +68,9 @@ class TrialConf:
     """An existing broker (and its robots); empty: start our own."""
     control: bool = True
     """Also run the solo control."""
-    greedy_episodes: int = 1000
-    """Greedy evaluation episodes per robot after each arm."""
+    greedy_episodes: int = 200
+    """Greedy evaluation episodes per robot after each arm (an unlearned greedy policy
+    runs every episode to the 1,000-step limit, so this bounds the evaluation's cost)."""
     quorum: int = 0
     """Fewest trees a round combines (0: half the robots, at least 2 in class mode)."""
     deadline: float = 600.0

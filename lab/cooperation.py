@@ -119,7 +119,7 @@ def trial_args(plan: StudyPlan, cell: Cell, seed: int) -> list[str]:
 def run(plan: StudyPlan) -> Path:
     """Every trial not yet finished, one after the other, then the report."""
     cells = [c for c in CELLS if c.label in plan.cells]
-    todo = [(c, s) for c in cells for s in range(plan.seeds)]
+    todo = [(c, s) for s in range(plan.seeds) for c in cells]  # every cell before more seeds
     plan.out.mkdir(parents=True, exist_ok=True)
     (plan.out / "plan.json").write_text(
         json.dumps(
