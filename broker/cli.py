@@ -464,6 +464,7 @@ def _add_reproduce_flags(commands: Any) -> None:
         help="decay epsilon after every episode (the thesis's text) or every step "
         f"(a reading tested against Table 4.3); default {p4['epsilon_decay_per']}",
     )
+    _examine_flag(ch4, p4["examine"])
     ch4.add_argument(
         "--thresholds-from",
         type=_path,
@@ -549,6 +550,7 @@ def _add_reproduce_flags(commands: Any) -> None:
         default=None,
         help=f"comma-separated criteria; default {_default(CRITERIA5)}",
     )
+    _examine_flag(ch5, p5["examine"])
     ch5.add_argument(
         "--workers",
         type=_positive_int,
@@ -707,6 +709,18 @@ SANDS; CLASS rounds; 10 rounds of 300 episodes against static opponents)
 take about 2.5 minutes on two cores.  Offenders need about ten times the
 episodes (--opponents offender --round-episodes 1000: about 13 minutes).
 """
+
+
+def _examine_flag(parser: argparse.ArgumentParser, default: object) -> None:
+    from agents.utree.learner import EXAMINE
+
+    parser.add_argument(
+        "--examine",
+        choices=EXAMINE,
+        default=None,
+        help="leaves a processing phase examines: 'all' (the thesis) or 'changed' (only "
+        f"leaves that gained samples, the rule before issue 9; much cheaper); default {default}",
+    )
 
 
 def _connect_flag(parser: argparse.ArgumentParser) -> None:

@@ -96,6 +96,9 @@ class Chapter4Plan:
     """Initial exploration rate (chapter 5: 0.1)."""
     epsilon_decay_per: str = "episode"
     """Epsilon decays after every ``episode`` (thesis) or every ``step``."""
+    examine: str = "all"
+    """The leaves a processing phase examines (``UTreeConfig.examine``): ``all``
+    (thesis) or ``changed`` (only leaves that gained samples, the code before issue 9)."""
     sweep_metric: str = "actions"
     """What the sweep minimises: test-phase ``actions`` per episode (chapter 4,
     where every episode ends with the learner's score or the step limit) or
@@ -128,6 +131,7 @@ def run_config(
     reward_preset: str = "ch4",
     epsilon: float = 0.2,
     epsilon_decay_per: str = "episode",
+    examine: str = "all",
 ) -> RunConfig:
     """The run configuration of a method in the thesis's protocol (ch. 4 by default)."""
     sarsa = SarsaConfig(epsilon=epsilon, epsilon_decay_per=epsilon_decay_per)
@@ -149,7 +153,7 @@ def run_config(
         greedy_episodes=greedy_episodes,
         reward_preset=reward_preset,
         sarsa=sarsa,
-        utree=UTreeConfig.thesis(criterion=method, threshold=threshold),
+        utree=UTreeConfig.thesis(criterion=method, threshold=threshold, examine=examine),
     )
 
 
@@ -230,6 +234,7 @@ def sweep_jobs(plan: Chapter4Plan) -> list[Job]:
                     plan.reward_preset,
                     plan.epsilon,
                     plan.epsilon_decay_per,
+                    plan.examine,
                 )
                 jobs.append(
                     Job(
@@ -360,6 +365,7 @@ SCALE = (
     "sweep_points",
     "sweep_episodes",
     "epsilon_decay_per",
+    "examine",
     "greedy_episodes",
     "sweep_seed",
 )
@@ -497,6 +503,7 @@ def main_jobs(plan: Chapter4Plan, thresholds: dict[str, dict[str, list[float]]])
                         plan.reward_preset,
                         plan.epsilon,
                         plan.epsilon_decay_per,
+                        plan.examine,
                     )
                     jobs.append(
                         Job(

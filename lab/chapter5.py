@@ -51,6 +51,7 @@ SCALE5 = (
     "sweep_points",
     "sweep_episodes",
     "greedy_episodes",
+    "examine",
 )
 """Plan fields that decide which runs the chapter-5 reproduction holds."""
 
@@ -72,6 +73,8 @@ class Chapter5Plan:
     greedy_episodes: int = 1000
     preset_thresholds: dict[str, list[float]] = field(default_factory=dict)
     """Two thresholds per criterion that skip the sweep."""
+    examine: str = "all"
+    """The leaves a processing phase examines: ``all`` (thesis) or ``changed``."""
     report_only: bool = False
     """Write the report from the runs finished so far; start no individual,
     ensemble or CLASS run (the sweep must be complete)."""
@@ -101,6 +104,7 @@ class Chapter5Plan:
             reward_preset="ch5",
             epsilon=0.1,
             sweep_metric="reward",
+            examine=self.examine,
             report_only=self.report_only,
         )
 
@@ -117,7 +121,7 @@ def _pair_config(
         seed=seed,
         greedy_episodes=plan.greedy_episodes,
         sarsa=SarsaConfig(epsilon=0.1),
-        utree=UTreeConfig.thesis(),
+        utree=UTreeConfig.thesis(examine=plan.examine),
     )
 
 

@@ -271,7 +271,13 @@ def write(
         "- Thesis sec. 5.4: one intelligent opponent erring with probability 0.4, rewards +1 "
         "for a correct score, -0.1 for a wrong score or any score by the opponent, -0.0001 "
         "otherwise (`ch5`); SARSA sampling phase with alpha 0.1, gamma 0.95, epsilon 0.1 x "
-        "0.99999 per episode; 360 samples per leaf (60 per action)."
+        "0.99999 per episode; 360 samples per leaf (60 per action); "
+        + (
+            "every leaf examined in each processing phase (thesis)."
+            if plan.examine == "all"
+            else "only leaves that gained samples examined in a processing phase "
+            "(`--examine changed`, the rule before issue 9)."
+        )
     )
     add(
         "- Learning phase: the first 90% of a run's episodes; test phase: the last 10%, "

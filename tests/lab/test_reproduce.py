@@ -262,6 +262,21 @@ def test_reproductions_use_the_thesis_settings_where_our_defaults_differ() -> No
     assert all(m.tie_tolerance == 0.0 for m in pair.member_configs())
 
 
+def test_the_examine_rule_reaches_every_run_of_both_reproductions() -> None:
+    """``--examine changed`` (the cheaper rule) must reach the sweep, main, ensemble runs."""
+    from lab import chapter5 as reproduce5
+
+    plan4 = Chapter4Plan(out=Path("unused"), examine="changed", methods=("sands",))
+    jobs4 = reproduce.main_jobs(plan4, {o: {"sands": [0.1]} for o in plan4.opponents})
+    jobs4 += reproduce.sweep_jobs(plan4)
+    assert jobs4 and {j.config.utree.examine for j in jobs4} == {"changed"}
+    plan5 = reproduce5.Chapter5Plan(out=Path("unused"), examine="changed")
+    pair = reproduce5._pair_config(plan5, (("sands", 0.01), ("var", 0.01)), 0)
+    assert {m.examine for m in pair.member_configs()} == {"changed"}
+    assert plan5.sweep_plan().examine == "changed"
+    assert "examine" in reproduce.SCALE and "examine" in reproduce5.SCALE5  # plan.json holds it
+
+
 def test_configurations_saved_before_a_setting_existed_keep_their_behaviour() -> None:
     from agents.utree.learner import UTreeConfig
     from lab.config import RunConfig
