@@ -491,32 +491,30 @@ def _add_reproduce_flags(commands: Any) -> None:
         COOPERATION_HELP,
     )
     coop.add_argument("--out", type=_path, required=True, help="output folder")
-    coop.add_argument("--seeds", type=_positive_int, default=sp.seeds, help=f"default {sp.seeds}")
+    coop.add_argument("--seeds", type=_positive_int, default=None, help=f"default {sp.seeds}")
     coop.add_argument(
         "--robots",
         type=_positive_int,
-        default=sp.robots,
+        default=None,
         help=f"robots per trial; default {sp.robots}",
     )
-    coop.add_argument(
-        "--rounds", type=_positive_int, default=sp.rounds, help=f"default {sp.rounds}"
-    )
+    coop.add_argument("--rounds", type=_positive_int, default=None, help=f"default {sp.rounds}")
     coop.add_argument(
         "--round-episodes",
         type=_positive_int,
-        default=sp.round_episodes,
+        default=None,
         help=f"default {_default(sp.round_episodes)}",
     )
     coop.add_argument(
         "--greedy-episodes",
         type=_nonnegative_int,
-        default=sp.greedy_episodes,
+        default=None,
         help=f"greedy episodes per robot; default {sp.greedy_episodes}",
     )
     coop.add_argument(
         "--cells",
         type=_names,
-        default=sp.cells,
+        default=None,
         help="comma-separated cells; default all: " + ",".join(c.label for c in CELLS),
     )
     coop.add_argument(
@@ -1064,15 +1062,13 @@ def _reproduce(args: argparse.Namespace) -> int:
     if args.chapter == "cooperation":
         from lab import cooperation
 
-        study = cooperation.StudyPlan(
-            out=args.out,
-            seeds=args.seeds,
-            robots=args.robots,
-            rounds=args.rounds,
-            round_episodes=args.round_episodes,
-            greedy_episodes=args.greedy_episodes,
-            cells=tuple(args.cells),
-        )
+        names = ("seeds", "robots", "rounds", "round_episodes", "greedy_episodes", "cells")
+        given = {k: getattr(args, k) for k in names if getattr(args, k) is not None}
+        fields = dataclasses.fields(cooperation.StudyPlan)
+        defaults = {f.name: f.default for f in fields if f.name in names}
+        scale = chapter4.resolve_scale(args.out, given, args.report_only, defaults)
+        scale["cells"] = tuple(scale["cells"])
+        study = cooperation.StudyPlan(out=args.out, **scale)
         report = cooperation.write_report(study) if args.report_only else cooperation.run(study)
         print(f"report written to {report}")
         return 0

@@ -68,3 +68,30 @@ def test_a_tiny_study_runs_its_trials_and_reports(tmp_path: Path) -> None:
     assert "## offender-wss-sarsa" in report and "1 of 1 seeds finished" in report
     rounds = summary["arms"]["coop"]["rounds"]
     assert [r["status"] for r in rounds] == ["merged", "merged"]
+
+
+def test_report_only_takes_the_scale_of_the_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A study run at 3 robots x 8 rounds of 400 episodes: ``--report-only`` without the
+    flags must describe that scale (it described the defaults), and contradicting flags
+    are refused in one line."""
+    from broker.cli import main
+
+    plan = cooperation.StudyPlan(
+        out=tmp_path, seeds=1, robots=3, rounds=8, round_episodes=400, greedy_episodes=100
+    )
+    (tmp_path / "plan.json").write_text(
+        json.dumps({k: str(v) if isinstance(v, Path) else v for k, v in plan.__dict__.items()})
+    )
+    assert main(["reproduce", "cooperation", "--out", str(tmp_path), "--report-only"]) == 0
+    text = (tmp_path / "report.md").read_text()
+    assert "--seeds 1 --robots 3 --rounds 8 --round-episodes 400" in text
+    assert "3 robot processes" in text and "8 rounds of 400 episodes" in text
+    capsys.readouterr()
+    args = ["reproduce", "cooperation", "--out", str(tmp_path), "--report-only", "--robots", "4"]
+    with pytest.raises(SystemExit) as refused:
+        main(args)
+    assert refused.value.code == 2
+    err = capsys.readouterr().err
+    assert "--robots 3 there, 4 here" in err and "Traceback" not in err
