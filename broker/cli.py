@@ -1062,13 +1062,13 @@ def _reproduce(args: argparse.Namespace) -> int:
     if args.chapter == "cooperation":
         from lab import cooperation
 
-        names = ("seeds", "robots", "rounds", "round_episodes", "greedy_episodes", "cells")
-        given = {k: getattr(args, k) for k in names if getattr(args, k) is not None}
+        plan_fields = ("seeds", "robots", "rounds", "round_episodes", "greedy_episodes", "cells")
+        flags = {k: getattr(args, k) for k in plan_fields if getattr(args, k) is not None}
         fields = dataclasses.fields(cooperation.StudyPlan)
-        defaults = {f.name: f.default for f in fields if f.name in names}
-        scale = chapter4.resolve_scale(args.out, given, args.report_only, defaults)
-        scale["cells"] = tuple(scale["cells"])
-        study = cooperation.StudyPlan(out=args.out, **scale)
+        known = {f.name: f.default for f in fields if f.name in plan_fields}
+        study_scale = chapter4.resolve_scale(args.out, flags, args.report_only, known)
+        study_scale["cells"] = tuple(study_scale["cells"])
+        study = cooperation.StudyPlan(out=args.out, **study_scale)
         report = cooperation.write_report(study) if args.report_only else cooperation.run(study)
         print(f"report written to {report}")
         return 0
