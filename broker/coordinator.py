@@ -106,6 +106,10 @@ class CoordinatorConf:
     """A robot whose last heartbeat is older than this is stalled."""
     outage_timeout: float = 120.0
     """Longest pause for a router outage before the coordinator gives up."""
+    reconnect_grace: float = 15.0
+    """After an outage, seconds the robots live before it have to re-declare their
+    tokens before they count as lost (clients reconnect 1 to 3.5 s after the router
+    returns on an idle machine, later on a loaded one)."""
     expertness: str = "absolute"
     """Expertness measure of weighted strategy sharing (``agents.sharing.EXPERTNESS``)."""
     weighting: str = "all"
@@ -193,6 +197,8 @@ class Coordinator:
         self.log = log
         self.robots: dict[str, Seen] = {}
         self.events: queue.Queue[tuple[str, Any, float]] = queue.Queue()
+        self.resync_due = False
+        """A token vanished across a router change: rebuild the live set at the next stage."""
         self.stale = 0
         self.stop = Stop()
         self.paused_s = 0.0
@@ -274,7 +280,7 @@ class Coordinator:
             # Whether the link was up when the token went: a router outage removes every
             # token, and the loop may get to the event only after the link is back.
             alive = sample.kind == zenoh.SampleKind.PUT
-            put(("token", (str(sample.key_expr), alive, self.connected()), time.time()))
+            put(("token", (str(sample.key_expr), alive, self.link()), time.time()))
 
         def late(sample: zenoh.Sample) -> None:
             put(("late", (str(sample.key_expr), sample.payload.to_bytes()), time.time()))
@@ -311,12 +317,12 @@ class Coordinator:
             return
         seen = self.robots.setdefault(parts.robot, Seen())
         if kind == "token":
-            alive, linked = bool(data[1]), bool(data[2])
+            alive, link = bool(data[1]), data[2]
             if alive and not seen.live:
                 seen.live = True
                 seen.heard = time.monotonic()
                 self.event("joined", t, robot=parts.robot)
-            elif not alive and seen.live and linked and self._gone(key):
+            elif not alive and seen.live and link and self._gone(key, link):
                 seen.live = False
                 leaving = seen.status is not None and seen.status.state == "leaving"
                 self.event("left" if leaving else "lost", robot=parts.robot)
@@ -333,20 +339,32 @@ class Coordinator:
             self.stale += 1
             self.event("stale", t, robot=parts.robot, why="late result put after its query closed")
 
-    def _gone(self, key: str) -> bool:
-        """Whether the token at ``key`` is really gone: a liveliness query over a live link
-        finds nothing.  When the router dies every token vanishes, and the link may still
-        look up when the deletions arrive; the query ends with the link, which is then
-        seen down."""
+    def _gone(self, key: str, link: frozenset[str]) -> bool:
+        """Whether the token at ``key`` is really gone: a liveliness query over the link
+        the deletion came on (the same router) finds nothing.  When the router dies every
+        token vanishes, and the link may still look up when the deletions arrive; by the
+        time of the query the session may be linked to the restarted router, where the
+        robot has not re-declared yet: then the live set is rebuilt after the outage
+        (``resync_due``, with the reconnect grace), not the robot declared lost."""
         replies = list(self.session.liveliness().get(key, timeout=1.0))
-        return self.connected() and not any(reply.ok is not None for reply in replies)
+        if any(reply.ok is not None for reply in replies):
+            return False
+        now = self.link()
+        if now and now != link:
+            self.resync_due = True
+            return False
+        return bool(now)
+
+    def link(self) -> frozenset[str]:
+        """The ids of the routers this session is linked to now (empty: no link)."""
+        try:
+            return frozenset(str(zid) for zid in self.session.info.routers_zid())
+        except zenoh.ZError:
+            return frozenset()
 
     def connected(self) -> bool:
         """Whether this session has a router link now."""
-        try:
-            return bool(list(self.session.info.routers_zid()))
-        except zenoh.ZError:
-            return False
+        return bool(self.link())
 
     def live(self) -> list[str]:
         """Robots whose token is present."""
@@ -374,9 +392,12 @@ class Coordinator:
             self._resync()
             self.paused_s += time.monotonic() - started
             self.event("resumed", after_s=round(time.monotonic() - started, 3))
+        elif self.resync_due:  # the router changed between two stages, unnoticed here
+            self._resync()
         yield
 
-    def _resync(self) -> None:
+    def _present(self) -> set[str]:
+        """Robots whose token a liveliness query finds now."""
         present = set()
         for reply in self.session.liveliness().get(keys.all_robots(self.conf.trial), timeout=5):
             if reply.ok is not None:
@@ -386,6 +407,18 @@ class Coordinator:
                     continue
                 if parts.robot is not None:
                     present.add(parts.robot)
+        return present
+
+    def _resync(self) -> None:
+        """Rebuild the live set after an outage: a robot live before it is lost only if its
+        token has not come back within ``reconnect_grace``."""
+        self.resync_due = False
+        expected = {r for r, s in self.robots.items() if s.live}
+        deadline = time.monotonic() + self.conf.reconnect_grace
+        present = self._present()
+        while not expected <= present and time.monotonic() < deadline and self.connected():
+            time.sleep(0.2)
+            present = self._present()
         for robot, seen in self.robots.items():
             if seen.live and robot not in present:
                 seen.live = False

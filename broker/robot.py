@@ -115,7 +115,10 @@ class RobotConf:
     fault: str = ""
     """Test only: ``hang-after:N`` hangs the learner loop after N episodes (no heartbeats
     from then on, the token stays); ``slow:S`` sleeps S seconds after every episode and
-    before carrying out every command (a straggler, slow to acknowledge too)."""
+    before carrying out every command (a straggler, slow to acknowledge too);
+    ``stop-at-gather:R`` stops the whole process (SIGSTOP to itself) when the gather
+    query of round R arrives, before answering it, after printing the time (a robot
+    frozen with a query open, at a moment the test does not have to race for)."""
 
     def __post_init__(self) -> None:
         keys.check_name(self.robot, "robot id")
@@ -127,8 +130,14 @@ class RobotConf:
         if not self.wait_timeout > 0:
             raise ConfigError(f"wait_timeout must be positive, got {self.wait_timeout}")
         kind, _, value = self.fault.partition(":")
-        if self.fault and (kind not in ("hang-after", "slow") or not _number(value)):
-            raise ConfigError(f"unknown fault {self.fault!r}; valid: hang-after:N, slow:S")
+        if self.fault and (kind not in FAULTS or not _number(value)):
+            raise ConfigError(
+                f"unknown fault {self.fault!r}; valid: hang-after:N, slow:S, stop-at-gather:R"
+            )
+
+
+FAULTS = ("hang-after", "slow", "stop-at-gather")
+"""The test-only faults of ``RobotConf.fault``."""
 
 
 def _number(text: str) -> bool:
@@ -720,6 +729,13 @@ def _answer(robot: Robot, kind: str, query: zenoh.Query, outbox: Outbox, conf: R
         if round_ and round_ < robot.round:
             _refuse(query, robot, f"round {round_} is older than this robot's round {robot.round}")
             return
+        if round_ and conf.fault == f"stop-at-gather:{round_}":
+            print(
+                f"swarmtree agent {conf.robot}: fault: stopping itself at {time.time():.6f} "
+                f"with the gather of round {round_} unanswered",
+                flush=True,
+            )
+            os.kill(os.getpid(), signal.SIGSTOP)
         try:
             snap = robot.snapshot(round_)
         except SwarmtreeError as error:

@@ -98,11 +98,19 @@ def test_a_killed_robot_is_lost_at_once_and_resumes_from_its_checkpoint(
 ) -> None:
     out = tmp_path / "coordinator"
     with service() as s:
+        # r0 and r1 take at least 3 s a round (0.1 s an episode): the restarted r2 has
+        # rounds 3 to 6 (12 s or more) to rejoin, even on a loaded machine.
         robots = start_agents(
-            s, s.endpoint, TRIAL, tmp_path, ["r0", "r1", "r2"], common=["--wait-timeout", "5"]
+            s,
+            s.endpoint,
+            TRIAL,
+            tmp_path,
+            ["r0", "r1", "r2"],
+            extra={"r0": ["--fault", "slow:0.1"], "r1": ["--fault", "slow:0.1"]},
+            common=["--wait-timeout", "5"],
         )
         coord = coordinator(
-            s, out, "--rounds", "4", "--round-episodes", "30", "--quorum", "2", "--expect", "3",
+            s, out, "--rounds", "6", "--round-episodes", "30", "--quorum", "2", "--expect", "3",
             "--deadline", "20", "--gather-timeout", "10",
         )  # fmt: skip
         coord.wait_for_line(round_line(1), ROUND_S)
@@ -138,10 +146,13 @@ def test_a_killed_robot_is_lost_at_once_and_resumes_from_its_checkpoint(
     assert len(numbers) > saved
     assert new_beats and new_beats[0].episode >= saved
     assert any("r2" in row["participants"] for row in rounds[2:]), rounds
-    assert [row["round"] for row in rounds] == [1, 2, 3, 4]
+    assert [row["round"] for row in rounds] == [1, 2, 3, 4, 5, 6]
 
 
 # ---------------------------------------------------------------- 2. SIGSTOP
+
+
+STOPPING = re.compile(r"fault: stopping itself at (?P<t>[0-9.]+) with the gather of round 2")
 
 
 def test_a_stopped_robot_is_lost_after_the_lease_and_its_late_result_is_stale(
@@ -150,32 +161,24 @@ def test_a_stopped_robot_is_lost_after_the_lease_and_its_late_result_is_stale(
     out = tmp_path / "coordinator"
     stopped: dict[str, float] = {}
     with service() as s:
+        # r1 stops itself (SIGSTOP) when the gather of round 2 reaches it, before it
+        # answers: no race between the test's signal and the robot's reply.
         robots = start_agents(
             s,
             s.endpoint,
             TRIAL,
             tmp_path,
             ["r0", "r1", "r2"],
-            extra={"r1": ["--fault", "slow:0.4"]},  # a query waits in its inbox while it sleeps
+            extra={"r1": ["--fault", "stop-at-gather:2"]},
             common=["--wait-timeout", "3"],
         )
-
-        def spy(query: zenoh.Query) -> None:
-            # The gather of round 2 reaches this queryable with the robots' own: stop r1
-            # now, with the query in its inbox and its answer not yet sent.
-            if "round=2;" in str(query.parameters) and not stopped:
-                robots["r1"].send(signal.SIGSTOP)
-                stopped["at"] = time.time()
-            with query:
-                query.reply_err("spy: not a robot")
-
-        s.session.declare_queryable(keys.tree_key(TRIAL, "spy"), spy)
         coord = coordinator(
             s, out, "--rounds", "100", "--round-episodes", "6", "--quorum", "2", "--expect", "3",
             "--deadline", "15", "--gather-timeout", "2", "--push-timeout", "5",
             "--stall-after", "5",
         )  # fmt: skip
-        assert wait_until(lambda: "at" in stopped, timeout=2 * ROUND_S)
+        line = robots["r1"].wait_for_line(STOPPING, 2 * ROUND_S)
+        stopped["at"] = float(line["t"])
         time.sleep(max(0.0, stopped["at"] + 3.0 - time.time()))  # past the lease and deadline
         robots["r1"].send(signal.SIGCONT)
         continued = time.time()
@@ -193,7 +196,7 @@ def test_a_stopped_robot_is_lost_after_the_lease_and_its_late_result_is_stale(
     record_property("lost_after_stop_s", round(after, 3))
     assert 1.0 <= after <= 3.0, f"seen lost {after:.2f} s after SIGSTOP (lease 2 s)"
     second = rounds[1]
-    assert "r1" not in second["participants"], "r1 answered before the SIGSTOP landed"
+    assert "r1" not in second["participants"], "r1 answered round 2 although stopped"
     assert second["missing"].get("r1") in ("lost", "late")
     assert second["status"] == "merged"
     assert second["gather_s"] < 3.0
@@ -204,7 +207,9 @@ def test_a_stopped_robot_is_lost_after_the_lease_and_its_late_result_is_stale(
     record_property("stale_after_cont_s", round(stale["t"] - continued, 3))
     assert sum(row["stale_rejected"] for row in rounds) == 1, rounds
     (late,) = [row for row in rounds if row["stale_rejected"]]
-    assert late["round"] > 2 and late["started"] <= stale["t"] <= late["finished"]
+    # Counted by the round in which it arrived, or by the next one if it came between two.
+    before = [row for row in rounds if row["round"] == late["round"] - 1]
+    assert late["round"] > 2 and before[0]["finished"] <= stale["t"] <= late["finished"]
     assert [row["round"] for row in rounds] == list(range(1, len(rounds) + 1))
 
 
