@@ -5,6 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -31,6 +33,7 @@ def test_readme_first_command_is_the_main_job() -> None:
     assert commands[0] == "python -m pip install . && swarmtree trial"
 
 
+@pytest.mark.integration
 def test_the_readme_python_example_runs_in_a_new_interpreter() -> None:
     """Issue 9: pettingzoo.make failed with NamespaceNotFound in a new interpreter; the
     README's example (importing env first) must run as printed."""

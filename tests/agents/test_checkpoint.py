@@ -56,6 +56,7 @@ def same(a, b) -> bool:
     return a == b and type(a) is type(b)
 
 
+@pytest.mark.slow
 @settings(max_examples=200, deadline=None)
 @given(state=st.dictionaries(st.text(max_size=8), states, max_size=5))
 def test_round_trip(state) -> None:

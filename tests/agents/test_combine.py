@@ -42,6 +42,7 @@ def trees() -> list[UTree]:
     return [trained("sands", 0), trained("ks", 1), trained("var", 2)]
 
 
+@pytest.mark.slow
 def test_class_round_over_two_is_run_class(trees: list[UTree]) -> None:
     a = class_round(trees[:2], seed=3).learner
     b = run_class(trees[0], trees[1], seed=3).learner

@@ -22,6 +22,7 @@ def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
     )
 
 
+@pytest.mark.slow
 def test_run_writes_every_file(run_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
     code = main(
         [
@@ -73,6 +74,7 @@ def test_run_writes_every_file(run_dir: Path, capsys: pytest.CaptureFixture[str]
     assert "greedy" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_same_seed_same_episodes(tmp_path: Path) -> None:
     for name in ("a", "b"):
         main(
@@ -94,6 +96,8 @@ def test_same_seed_same_episodes(tmp_path: Path) -> None:
     ).read_text()
 
 
+@pytest.mark.integration
+@pytest.mark.slow
 def test_existing_run_is_not_overwritten(run_dir: Path) -> None:
     args = [
         "run",
@@ -214,6 +218,7 @@ def test_help_explains_every_command(capsys: pytest.CaptureFixture[str]) -> None
         assert "%%" not in text
 
 
+@pytest.mark.integration
 def test_optimum_json() -> None:
     result = run_cli("optimum", "--opponents", "static", "--json")
     assert result.returncode == 0, result.stderr
@@ -257,6 +262,7 @@ def test_static_sarsa_greedy_is_within_5_percent_of_the_optimum(run_dir: Path) -
     assert abs(summary["greedy_actions_over_optimum"] - 1) < 0.05
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("learner", ["sarsa", "utree", "ensemble"])
 def test_an_interrupt_mid_episode_finishes_the_episode_and_saves(
     run_dir: Path, monkeypatch: pytest.MonkeyPatch, learner: str
@@ -359,6 +365,7 @@ def test_sigint_to_a_real_utree_run_saves_the_folder(run_dir: Path) -> None:
 @pytest.mark.parametrize(
     "learner", [["--learner", "sarsa"], ["--learner", "utree", "--criterion", "smgr"]]
 )
+@pytest.mark.slow
 def test_resumed_run_equals_the_uninterrupted_one(tmp_path: Path, learner: list[str]) -> None:
     """Done-when item 4: stopped after episode k and resumed, a run replays exactly."""
     common = ["--opponents", "offender", "--greedy-episodes", "30", "--no-progress", *learner]
@@ -391,6 +398,8 @@ def test_resumed_run_equals_the_uninterrupted_one(tmp_path: Path, learner: list[
     assert a["greedy_actions_mean"] == b["greedy_actions_mean"]
 
 
+@pytest.mark.integration
+@pytest.mark.slow
 def test_damaged_checkpoint_is_refused_with_a_clear_error(run_dir: Path) -> None:
     assert (
         main(
@@ -422,6 +431,8 @@ def test_damaged_checkpoint_is_refused_with_a_clear_error(run_dir: Path) -> None
     assert result.returncode == 2 and "foreign.ckpt" in result.stderr
 
 
+@pytest.mark.integration
+@pytest.mark.slow
 def test_tree_show_prints_and_writes_dot(run_dir: Path) -> None:
     assert (
         main(
@@ -469,6 +480,8 @@ def test_tree_show_prints_and_writes_dot(run_dir: Path) -> None:
     assert result.returncode == 2 and "has no tree" in result.stderr
 
 
+@pytest.mark.integration
+@pytest.mark.slow
 def test_class_combines_two_runs_into_a_resumable_checkpoint(tmp_path: Path) -> None:
     common = [
         "--opponents",
@@ -566,6 +579,7 @@ def test_class_combines_two_runs_into_a_resumable_checkpoint(tmp_path: Path) -> 
     assert flat.returncode == 2 and "not one tree" in flat.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("criterion", ["ks", "igr", "uks", "uigr", "sands", "smgr", "var"])
 def test_run_works_with_every_criterion(tmp_path: Path, criterion: str) -> None:
     """Each criterion on its default threshold splits and learns within 300 episodes:
@@ -638,6 +652,7 @@ def test_the_default_utree_learns_where_the_thesis_settings_are_trapped(tmp_path
     assert trapped["test_actions_mean"] > 900
 
 
+@pytest.mark.slow
 @pytest.mark.integration
 def test_a_run_logged_to_a_file_writes_plain_progress_lines(run_dir: Path) -> None:
     """Issue 9: reproductions and runs wrote carriage-return redraws into redirected logs.

@@ -62,6 +62,7 @@ def endpoint(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
         yield reported
 
 
+@pytest.mark.slow
 def test_agents_lists_the_live_robots_as_json(endpoint: str) -> None:
     done = swarmtree("agents", "--trial", TRIAL, "--json", "--connect", endpoint)
     assert done.returncode == 0, done.stderr
@@ -83,6 +84,7 @@ def test_agents_lists_the_live_robots_as_json(endpoint: str) -> None:
     assert [line.split()[1] for line in lines] == ROBOTS
 
 
+@pytest.mark.slow
 def test_tree_get_prints_the_tree_and_writes_a_checkpoint_others_accept(
     endpoint: str, tmp_path: Path
 ) -> None:
@@ -118,6 +120,7 @@ def test_an_unknown_robot_fails_naming_the_live_ones(endpoint: str) -> None:
     assert done.stdout == ""
 
 
+@pytest.mark.slow
 def test_a_trial_without_robots_fails_naming_the_trials_with_robots(endpoint: str) -> None:
     done = swarmtree("agents", "--trial", "empty", "--connect", endpoint)
     line = one_error_line(done)
@@ -127,6 +130,7 @@ def test_a_trial_without_robots_fails_naming_the_trials_with_robots(endpoint: st
 @pytest.mark.parametrize(
     "command", [["agents"], ["tree", "get", "r0", "--trial", TRIAL]], ids=["agents", "tree-get"]
 )
+@pytest.mark.slow
 def test_an_unreachable_broker_fails_in_one_line_naming_it(command: list[str]) -> None:
     nowhere = f"tcp/127.0.0.1:{free_port()}"
     line = one_error_line(swarmtree(*command, "--connect", nowhere))

@@ -100,6 +100,7 @@ def learners() -> dict[str, tuple[Learner, Task]]:
 # ---------------------------------------------------------------- round trips
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("samples", [True, False], ids=["samples", "no-samples"])
 @pytest.mark.parametrize("kind", KINDS)
 def test_round_trip(kind: str, samples: bool, learners: dict[str, tuple[Learner, Task]]) -> None:

@@ -47,6 +47,7 @@ def test_one_step_from_the_goal() -> None:
     assert result.policy[state] == rules.LEFT
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kinds", [("offender", "offender"), ("static", "midfielder")])
 def test_optimal_policy_played_in_the_env_matches_the_value(kinds: tuple[str, ...]) -> None:
     """Monte-Carlo: the solver's policy, played in the real game, takes on average
@@ -67,6 +68,7 @@ def test_optimal_policy_played_in_the_env_matches_the_value(kinds: tuple[str, ..
     assert lo <= result.expected_actions <= hi, (mean, result.expected_actions)
 
 
+@pytest.mark.slow
 def test_offender_optimum_is_the_known_value() -> None:
     """10.3885 expected actions (docs), below the thesis's best offender figure 14.44."""
     result = optimum.solve(("offender", "offender"))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from agents.loop import greedy_episode, run_episode
 from agents.sarsa import Sarsa, SarsaConfig
@@ -22,6 +23,7 @@ def test_task_decodes_and_reproduces() -> None:
             assert a.step(action) == b.step(action)
 
 
+@pytest.mark.slow
 def test_sarsa_learns_taxi_near_its_optimum() -> None:
     task = TaxiTask(seed=0)
     learner = Sarsa(6, SarsaConfig(epsilon_decay=0.999), np.random.default_rng(1))

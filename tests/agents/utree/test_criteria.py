@@ -106,6 +106,7 @@ def leaves(draw):
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(SLOW))
 @settings(max_examples=150, deadline=None)
 @given(leaf=leaves())
@@ -135,6 +136,7 @@ def test_ks_statistic_equals_scipy(leaf) -> None:
         assert fast.scores[row, j] == pytest.approx(math.sqrt(n1 * n2 / (n1 + n2)) * d, abs=1e-9)
 
 
+@pytest.mark.slow
 @settings(max_examples=100, deadline=None)
 @given(leaf=leaves())
 def test_information_gain_equals_scipy_entropy(leaf) -> None:
