@@ -169,7 +169,9 @@ def write_report(plan: StudyPlan) -> Path:
     a(
         f"Generated {datetime.now(UTC):%Y-%m-%d %H:%M} UTC by `swarmtree reproduce cooperation "
         f"--out {plan.out} --seeds {plan.seeds} --robots {plan.robots} --rounds {plan.rounds} "
-        f"--round-episodes {plan.round_episodes}`.\n"
+        f"--round-episodes {plan.round_episodes} --greedy-episodes {plan.greedy_episodes}"
+        + ("" if len(plan.cells) == len(CELLS) else f" --cells {','.join(plan.cells)}")
+        + "`.\n"
     )
     a(
         f"Each trial: {plan.robots} robot processes on one broker, {plan.rounds} rounds of "
