@@ -167,11 +167,12 @@ class Ensemble:
                 votes[a] += p
         return greedy(votes, rng)
 
-    def state(self) -> dict[str, Any]:
-        """The whole ensemble as checkpoint values (between episodes)."""
+    def state(self, samples: bool = True) -> dict[str, Any]:
+        """The whole ensemble as checkpoint values (between episodes); ``samples=False``
+        leaves every tree's sample store empty."""
         return {
             "kind": "ensemble",
-            "members": [t.state() for t in self.trees],
+            "members": [t.state(samples) for t in self.trees],
             "rng": rng_state(self.rng),
         }
 

@@ -94,8 +94,9 @@ class Learner(Protocol):
         """Figures of the learner for a run's summary (criterion, depth, ...)."""
         ...
 
-    def state(self) -> dict[str, Any]:
-        """The whole learner as checkpoint values (between episodes)."""
+    def state(self, samples: bool = True) -> dict[str, Any]:
+        """The whole learner as checkpoint values (between episodes); ``samples=False``
+        leaves out the trees' stored samples (their blocks kept, empty)."""
         ...
 
 

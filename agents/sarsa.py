@@ -147,8 +147,9 @@ class Sarsa:
             return int(rng.random() * self.n_actions)
         return greedy(self.table.q[row].tolist(), rng)
 
-    def state(self) -> dict[str, Any]:
-        """The whole learner as checkpoint values (between episodes)."""
+    def state(self, samples: bool = True) -> dict[str, Any]:
+        """The whole learner as checkpoint values (between episodes); a table holds no
+        samples, so ``samples`` changes nothing."""
         keys = self.table.keys()
         width = len(keys[0]) if keys else 0  # type: ignore[arg-type]
         return {

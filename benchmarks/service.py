@@ -401,32 +401,35 @@ def raw_serve(connect: str, key: str, path: Path) -> int:
 
 
 def robot_side(learner: UTree, repeats: int) -> dict[str, float]:
-    """Median seconds of what a robot does to answer a tree query: its learner's
-    ``state()`` (in ``wire.snapshot_of``), and ``encode_snapshot`` without and with samples."""
-    times: dict[str, list[float]] = {"state": [], "encode0": [], "encode1": []}
+    """Median seconds of what a robot does to answer a tree query: the snapshot
+    (``wire.snapshot_of``, its learner's ``state``) without samples and its encoding
+    (``tree get``), and the snapshot with samples and its encoding (a gather)."""
+    times: dict[str, list[float]] = {"state0": [], "encode0": [], "state1": [], "encode1": []}
     names = [f"f{i}" for i in range(learner.n_features)]
     actions = [f"a{i}" for i in range(learner.n_actions)]
     for _ in range(repeats):
-        seconds, snap = timed(
-            partial(
-                wire.snapshot_of,
-                learner,
-                robot="r",
-                trial="t",
-                episode=0,
-                version=0,
-                round=0,
-                sent=time.time(),
-                feature_names=names,
-                action_names=actions,
-                expertness=[0.0] * 4,
+        for samples in (False, True):
+            seconds, snap = timed(
+                partial(
+                    wire.snapshot_of,
+                    learner,
+                    robot="r",
+                    trial="t",
+                    episode=0,
+                    version=0,
+                    round=0,
+                    sent=time.time(),
+                    feature_names=names,
+                    action_names=actions,
+                    expertness=[0.0] * 4,
+                    samples=samples,
+                )
             )
-        )
-        times["state"].append(seconds)
-        times["encode0"].append(timed(partial(wire.encode_snapshot, snap, samples=False))[0])
-        times["encode1"].append(timed(partial(wire.encode_snapshot, snap))[0])
-        del snap
-        gc.collect()
+            k = int(samples)
+            times[f"state{k}"].append(seconds)
+            times[f"encode{k}"].append(timed(partial(wire.encode_snapshot, snap, samples=samples))[0])
+            del snap
+            gc.collect()
     return {k: median(v) for k, v in times.items()}
 
 
@@ -496,33 +499,34 @@ def fetch_part(sizes: Sequence[int], per_leaf: float, repeats: int) -> None:
                 f"| {leaves:,} | {len(raw[0]) / 1e6:.1f} | {m['raw0'] * 1e3:.0f} | "
                 f"{m['get0'] * 1e3:.0f} | {m['tree'] * 1e3:.0f} | {ours * 1e3:.0f} | "
                 f"{ours / m['raw0']:.2f} | {'met' if ours <= 1.5 * m['raw0'] else 'MISSED'} | "
-                f"{(m['get0'] + m['snap0']) / m['raw0']:.2f} | {inside['state'] * 1e3:.0f} | "
+                f"{(m['get0'] + m['snap0']) / m['raw0']:.2f} | {inside['state0'] * 1e3:.0f} | "
                 f"{inside['encode0'] * 1e3:.0f} |"
             )
             full = m["get1"] + m["snap1"]
             full_rows.append(
                 f"| {leaves:,} | {held:,} | {len(raw[1]) / 1e6:.1f} | {m['raw1'] * 1e3:.0f} | "
                 f"{m['get1'] * 1e3:.0f} | {m['snap1'] * 1e3:.0f} | {full * 1e3:.0f} | "
-                f"{full / m['raw1']:.2f} | {inside['encode1'] * 1e3:.0f} |"
+                f"{full / m['raw1']:.2f} | {inside['state1'] * 1e3:.0f} | "
+                f"{inside['encode1'] * 1e3:.0f} |"
             )
     print("`tree get`: query without samples + `decode_tree`, against a raw get of the bytes\n")
     print(
         "| leaves | MB | raw get ms | service get ms | decode_tree ms | ours ms | ratio | "
-        "<= 1.5 | ratio with decode_snapshot | robot: state() ms | robot: encode ms |"
+        "<= 1.5 | ratio with decode_snapshot | robot: snapshot ms | robot: encode ms |"
     )
     print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: |")
     print("\n".join(tree_rows))
     print("\nThe coordinator's case: query with samples + `decode_snapshot`, against a raw get\n")
     print(
         "| leaves | samples | MB | raw get ms | service get ms | decode_snapshot ms | ours ms "
-        "| ratio | robot: encode ms |"
+        "| ratio | robot: snapshot ms | robot: encode ms |"
     )
-    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     print("\n".join(full_rows))
     print(
         "\nrobot: the robot's own work in the service get, timed in this process on the same "
-        "learner: `state()` (the whole learner, samples included, whatever the query asks), "
-        "`encode_snapshot` without / with samples.\n"
+        "learner: the snapshot (`state(samples)` of the learner) and `encode_snapshot`, "
+        "without samples for `tree get`, with them for the coordinator's case.\n"
     )
 
 

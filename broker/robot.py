@@ -320,8 +320,9 @@ class Robot:
 
     # ------------------------------------------------------------ answers
 
-    def snapshot(self, round_: int) -> wire.Snapshot:
-        """The whole learner now (between episodes), tagged with ``round_``."""
+    def snapshot(self, round_: int, samples: bool = True) -> wire.Snapshot:
+        """The whole learner now (between episodes), tagged with ``round_``; without
+        ``samples`` the trees' sample stores are left empty (a user's ``tree get``)."""
         return wire.snapshot_of(
             self.learner,
             robot=self.conf.robot,
@@ -335,6 +336,7 @@ class Robot:
             expertness=[float(x) for x in self.task.sums],
             # plain settings only on the wire: the JSON round trip turns tuples into lists
             run=json.loads(json.dumps(self.config.to_dict())),
+            samples=samples,
         )
 
     def status(self, seq: int) -> wire.Status:
@@ -737,7 +739,7 @@ def _answer(robot: Robot, kind: str, query: zenoh.Query, outbox: Outbox, conf: R
             )
             os.kill(os.getpid(), signal.SIGSTOP)
         try:
-            snap = robot.snapshot(round_)
+            snap = robot.snapshot(round_, samples)
         except SwarmtreeError as error:
             _refuse(query, robot, f"cannot describe its learner: {error}")
             return

@@ -622,9 +622,12 @@ def snapshot_of(
     action_names: Sequence[str],
     expertness: Sequence[float],
     run: dict[str, Any] | None = None,
+    samples: bool = True,
 ) -> Snapshot:
-    """The snapshot of ``learner`` (its kind and criterion read from it)."""
-    state = learner.state()
+    """The snapshot of ``learner`` (its kind and criterion read from it); without
+    ``samples`` the trees' stores are left empty, as ``without_samples`` would leave
+    them, without copying the samples first."""
+    state = learner.state(samples)
     return Snapshot(
         robot=robot,
         trial=trial,

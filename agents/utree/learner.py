@@ -496,8 +496,9 @@ class UTree:
 
     # ------------------------------------------------------------ checkpoints
 
-    def state(self) -> dict[str, Any]:
-        """The whole learner as checkpoint values (between episodes only)."""
+    def state(self, samples: bool = True) -> dict[str, Any]:
+        """The whole learner as checkpoint values (between episodes only);
+        ``samples=False`` leaves the sample store's blocks empty (``SampleStore.arrays``)."""
         if self.pending:
             raise RuntimeError("a U-Tree is checkpointed between episodes, not during one")
         return {
@@ -507,7 +508,7 @@ class UTree:
             "config": asdict(self.config),
             "sarsa": asdict(self.sarsa),
             "tree": self.tree.arrays(),
-            "store": self.store.arrays(),
+            "store": self.store.arrays(samples),
             "block_of": np.array(self.block_of, dtype=np.int64),
             "dirty": np.array(sorted(self.dirty), dtype=np.int64),
             "vmax": self._vmax_array(),
@@ -519,8 +520,8 @@ class UTree:
 
     def _vmax_array(self) -> np.ndarray:
         out = np.zeros(self.tree.n_nodes)
-        for leaf, value in self.vmax.items():
-            out[leaf] = value
+        if self.vmax:
+            out[np.fromiter(self.vmax, np.int64, len(self.vmax))] = list(self.vmax.values())
         return out
 
     @classmethod

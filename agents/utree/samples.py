@@ -381,8 +381,20 @@ class SampleStore:
 
     # ------------------------------------------------------------ arrays
 
-    def arrays(self) -> dict[str, NDArray[np.generic]]:
-        """The store as arrays: per-block fill and counters, and the held rows."""
+    def arrays(self, samples: bool = True) -> dict[str, NDArray[np.generic]]:
+        """The store as arrays: per-block fill and counters, and the held rows.
+
+        ``samples=False``: the same blocks holding no sample (no row copied), what a
+        tree shown or sent without its samples needs.
+        """
+        if not samples:
+            empty: dict[str, NDArray[np.generic]] = {
+                name: getattr(self, name)[:0].copy() for name in _ROW_ARRAYS
+            }
+            empty["fill"] = np.zeros_like(self.fill[: self.n_blocks])
+            empty["added"] = np.zeros_like(self.added[: self.n_blocks])
+            empty["free"] = np.array(self.free, dtype=np.int64)
+            return empty
         rows = self.rows_of(np.arange(self.n_blocks))
         # take copies, and gathers rows of a 2-D array twice as fast as indexing does
         out: dict[str, NDArray[np.generic]] = {

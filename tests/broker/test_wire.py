@@ -291,6 +291,20 @@ def same_trees(got: list[Tree], expected: list[Tree]) -> bool:
 
 
 @pytest.mark.parametrize("kind", KINDS)
+def test_a_snapshot_taken_without_samples_is_the_snapshot_with_its_samples_removed(
+    kind: str, learners: dict[str, tuple[Learner, Task]]
+) -> None:
+    """A robot answering ``tree get`` skips copying its samples; the bytes it sends must be
+    those of the full snapshot sent without samples."""
+    learner, task = learners[kind]
+    full, light = snapshot(learner, task), snapshot(learner, task, samples=False)
+    assert same(light.state, wire.without_samples(full.state))
+    if kind != "sarsa":
+        assert not same(light.state, full.state)  # the learner does hold samples
+    assert wire.encode_snapshot(light, samples=False) == wire.encode_snapshot(full, samples=False)
+
+
+@pytest.mark.parametrize("kind", KINDS)
 def test_decode_tree_reads_a_snapshot_sent_without_samples(
     kind: str, learners: dict[str, tuple[Learner, Task]]
 ) -> None:
