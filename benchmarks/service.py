@@ -427,7 +427,8 @@ def robot_side(learner: UTree, repeats: int) -> dict[str, float]:
             )
             k = int(samples)
             times[f"state{k}"].append(seconds)
-            times[f"encode{k}"].append(timed(partial(wire.encode_snapshot, snap, samples=samples))[0])
+            encode = partial(wire.encode_snapshot, snap, samples=samples)
+            times[f"encode{k}"].append(timed(encode)[0])
             del snap
             gc.collect()
     return {k: median(v) for k, v in times.items()}
