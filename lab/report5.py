@@ -253,7 +253,8 @@ def write(
     add("# Chapter 5 reproduction: ensembles and CLASS against an intelligent opponent\n")
     add(
         f"Scale: **{plan.episodes:,} episodes per individual and ensemble run, "
-        f"{plan.seeds} seeds; CLASS trees tested {plan.class_episodes:,} episodes**. "
+        f"{plan.seeds} seed{'s' if plan.seeds != 1 else ''}; "
+        f"CLASS trees tested {plan.class_episodes:,} episodes**. "
         f"Generated {datetime.now(UTC):%Y-%m-%d %H:%M} UTC by `swarmtree reproduce chapter5` "
         f"({', '.join(f'{k} {v}' for k, v in versions().items())}; {platform.machine()}, "
         f"{len(os.sched_getaffinity(0))} cores).\n"
