@@ -68,9 +68,9 @@ from agents.learners import KINDS, restore
 from agents.loop import Learner
 from agents.sarsa import Sarsa, SarsaConfig
 from agents.utree.criteria import CRITERIA
-from agents.utree.learner import UTree, UTreeConfig
+from agents.utree.learner import UTree, UTreeConfig, check_block_map
 from agents.utree.samples import check_arrays
-from agents.utree.tree import Tree, distinct
+from agents.utree.tree import Tree
 from broker import keys
 from broker.config import DEFAULT_MAX_MESSAGE_SIZE
 from swarmtree.errors import CheckpointError, ConfigError, TreeError, WireError
@@ -836,23 +836,7 @@ def _tree_of_state(state: dict[str, Any]) -> Member:
     except (TreeError, ValueError, KeyError) as error:
         raise CheckpointError(f"invalid U-Tree arrays ({error})") from None
     free = set(np.asarray(arrays[1]["free"], dtype=np.int64).tolist())
-    block_of = require(state, "block_of", np.ndarray).astype(np.int64)
-    dirty = require(state, "dirty", np.ndarray).astype(np.int64)
-    if block_of.ndim != 1 or dirty.ndim != 1:
-        raise CheckpointError("the leaf-to-block map and the marked leaves must be lists")
-    leaves = tree.feature[: tree.n_nodes] < 0
-    blocks = block_of[leaves] if len(block_of) == tree.n_nodes else np.zeros(0)
-    if (
-        len(block_of) != tree.n_nodes
-        or np.any(block_of[~leaves] != -1)
-        or not distinct(blocks)
-        or np.any(blocks < 0)
-        or np.any(blocks >= len(fill))
-        or set(blocks.tolist()) & free
-    ):
-        raise CheckpointError("leaf-to-sample-block map does not match the tree")
-    if np.any(dirty < 0) or np.any(dirty >= tree.n_nodes) or not np.all(leaves[dirty]):
-        raise CheckpointError("nodes marked for examination must be leaves")
+    check_block_map(state, tree, len(fill), free)
     if "vmax" in state:
         vmax = require(state, "vmax", np.ndarray)
         if vmax.shape != (tree.n_nodes,) or vmax.dtype.kind != "f":

@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from agents.checkpoint import require, rng_from_state, rng_state
 from agents.loop import Observation
@@ -554,26 +555,10 @@ class UTree:
         except (TreeError, ValueError, KeyError) as error:
             raise CheckpointError(f"invalid U-Tree arrays ({error})") from None
         tree, store = learner.tree, learner.store
-        block_of = require(state, "block_of", np.ndarray).astype(np.int64)
-        dirty = require(state, "dirty", np.ndarray).astype(np.int64)
-        if block_of.ndim != 1 or dirty.ndim != 1:
-            raise CheckpointError("the leaf-to-block map and the marked leaves must be lists")
-        leaves = tree.feature[: tree.n_nodes] < 0
-        blocks = block_of[leaves] if len(block_of) == tree.n_nodes else np.zeros(0)
-        if (
-            len(block_of) != tree.n_nodes
-            or np.any(block_of[~leaves] != -1)
-            or not distinct(blocks)
-            or np.any(blocks < 0)
-            or np.any(blocks >= store.n_blocks)
-            or set(blocks.tolist()) & set(store.free)
-        ):
-            raise CheckpointError("leaf-to-sample-block map does not match the tree")
-        next_leaf = store.next_leaf[store.rows_of(blocks.astype(np.int64))]
+        block_of, dirty, blocks = check_block_map(state, tree, store.n_blocks, set(store.free))
+        next_leaf = store.next_leaf[store.rows_of(blocks)]
         if next_leaf.size and (next_leaf.min() < 0 or next_leaf.max() >= tree.n_nodes):
             raise CheckpointError("samples refer to nodes outside the tree")
-        if np.any(dirty < 0) or np.any(dirty >= tree.n_nodes) or not np.all(leaves[dirty]):
-            raise CheckpointError("nodes marked for examination must be leaves")
         learner.block_of = block_of.tolist()
         learner.reindex()
         if "vmax" in state:
@@ -587,3 +572,32 @@ class UTree:
         learner.episodes = require(state, "episodes", int)
         learner.splits = require(state, "splits", int)
         return learner
+
+
+def check_block_map(
+    state: dict[str, Any], tree: Tree, n_blocks: int, free: set[int]
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """Check a U-Tree state's ``block_of`` and ``dirty`` against its tree and a store of
+    ``n_blocks`` blocks (``free`` among them); return both and the leaves' blocks.
+
+    ``CheckpointError`` naming what is wrong: every leaf owns a distinct, used block
+    of the store, internal nodes none, and only leaves are marked for examination.
+    """
+    block_of = require(state, "block_of", np.ndarray).astype(np.int64)
+    dirty = require(state, "dirty", np.ndarray).astype(np.int64)
+    if block_of.ndim != 1 or dirty.ndim != 1:
+        raise CheckpointError("the leaf-to-block map and the marked leaves must be lists")
+    leaves = tree.feature[: tree.n_nodes] < 0
+    blocks = block_of[leaves] if len(block_of) == tree.n_nodes else np.zeros(0, dtype=np.int64)
+    if (
+        len(block_of) != tree.n_nodes
+        or np.any(block_of[~leaves] != -1)
+        or not distinct(blocks)
+        or np.any(blocks < 0)
+        or np.any(blocks >= n_blocks)
+        or set(blocks.tolist()) & free
+    ):
+        raise CheckpointError("leaf-to-sample-block map does not match the tree")
+    if np.any(dirty < 0) or np.any(dirty >= tree.n_nodes) or not np.all(leaves[dirty]):
+        raise CheckpointError("nodes marked for examination must be leaves")
+    return block_of, dirty, blocks
