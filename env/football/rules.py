@@ -170,6 +170,17 @@ def _erring_tables(error: float) -> tuple[Distribution, ...]:
     return tuple(tables)
 
 
+def erring_distribution(intended: int, error: float) -> Distribution:
+    """The intelligent player's distribution when it intends ``intended`` (one of the six).
+
+    Examples
+    --------
+    >>> erring_distribution(PICK, 0.0)
+    ((4, 1.0),)
+    """
+    return _erring_tables(error)[intended]
+
+
 _STAY: Distribution = ((STAY, 1.0),)
 _OFFENDER: Distribution = ((LEFT, 0.5), (RIGHT, 0.5))
 _MIDFIELDER: Distribution = ((LEFT, 0.25), (RIGHT, 0.25), (UP, 0.25), (DOWN, 0.25))
