@@ -695,6 +695,18 @@ and print it as 'swarmtree tree show' does; --out writes a checkpoint that
 'tree show', 'class' and 'run --resume' accept.
 """
 
+GAME_HELP = """\
+Host one PettingZoo game for many robot processes: grid football
+(football_v1) with blue and red teams of 1 to 4 players, any slot scripted.
+Each step the host sends every learning player its observation and reward in
+one query and waits up to --step-timeout for their moves; a missing move is
+played as Pick (it does nothing unless the free ball lies on the player's
+cell) and counted.  A robot in a coordinator's round holds the game (at most
+--hold seconds).  Robots join with `swarmtree agent --game --player blue_0`.
+OUT gets episodes.csv (per episode: steps, goal, scorer, passes, missed
+moves) and game.json (goals and passes per player, totals).
+"""
+
 TRIAL_HELP = """\
 Run a cooperative trial end to end, the service's main job.  Without
 --connect it starts a broker on a free loopback port, one robot process per
@@ -706,6 +718,13 @@ round), OUT/summary.json and plots.  The defaults (4 robots: SANDS, SMGR, VAR,
 SANDS; CLASS rounds; 10 rounds of 300 episodes against static opponents)
 take about 2.5 minutes on two cores.  Offenders need about ten times the
 episodes (--opponents offender --round-episodes 1000: about 13 minutes).
+
+With --game football it runs a hosted team game instead (football_v1: a game
+host, a robot per learning player, a coordinator per cooperating team) in
+three arms with the same seeds and episodes: coop (blue cooperates with
+--mode), solo (independent learners) and scripted (blue scripted intelligent
+players), against --red (scripted kinds, or learning).  OUT/report.md gives
+the share of episodes each team won per round, goals and passes by player.
 """
 
 
@@ -743,6 +762,7 @@ def _connect_flag(parser: argparse.ArgumentParser) -> None:
 def _add_service_commands(commands: Any, tree_sub: Any) -> None:
     from broker.config import DEFAULT_LEASE_MS, DEFAULT_LISTEN, DEFAULT_MAX_MESSAGE_SIZE
     from broker.coordinator import MODES, CoordinatorConf
+    from broker.game import ENVS
     from broker.robot import RobotConf
     from broker.trial import TrialConf
 
@@ -816,6 +836,28 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
         help="largest message it receives, and the largest tree it sends (a larger one is "
         f"refused with an error reply); default {DEFAULT_MAX_MESSAGE_SIZE}",
     )
+    agent.add_argument(
+        "--game",
+        action="store_true",
+        help="play a player of the game hosted for the trial (swarmtree game) instead of "
+        "learning in an env of its own",
+    )
+    agent.add_argument("--player", default="", help="with --game: the player, e.g. blue_0")
+    agent.add_argument(
+        "--game-timeout",
+        type=_positive_float,
+        default=rc.game_timeout,
+        metavar="S",
+        help=f"with --game: seconds to wait for the host at the start; default {rc.game_timeout:g}",
+    )
+    agent.add_argument(
+        "--turn-timeout",
+        type=_positive_float,
+        default=rc.turn_timeout,
+        metavar="S",
+        help="with --game: seconds without a turn before the robot ends its episode; "
+        f"default {rc.turn_timeout:g}",
+    )
     agent.add_argument("--fault", default="", help=argparse.SUPPRESS)  # tests only
     _add_run_flags(agent, robot=True)
 
@@ -884,12 +926,92 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
         metavar="S",
         help=f"seconds a command waits for its acknowledgement; default {cc['push_timeout']:g}",
     )
+    coord.add_argument(
+        "--team",
+        default="",
+        help="coordinate only the robots playing for this team of a hosted game (blue, red)",
+    )
     coord.add_argument("--fault", default="", help=argparse.SUPPRESS)  # tests only
     coord.add_argument("--stop-robots", action="store_true", help="stop every robot at the end")
     coord.add_argument(
         "--out", type=_path, required=True, help="rounds.jsonl and checkpoint folder"
     )
     _connect_flag(coord)
+
+    from broker.game import GameConf
+
+    gc = {f.name: f.default for f in dataclasses.fields(GameConf)}
+    game = _sub(commands, "game", "host one game for many robot processes", GAME_HELP)
+    game.add_argument("--trial", required=True, help="the trial whose robots play")
+    game.add_argument("--env", choices=ENVS, default=gc["env"], help=f"default {gc['env']}")
+    game.add_argument(
+        "--team-size", default="2,2", metavar="BLUE,RED", help="players per team; default 2,2"
+    )
+    game.add_argument(
+        "--scripted",
+        default="",
+        metavar="P=KIND,...",
+        help="scripted slots, e.g. red_0=intelligent,red_1=static (kinds: "
+        + ", ".join(OPPONENT_CHOICES)
+        + "); default none",
+    )
+    game.add_argument(
+        "--field", default="7,5", metavar="W,H", help="field size (odd height); default 7,5"
+    )
+    game.add_argument(
+        "--reward-preset",
+        choices=list(REWARD_PRESETS),
+        default=gc["reward_preset"],
+        help=f"default {gc['reward_preset']}",
+    )
+    game.add_argument(
+        "--max-cycles",
+        type=_positive_int,
+        default=gc["max_cycles"],
+        help=f"steps before an episode is truncated; default {gc['max_cycles']}",
+    )
+    game.add_argument(
+        "--order",
+        choices=("random", "fixed"),
+        default=gc["order"],
+        help="order of resolving the players' actions each step; default random",
+    )
+    game.add_argument(
+        "--episodes",
+        type=_positive_int,
+        default=gc["episodes"],
+        help=f"episodes to host; default {gc['episodes']}",
+    )
+    game.add_argument("--seed", type=_seed, default=gc["seed"], help="the env's seed; default 0")
+    game.add_argument(
+        "--step-timeout",
+        type=_positive_float,
+        default=gc["step_timeout"],
+        metavar="S",
+        help=f"seconds a step waits for the moves; default {gc['step_timeout']:g}",
+    )
+    game.add_argument(
+        "--hold",
+        type=_positive_float,
+        default=gc["hold"],
+        metavar="S",
+        help=f"longest hold for a robot in a round; default {gc['hold']:g}",
+    )
+    game.add_argument(
+        "--expect",
+        type=int,
+        default=gc["expect"],
+        help="players that must join before the first episode; default all",
+    )
+    game.add_argument(
+        "--start-timeout",
+        type=_positive_float,
+        default=gc["start_timeout"],
+        metavar="S",
+        help=f"seconds to wait for them; default {gc['start_timeout']:g}",
+    )
+    game.add_argument("--out", type=_path, default=None, help="episodes.csv and game.json folder")
+    _connect_flag(game)
 
     agents = _sub(commands, "agents", "list the live robots", AGENTS_HELP)
     agents.add_argument("--trial", default=None, help="one trial (default: every trial)")
@@ -906,7 +1028,10 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
     )
     _connect_flag(get)
 
+    from broker.game_trial import GameTrialConf
+
     tc = {f.name: f.default for f in dataclasses.fields(TrialConf)}
+    gt = {f.name: f.default for f in dataclasses.fields(GameTrialConf)}
     trial = _sub(commands, "trial", "run a cooperative trial and its solo control", TRIAL_HELP)
     trial.add_argument(
         "--robots", type=_positive_int, default=tc["robots"], help=f"default {tc['robots']}"
@@ -914,19 +1039,61 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
     trial.add_argument(
         "--members",
         type=_names,
-        default=tc["members"],
+        default=None,
         help="criteria (criterion or criterion:threshold) or sarsa of the robots, cycled; "
-        "default " + ",".join(TrialConf(out=Path("unused")).members),
+        "default " + ",".join(TrialConf(out=Path("unused")).members) + " (with --game: "
+        "sands, or sarsa for --mode wss)",
     )
     trial.add_argument("--mode", choices=MODES, default=tc["mode"], help=f"default {tc['mode']}")
     trial.add_argument(
-        "--rounds", type=_positive_int, default=tc["rounds"], help=f"default {tc['rounds']}"
+        "--rounds",
+        type=_positive_int,
+        default=None,
+        help=f"default {tc['rounds']} (with --game: {gt['rounds']})",
     )
     trial.add_argument(
         "--round-episodes",
         type=_positive_int,
-        default=tc["round_episodes"],
-        help=f"default {_default(tc['round_episodes'])}",
+        default=None,
+        help=f"default {_default(tc['round_episodes'])} (with --game: {gt['round_episodes']})",
+    )
+    trial.add_argument(
+        "--game",
+        choices=ENVS,
+        default=None,
+        help="a hosted team game instead: one game host, a robot per learning player, a "
+        "coordinator per cooperating team; arms coop, solo (independent learners) and "
+        "scripted (blue scripted intelligent players; see --arms)",
+    )
+    trial.add_argument(
+        "--team-size", default="2,2", metavar="BLUE,RED", help="with --game; default 2,2"
+    )
+    trial.add_argument(
+        "--red",
+        default=gt["red"],
+        help="with --game: the red team, 'learning' or scripted kinds for its slots, cycled; "
+        f"default {gt['red']}",
+    )
+    trial.add_argument(
+        "--red-mode",
+        choices=MODES,
+        default=gt["red_mode"],
+        help=f"with --game and --red learning: red's cooperation; default {gt['red_mode']}",
+    )
+    trial.add_argument(
+        "--field", default="7,5", metavar="W,H", help="with --game: field size; default 7,5"
+    )
+    trial.add_argument(
+        "--max-cycles",
+        type=_positive_int,
+        default=gt["max_cycles"],
+        help=f"with --game: steps before an episode is truncated; default {gt['max_cycles']}",
+    )
+    trial.add_argument(
+        "--arms",
+        type=_names,
+        default=None,
+        help="with --game: arms to run, of coop, solo, scripted; default all three",
     )
     trial.add_argument(
         "--opponents",
@@ -937,8 +1104,8 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
     trial.add_argument(
         "--reward-preset",
         choices=list(REWARD_PRESETS),
-        default=tc["reward_preset"],
-        help=f"default {tc['reward_preset']}",
+        default=None,
+        help=f"default {tc['reward_preset']} (with --game: {gt['reward_preset']})",
     )
     trial.add_argument(
         "--seed", type=_seed, default=tc["seed"], help="robot i gets seed + i; default 0"
@@ -1008,6 +1175,10 @@ def run_config(args: argparse.Namespace, robot: bool = False) -> RunConfig:
         members = tuple((m.criterion, m.threshold) for m in parse_members(args.members))
     football = {k: getattr(args, k) for k in FOOTBALL_ONLY if getattr(args, k) is not None}
     tree = {k: getattr(args, k) for k in UTREE_ONLY if getattr(args, k) is not None}
+    if robot and getattr(args, "game", False) and "capacity" not in tree:
+        from broker.game import GAME_CAPACITY
+
+        tree["capacity"] = GAME_CAPACITY  # the thesis's 60 samples per action, 7 actions
     return RunConfig(
         task=args.task,
         learner=args.learner,
@@ -1133,7 +1304,35 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 wait_timeout=args.wait_timeout,
                 max_message_size=args.max_message_size,
                 config_file=args.config,
+                game=args.game,
+                player=args.player,
+                game_timeout=args.game_timeout,
+                turn_timeout=args.turn_timeout,
                 fault=args.fault,
+            )
+        )
+    if args.command == "game":
+        from broker import game
+
+        return game.main(
+            game.GameConf(
+                trial=args.trial,
+                env=args.env,
+                team_size=game.parse_team_size(args.team_size),
+                scripted=game.parse_scripted(args.scripted),
+                field_size=game.parse_pair(args.field, "--field", "W,H (e.g. 9,7)"),
+                reward_preset=args.reward_preset,
+                max_cycles=args.max_cycles,
+                order=args.order,
+                episodes=args.episodes,
+                seed=args.seed,
+                step_timeout=args.step_timeout,
+                hold=args.hold,
+                expect=args.expect,
+                start_timeout=args.start_timeout,
+                out=args.out,
+                connect=_connect(args),
+                config_file=args.config,
             )
         )
     if args.command == "coordinator":
@@ -1155,6 +1354,7 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 gather_timeout=args.gather_timeout,
                 push_timeout=args.push_timeout,
                 stop_robots=args.stop_robots,
+                team=args.team,
                 connect=_connect(args),
                 config_file=args.config,
                 fault=args.fault,
@@ -1164,20 +1364,23 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
         return _agents(args)
     if args.command == "tree" and args.tree_command == "get":
         return _tree_get(args)
+    if args.command == "trial" and args.game:
+        return _game_trial(args)
     if args.command == "trial":
         from broker import trial
 
         out = args.out or Path("trials") / f"{args.name}-{datetime.now():%Y%m%d-%H%M%S}"
+        tc = trial.TrialConf(out=out)
         return trial.main(
             trial.TrialConf(
                 out=out,
                 robots=args.robots,
-                members=args.members,
+                members=args.members or tc.members,
                 mode=args.mode,
-                rounds=args.rounds,
-                round_episodes=args.round_episodes,
+                rounds=args.rounds or tc.rounds,
+                round_episodes=args.round_episodes or tc.round_episodes,
                 opponents=args.opponents,
-                reward_preset=args.reward_preset,
+                reward_preset=args.reward_preset or tc.reward_preset,
                 seed=args.seed,
                 name=args.name,
                 connect=tuple(args.connect or ()),
@@ -1189,6 +1392,38 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
             )
         )
     raise ConfigError(f"unknown command {args.command!r}")
+
+
+def _game_trial(args: argparse.Namespace) -> int:
+    from broker import game_trial
+    from broker.game import parse_pair, parse_team_size
+
+    name = args.name if args.name != "trial" else "game"
+    out = args.out or Path("trials") / f"{name}-{datetime.now():%Y%m%d-%H%M%S}"
+    gt = game_trial.GameTrialConf(out=out)
+    arms = args.arms or ("coop", "solo", "scripted")
+    if args.no_control:
+        arms = tuple(a for a in arms if a != "solo")
+    return game_trial.main(
+        game_trial.GameTrialConf(
+            out=out,
+            team_size=parse_team_size(args.team_size),
+            red=args.red,
+            mode=args.mode,
+            red_mode=args.red_mode,
+            members=tuple(args.members or ()),
+            rounds=args.rounds or gt.rounds,
+            round_episodes=args.round_episodes or gt.round_episodes,
+            reward_preset=args.reward_preset or gt.reward_preset,
+            field_size=parse_pair(args.field, "--field", "W,H (e.g. 9,7)"),
+            max_cycles=args.max_cycles,
+            seed=args.seed,
+            name=name,
+            arms=tuple(arms),
+            robot_args=tuple(shlex.split(args.robot_args)),
+            progress=not args.no_progress,
+        )
+    )
 
 
 def _agents(args: argparse.Namespace) -> int:
@@ -1264,7 +1499,7 @@ def _tree_get(args: argparse.Namespace) -> int:
 def _dispatch(args: argparse.Namespace, argv: Sequence[str]) -> int:
     from lab import commands
 
-    if args.command in ("broker", "agent", "coordinator", "agents", "trial") or (
+    if args.command in ("broker", "agent", "coordinator", "agents", "trial", "game") or (
         args.command == "tree" and args.tree_command == "get"
     ):
         return _service(args, argv)

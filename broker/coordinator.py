@@ -118,6 +118,9 @@ class CoordinatorConf:
     """``experts`` weighting: how much a robot takes from more expert ones."""
     factor: str = "similarity"
     """CLASS balance factor."""
+    team: str = ""
+    """Coordinate only the robots playing for this team in a hosted game (their heartbeat
+    names it); empty: every robot of the trial."""
     stop_robots: bool = False
     """Send every robot a stop command after the last round."""
     connect: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
@@ -130,6 +133,8 @@ class CoordinatorConf:
 
     def __post_init__(self) -> None:
         keys.check_name(self.trial, "trial name")
+        if self.team:
+            keys.check_name(self.team, "team")
         if self.fault not in ("", "gather-drop"):
             raise ConfigError(f"unknown fault {self.fault!r}; valid: gather-drop")
         if self.mode not in MODES:
@@ -367,8 +372,15 @@ class Coordinator:
         return bool(self.link())
 
     def live(self) -> list[str]:
-        """Robots whose token is present."""
-        return sorted(r for r, s in self.robots.items() if s.live)
+        """Robots whose token is present (of the team, with ``team``: known from a
+        heartbeat)."""
+        return sorted(r for r, s in self.robots.items() if s.live and self.ours(s))
+
+    def ours(self, seen: Seen) -> bool:
+        """Whether a robot is one this coordinator coordinates: any robot of the trial, or
+        with ``team`` one whose heartbeat names that team."""
+        team = self.conf.team
+        return not team or (seen.status is not None and seen.status.team == team)
 
     def stalled(self, robot: str) -> bool:
         """Whether the robot's heartbeats stopped (a hung robot keeps its token)."""
@@ -539,6 +551,8 @@ class Coordinator:
         missing: dict[str, str] = {}
         participants = []
         for robot, seen in sorted(self.robots.items()):
+            if not self.ours(seen):
+                continue
             if not seen.live:
                 if seen.status is not None and seen.status.state == "leaving":
                     missing[robot] = "left"

@@ -9,6 +9,9 @@ without seeing each other's traffic.
     swarmtree/<trial>/robots/<id>/tree       queryable: the robot's tree
     swarmtree/<trial>/robots/<id>/command    queryable: commands to the robot
     swarmtree/<trial>/robots/<id>/result     a round's tree put late (its query was gone)
+    swarmtree/<trial>/robots/<id>/play       queryable of a robot playing in a hosted game
+    swarmtree/<trial>/game                   liveliness token of the game host
+    swarmtree/<trial>/game/info              queryable: the hosted game's description
     swarmtree/<trial>/coordinator            liveliness token of the coordinator
     swarmtree/<trial>/coordinator/status     heartbeat publications of the coordinator
 
@@ -45,11 +48,20 @@ NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 """What a trial name or a robot id must match (whole)."""
 
 KeyKind = Literal[
-    "robot", "status", "tree", "command", "result", "coordinator", "coordinator_status"
+    "robot",
+    "status",
+    "tree",
+    "command",
+    "result",
+    "play",
+    "coordinator",
+    "coordinator_status",
+    "game",
+    "game_info",
 ]
 """What a concrete key of the service is: see the module docstring."""
 
-ROBOT_KINDS: tuple[KeyKind, ...] = ("status", "tree", "command", "result")
+ROBOT_KINDS: tuple[KeyKind, ...] = ("status", "tree", "command", "result", "play")
 """The kinds of key below a robot's token, in the order they are documented."""
 
 _VALID = (
@@ -159,6 +171,40 @@ def result_key(trial: str, robot: str) -> str:
     return f"{_robot(trial, robot)}/result"
 
 
+def play_key(trial: str, robot: str) -> str:
+    """The key of the queryable a robot playing in a hosted game declares: the host's
+    query carries the players' turns, the robot's reply its player's move.
+
+    Examples
+    --------
+    >>> play_key("t1", "r7")
+    'swarmtree/t1/robots/r7/play'
+    """
+    return f"{_robot(trial, robot)}/play"
+
+
+def game_key(trial: str) -> str:
+    """The key of the game host's liveliness token.
+
+    Examples
+    --------
+    >>> game_key("t1")
+    'swarmtree/t1/game'
+    """
+    return f"{_trial(trial)}/game"
+
+
+def game_info_key(trial: str) -> str:
+    """The key of the game host's description queryable (players, features, actions).
+
+    Examples
+    --------
+    >>> game_info_key("t1")
+    'swarmtree/t1/game/info'
+    """
+    return f"{game_key(trial)}/info"
+
+
 def coordinator_key(trial: str) -> str:
     """The key of the coordinator's liveliness token.
 
@@ -225,6 +271,17 @@ def all_results(trial: str) -> str:
     return f"{all_robots(trial)}/result"
 
 
+def all_plays(trial: str) -> str:
+    """Every playing robot's play key of a trial (the host's one query per step).
+
+    Examples
+    --------
+    >>> all_plays("t1")
+    'swarmtree/t1/robots/*/play'
+    """
+    return f"{all_robots(trial)}/play"
+
+
 def all_trials_robots() -> str:
     """Every robot token of every trial.
 
@@ -239,6 +296,8 @@ def all_trials_robots() -> str:
 _COORDINATOR_KINDS: dict[tuple[str, ...], KeyKind] = {
     ("coordinator",): "coordinator",
     ("coordinator", "status"): "coordinator_status",
+    ("game",): "game",
+    ("game", "info"): "game_info",
 }
 
 
@@ -284,5 +343,6 @@ A-Z a-z 0-9 _ . - starting with a letter or digit (no '/', '*', '$', '#', '?')
                     return KeyParts(trial, robot, known)
     raise ConfigError(
         f"{key!r} is not a key of the service: expected {ROOT}/<trial>/robots/<id>"
-        f"[/{'|'.join(ROBOT_KINDS)}] or {ROOT}/<trial>/coordinator[/status]"
+        f"[/{'|'.join(ROBOT_KINDS)}], {ROOT}/<trial>/coordinator[/status] or "
+        f"{ROOT}/<trial>/game[/info]"
     )

@@ -64,6 +64,7 @@ from agents.learners import restore
 from agents.loop import Episode, Learner, Observation, Task, run_episode
 from broker import keys, wire
 from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, open_client
+from broker.player import GameTask, read_turn, reply_move
 from lab.checkpoints import load, run_state, save
 from lab.config import RunConfig, streams
 from swarmtree.errors import ConfigError, SwarmtreeError
@@ -112,6 +113,15 @@ class RobotConf:
     holds a tree to before sending it (a larger one is refused with an error reply)."""
     config_file: Path | None = None
     """A Zenoh JSON5 file laid over the built client configuration."""
+    game: bool = False
+    """Play a player of the game hosted for the trial (``broker.game``) instead of
+    learning in an env of its own."""
+    player: str = ""
+    """The player it plays (``blue_0``, ...), with ``game``."""
+    game_timeout: float = 120.0
+    """Seconds to wait for the game host's description at the start (with ``game``)."""
+    turn_timeout: float = 30.0
+    """Seconds without a turn after which a robot in mid-episode ends it (truncated)."""
     fault: str = ""
     """Test only: ``hang-after:N`` hangs the learner loop after N episodes (no heartbeats
     from then on, the token stays); ``slow:S`` sleeps S seconds after every episode and
@@ -129,6 +139,13 @@ class RobotConf:
             raise ConfigError(f"heartbeat must lie in (0, 60] seconds, got {self.heartbeat}")
         if not self.wait_timeout > 0:
             raise ConfigError(f"wait_timeout must be positive, got {self.wait_timeout}")
+        if self.game:
+            keys.check_name(self.player, "player")
+        elif self.player:
+            raise ConfigError("--player needs --game (a player of a hosted game)")
+        for name in ("game_timeout", "turn_timeout"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
         kind, _, value = self.fault.partition(":")
         if self.fault and (kind not in FAULTS or not _number(value)):
             raise ConfigError(
@@ -200,11 +217,13 @@ class Robot:
     queries, ``command`` for commands, ``status`` for heartbeats.
     """
 
-    def __init__(self, conf: RobotConf, log: IO[str] | None = None) -> None:
+    def __init__(
+        self, conf: RobotConf, log: IO[str] | None = None, task: Task | None = None
+    ) -> None:
         self.conf = conf
         self.config = conf.run
         seeds = streams(self.config.seed)
-        self.task = RewardTap(self.config.make_task(seeds["task"]))
+        self.task = RewardTap(task if task is not None else self.config.make_task(seeds["task"]))
         self.learner: Learner = self.config.make_learner(
             self.task, np.random.default_rng(seeds["learner"])
         )
@@ -363,6 +382,7 @@ class Robot:
             sent=time.time(),
             progress_at=self.progress_at if self.episode else None,
             recent=figures,
+            team=self.conf.player.rpartition("_")[0] if self.conf.game else None,
         )
 
     def ack(self, round_: int, ok: bool, reason: str = "") -> wire.Ack:
@@ -591,7 +611,23 @@ def main(conf: RobotConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, stop)
     ckpt = conf.state_dir / CHECKPOINT if conf.state_dir is not None else None
-    robot = Robot(conf)
+    session: zenoh.Session | None = None
+    task: GameTask | None = None
+    if conf.game:  # the learner's shape comes from the game: ask its host first
+        try:
+            session = open_client(
+                conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file
+            )
+        except ConfigError as error:
+            print(f"swarmtree agent {conf.robot}: error: {error}", file=stderr)
+            return 1
+        try:
+            task = _game_task(conf, session, stop)
+        except ConfigError as error:
+            session.close()  # type: ignore[no-untyped-call]
+            print(f"swarmtree agent {conf.robot}: error: {error}", file=stderr)
+            return 2
+    robot = Robot(conf, task=task)
     try:
         if conf.state_dir is not None:
             conf.state_dir.mkdir(parents=True, exist_ok=True)
@@ -606,20 +642,62 @@ def main(conf: RobotConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys
                 + "\n"
             )
     except (SwarmtreeError, OSError) as error:
+        if session is not None:
+            session.close()  # type: ignore[no-untyped-call]
         print(f"swarmtree agent {conf.robot}: error: {error}", file=stderr)
         return 2
     log = _open_log(conf, robot.episode)
     robot.log, robot.writer = log, (csv.writer(log, lineterminator="\n") if log else None)
-    try:
-        session = open_client(conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file)
-    except ConfigError as error:
-        print(f"swarmtree agent {conf.robot}: error: {error}", file=stderr)
-        return 1
+    if session is None:
+        try:
+            session = open_client(
+                conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file
+            )
+        except ConfigError as error:
+            print(f"swarmtree agent {conf.robot}: error: {error}", file=stderr)
+            return 1
     with session:
-        code = _serve(conf, robot, session, stop, ckpt, stdout)
+        code = _serve(conf, robot, session, stop, ckpt, stdout, task)
     if log is not None:
         log.close()
     return code
+
+
+def _game_task(conf: RobotConf, session: zenoh.Session, stop: _Stop) -> GameTask:
+    """The player's task in the game hosted for the trial (``ConfigError`` if there is
+    none within ``game_timeout``, or it has no such learning player)."""
+    from broker.game import fetch_info
+
+    info = fetch_info(session, conf.trial, conf.game_timeout, stop.requested)
+    if conf.player not in info.players:
+        raise ConfigError(
+            f"player {conf.player!r} is not a learning player of the game of trial "
+            f"{conf.trial!r}; valid: {', '.join(info.players)}"
+        )
+    seed = streams(conf.run.seed)["task"]
+    return GameTask(info, conf.player, conf.robot, np.random.default_rng(seed), conf.turn_timeout)
+
+
+class _Heart:
+    """The status heartbeat: published when due, from the learner loop only."""
+
+    def __init__(self, robot: Robot, publisher: Any, period: float) -> None:
+        self.robot = robot
+        self.publisher = publisher
+        self.period = period
+        self.seq = 0
+        self.next = 0.0
+
+    def beat(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if force or now >= self.next:
+            self.seq += 1
+            self.publisher.put(wire.encode_status(self.robot.status(self.seq)))
+            self.next = now + self.period
+
+    def left(self) -> float:
+        """Seconds to the next heartbeat."""
+        return max(0.0, self.next - time.monotonic())
 
 
 def _serve(
@@ -629,12 +707,18 @@ def _serve(
     stop: _Stop,
     ckpt: Path | None,
     stdout: IO[str],
+    game: GameTask | None = None,
 ) -> int:
     trial, rid = conf.trial, conf.robot
     inbox = Inbox()
     token = session.liveliness().declare_token(keys.robot_key(trial, rid))
     tree_q = session.declare_queryable(keys.tree_key(trial, rid), inbox.handler("tree"))
     command_q = session.declare_queryable(keys.command_key(trial, rid), inbox.handler("command"))
+    play_q = (
+        session.declare_queryable(keys.play_key(trial, rid), inbox.handler("play"))
+        if game is not None
+        else None
+    )
     # Heartbeats may be dropped under congestion (the next one follows within a
     # heartbeat period); blocking the learner loop on one would be worse.
     status_pub = session.declare_publisher(
@@ -642,41 +726,56 @@ def _serve(
         encoding=wire.STATUS.encoding,
         congestion_control=zenoh.CongestionControl.DROP,
     )
+    heart = _Heart(robot, status_pub, conf.heartbeat)
+    if game is not None:
+        game.inbox = inbox.queue
+        game.beat = heart.beat
+        game.stopped = stop.requested
     outbox = Outbox(session, keys.result_key(trial, rid), rid, keys.coordinator_key(trial))
     where = f", resumed at episode {robot.resumed_from}" if robot.resumed_from else ""
+    playing = f" as {conf.player} in the hosted game" if game is not None else ""
     print(
-        f"swarmtree agent {rid} of trial {trial}: {conf.run.name} on {', '.join(conf.connect)}"
-        f"{where}",
+        f"swarmtree agent {rid} of trial {trial}: {conf.run.name}{playing} on "
+        f"{', '.join(conf.connect)}{where}",
         file=stdout,
         flush=True,
     )
     fault, _, value = conf.fault.partition(":")
     hang_after = int(float(value)) if fault == "hang-after" else -1
     slow = float(value) if fault == "slow" else 0.0
-    seq = 0
-    next_beat = 0.0
     budget = conf.run.episodes
     try:
         while True:
-            now = time.monotonic()
-            if now >= next_beat:
-                seq += 1
-                status_pub.put(wire.encode_status(robot.status(seq)))
-                next_beat = now + conf.heartbeat
+            heart.beat()
             if stop.signal is not None or robot.state == "leaving":
                 break
+            idle = robot.state != "learning" or game is not None
             try:
-                kind, query = (
-                    inbox.queue.get_nowait()
-                    if robot.state == "learning"
-                    else inbox.queue.get(timeout=max(0.0, next_beat - time.monotonic()))
-                )
+                if game is not None and game.deferred:
+                    kind, query = game.deferred.popleft()
+                elif idle:
+                    kind, query = inbox.queue.get(timeout=heart.left())
+                else:
+                    kind, query = inbox.queue.get_nowait()
             except queue.Empty:
                 pass
             else:
                 if kind == "command" and slow:
                     time.sleep(slow)
+                if kind == "play" and game is not None:
+                    if robot.episode >= budget:
+                        robot.state = "leaving"
+                        continue
+                    if _play(robot, game, query) and robot.state == "learning":
+                        robot.learn()
+                        if slow:
+                            time.sleep(slow)
+                        if ckpt is not None and robot.episode % conf.checkpoint_every == 0:
+                            robot.checkpoint(ckpt)
+                    continue
                 _answer(robot, kind, query, outbox, conf)
+                if kind == "tree" and robot.state == "waiting":
+                    heart.beat(force=True)  # a game host may be told to hold by this
                 continue
             if robot.state == "waiting" and time.monotonic() > robot.wait_until:
                 print(
@@ -686,7 +785,7 @@ def _serve(
                     flush=True,
                 )
                 robot.state = "learning"
-            if robot.state != "learning":
+            if robot.state != "learning" or game is not None:
                 continue
             if robot.episode >= budget:
                 robot.state = "leaving"
@@ -701,7 +800,7 @@ def _serve(
             if ckpt is not None and robot.episode % conf.checkpoint_every == 0:
                 robot.checkpoint(ckpt)
         robot.state = "leaving"
-        status_pub.put(wire.encode_status(robot.status(seq + 1)))
+        heart.beat(force=True)
         if ckpt is not None:
             robot.checkpoint(ckpt)
         if robot.log is not None:
@@ -709,8 +808,38 @@ def _serve(
     finally:
         outbox.close()
         undeclare(status_pub, command_q, tree_q, token)
+        if play_q is not None:
+            undeclare(play_q)
     print(f"swarmtree agent {rid}: left after {robot.episode} episodes", file=stdout, flush=True)
     return 0
+
+
+def _play(robot: Robot, game: GameTask, query: zenoh.Query) -> bool:
+    """A turn that arrived between episodes: True if it starts an episode (``pending``),
+    else it is answered here (a hold while in a round, an acknowledgement otherwise)."""
+    conf = robot.conf
+    try:
+        turn = read_turn(query, conf.trial)
+    except SwarmtreeError as error:
+        with query:
+            query.reply_err(f"{conf.robot}: {error}")
+        return False
+    part = turn.players.get(conf.player)
+    if turn.over:
+        game.over = True
+    if turn.over or part is None or part.end:
+        reply_move(query, conf.trial, conf.robot, conf.player, turn)
+        return False
+    if robot.state == "waiting":
+        reply_move(query, conf.trial, conf.robot, conf.player, turn, hold=True)
+        return False
+    last_episode, last_step, last_action = game.last
+    if robot.state != "learning" or (turn.episode, turn.step) <= (last_episode, last_step):
+        again = last_action if (last_episode, last_step) == (turn.episode, turn.step) else -1
+        reply_move(query, conf.trial, conf.robot, conf.player, turn, again)
+        return False
+    game.pending = (query, turn)
+    return True
 
 
 def _answer(robot: Robot, kind: str, query: zenoh.Query, outbox: Outbox, conf: RobotConf) -> None:

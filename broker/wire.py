@@ -8,7 +8,10 @@ its own version and its own Zenoh encoding (``FORMATS``):
     Snapshot  swarmtree.tree     v1  a robot's learner and what it learned since the last round
     Command   swarmtree.command  v1  coordinator -> robot: pause, resume, adopt, stop
     Ack       swarmtree.ack      v1  robot -> coordinator: the reply to a command
-    Status    swarmtree.status   v1  a robot's heartbeat
+    Status    swarmtree.status   v2  a robot's heartbeat (v2: the team it plays for)
+    Turn      swarmtree.turn     v1  game host -> players: one step's observations
+    Move      swarmtree.move     v1  player -> game host: its action for that step
+    GameInfo  swarmtree.game     v1  game host -> anyone: the players, features, actions
 
 docs/wire.md describes the bytes field by field for clients in other
 languages (docs/wire_client.py is one that needs only zenoh, msgpack and
@@ -105,8 +108,11 @@ MIME_TYPE = "application/x-swarmtree+msgpack"
 SNAPSHOT = Format("swarmtree.tree", 1)
 COMMAND = Format("swarmtree.command", 1)
 ACK = Format("swarmtree.ack", 1)
-STATUS = Format("swarmtree.status", 1)
-FORMATS = (SNAPSHOT, COMMAND, ACK, STATUS)
+STATUS = Format("swarmtree.status", 2)
+TURN = Format("swarmtree.turn", 1)
+MOVE = Format("swarmtree.move", 1)
+GAME = Format("swarmtree.game", 1)
+FORMATS = (SNAPSHOT, COMMAND, ACK, STATUS, TURN, MOVE, GAME)
 """Every message format of the service."""
 SNAPSHOT_ENCODING = SNAPSHOT.encoding
 """``application/x-swarmtree+msgpack;swarmtree.tree/1``."""
@@ -115,7 +121,7 @@ COMMAND_ENCODING = COMMAND.encoding
 ACK_ENCODING = ACK.encoding
 """``application/x-swarmtree+msgpack;swarmtree.ack/1``."""
 STATUS_ENCODING = STATUS.encoding
-"""``application/x-swarmtree+msgpack;swarmtree.status/1``."""
+"""``application/x-swarmtree+msgpack;swarmtree.status/2``."""
 
 SNAPSHOT_COMPRESSION = "none"
 """Snapshots travel uncompressed: faster to encode and decode (module docstring)."""
@@ -1007,6 +1013,7 @@ STATUS_FIELDS = (
     "sent",
     "progress_at",
     "recent",
+    "team",
 )
 """The fields of a status's payload map."""
 MAX_RECENT = 32
@@ -1060,8 +1067,13 @@ class Status:
     recent: dict[str, float]
     """Figures of the last ``RECENT_EPISODES`` episodes: ``episodes`` (how many there were,
     required) and, as the robot has them, means such as ``actions`` and ``reward``."""
+    team: str | None = None
+    """The team of the player the robot plays in a hosted game (None outside games): a
+    coordinator restricted to a team (``--team``) takes only its robots into rounds."""
 
     def __post_init__(self) -> None:
+        if self.team is not None:
+            _name(self.team, "team")
         _name(self.robot, "robot id")
         _name(self.trial, "trial name")
         _criterion(_kind(self.learner), self.criterion)
@@ -1099,3 +1111,218 @@ def decode_status(
                 " was asked"
             )
     return status
+
+
+# ---------------------------------------------------------------- hosted games
+
+MAX_PLAYERS = 64
+"""Most players a turn or a game description may hold."""
+ENDS = ("", "terminated", "truncated")
+"""How a player's turn ends its episode: not at all, by the game's end, by its limit."""
+
+
+@dataclass(frozen=True)
+class PlayerTurn:
+    """One player's part of a turn: what its last action led to."""
+
+    obs: tuple[int, ...]
+    """Its observation now."""
+    reward: float
+    """Its reward since its last move was applied (0 on an episode's first turn)."""
+    end: str
+    """``""`` (the episode goes on: reply with a move), ``"terminated"`` or ``"truncated"``
+    (the episode is over; the reply is only an acknowledgement)."""
+
+    def __post_init__(self) -> None:
+        obs = self.obs
+        if not isinstance(obs, list | tuple) or not 1 <= len(obs) <= MAX_FEATURES:
+            raise WireError(f"an observation must be a list of 1 to {MAX_FEATURES} integers")
+        for value in obs:
+            if type(value) is not int or not -MAX_INT <= value <= MAX_INT:
+                raise WireError(f"an observation holds integers, not {_show(value)}")
+        object.__setattr__(self, "obs", tuple(obs))
+        _float(self.reward, "reward", -math.inf)
+        _text(self.end, "end", 16, ENDS)
+
+
+TURN_FIELDS = ("trial", "episode", "step", "over", "goal", "players")
+"""The fields of a turn's payload map."""
+
+
+@dataclass(frozen=True)
+class Turn:
+    """The game host's query of one step: every learning player's observation."""
+
+    trial: str
+    """The trial (the game) it belongs to."""
+    episode: int
+    """The host's episode, from 1."""
+    step: int
+    """The step within the episode, from 0 (the first observation)."""
+    over: bool
+    """The host has played its last episode: there will be no further turn."""
+    goal: str
+    """For whom the step's goal counted (a team's name), ``""`` for none."""
+    players: dict[str, PlayerTurn]
+    """The learning players' turns by player name."""
+
+    def __post_init__(self) -> None:
+        _name(self.trial, "trial name")
+        _int(self.episode, "episode")
+        _int(self.step, "step")
+        _bool(self.over, "over")
+        if self.goal:
+            _name(self.goal, "goal")
+        if not isinstance(self.players, dict) or len(self.players) > MAX_PLAYERS:
+            raise WireError(f"players must be a map of at most {MAX_PLAYERS} players")
+        for name in self.players:
+            _name(name, "player")
+
+
+def encode_turn(turn: Turn, *, max_bytes: int = MAX_SMALL_MESSAGE) -> bytes:
+    """The bytes of ``turn``."""
+    doc = {
+        "trial": turn.trial,
+        "episode": turn.episode,
+        "step": turn.step,
+        "over": turn.over,
+        "goal": turn.goal,
+        "players": {
+            name: {"obs": list(p.obs), "reward": p.reward, "end": p.end}
+            for name, p in turn.players.items()
+        },
+    }
+    return _encode(doc, TURN, max_bytes)
+
+
+def decode_turn(
+    data: bytes, *, trial: str | None = None, max_bytes: int = MAX_SMALL_MESSAGE
+) -> Turn:
+    """The turn in ``data``, every field checked; ``trial``: whose it must be."""
+    doc = _document(data, TURN, max_bytes)
+    _fields(doc, TURN_FIELDS, "a turn")
+    players = doc["players"]
+    if not isinstance(players, dict):
+        raise WireError("players must be a map of player turns")
+    parsed = {}
+    for name, part in players.items():
+        if not isinstance(part, dict):
+            raise WireError("a player's turn must be a map")
+        _fields(part, ("obs", "reward", "end"), "a player's turn")
+        parsed[name] = PlayerTurn(**part)
+    turn = Turn(**(doc | {"players": parsed}))
+    if trial is not None and turn.trial != trial:
+        raise WireError(f"turn of trial {turn.trial!r} came where trial {trial!r} was asked")
+    return turn
+
+
+MOVE_FIELDS = ("robot", "player", "episode", "step", "action", "hold")
+"""The fields of a move's payload map."""
+
+
+@dataclass(frozen=True)
+class Move:
+    """A playing robot's reply to a turn."""
+
+    robot: str
+    """The robot's id."""
+    player: str
+    """The player it plays."""
+    episode: int
+    """The turn's episode."""
+    step: int
+    """The turn's step."""
+    action: int
+    """Its action, or -1 for none (an acknowledgement of a last turn, or a hold)."""
+    hold: bool
+    """The robot is in a round (waiting for its result): hold the game for it."""
+
+    def __post_init__(self) -> None:
+        _name(self.robot, "robot id")
+        _name(self.player, "player")
+        _int(self.episode, "episode")
+        _int(self.step, "step")
+        _int(self.action, "action", -1, MAX_ACTIONS - 1)
+        _bool(self.hold, "hold")
+
+
+def encode_move(move: Move, *, max_bytes: int = MAX_SMALL_MESSAGE) -> bytes:
+    """The bytes of ``move``."""
+    return _encode({name: getattr(move, name) for name in MOVE_FIELDS}, MOVE, max_bytes)
+
+
+def decode_move(
+    data: bytes, *, robot: str | None = None, max_bytes: int = MAX_SMALL_MESSAGE
+) -> Move:
+    """The move in ``data``, every field checked; ``robot``: who must have sent it."""
+    doc = _document(data, MOVE, max_bytes)
+    _fields(doc, MOVE_FIELDS, "a move")
+    move = Move(**doc)
+    if robot is not None and move.robot != robot:
+        raise WireError(f"move of robot {move.robot!r} came where robot {robot!r} was asked")
+    return move
+
+
+GAME_FIELDS = ("trial", "env", "players", "teams", "features", "actions", "settings")
+"""The fields of a game description's payload map."""
+
+
+@dataclass(frozen=True)
+class GameInfo:
+    """What a game host hosts: the learning players, their features, the actions."""
+
+    trial: str
+    """The trial (the game)."""
+    env: str
+    """The environment's id (``swarmtree/football-v1``)."""
+    players: tuple[str, ...]
+    """The learning players, in the env's order."""
+    teams: dict[str, str]
+    """Each learning player's team."""
+    features: dict[str, tuple[str, ...]]
+    """Each learning player's observation feature names."""
+    actions: tuple[str, ...]
+    """The action names (the same for every player)."""
+    settings: dict[str, Any]
+    """The env's arguments, as plain values (for the record)."""
+
+    def __post_init__(self) -> None:
+        _name(self.trial, "trial name")
+        _text(self.env, "env", MAX_NAME)
+        players = _names(self.players, "players", MAX_PLAYERS)
+        for name in players:
+            _name(name, "player")
+        object.__setattr__(self, "players", players)
+        for what, mapping in (("teams", self.teams), ("features", self.features)):
+            if not isinstance(mapping, dict) or set(mapping) != set(players):
+                raise WireError(f"{what} must map every player")
+        for team in self.teams.values():
+            _name(team, "team")
+        object.__setattr__(
+            self,
+            "features",
+            {p: _names(f, f"features of {p}", MAX_FEATURES) for p, f in self.features.items()},
+        )
+        object.__setattr__(self, "actions", _names(self.actions, "actions", MAX_ACTIONS))
+        _plain(self.settings, "settings")
+
+
+def encode_game(info: GameInfo, *, max_bytes: int = MAX_SMALL_MESSAGE) -> bytes:
+    """The bytes of ``info``."""
+    doc = {name: getattr(info, name) for name in GAME_FIELDS}
+    doc["players"] = list(info.players)
+    doc["actions"] = list(info.actions)
+    doc["features"] = {p: list(f) for p, f in info.features.items()}
+    return _encode(doc, GAME, max_bytes)
+
+
+def decode_game(
+    data: bytes, *, trial: str | None = None, max_bytes: int = MAX_SMALL_MESSAGE
+) -> GameInfo:
+    """The game description in ``data``, every field checked."""
+    doc = _document(data, GAME, max_bytes)
+    _fields(doc, GAME_FIELDS, "a game description")
+    info = GameInfo(**doc)
+    if trial is not None and info.trial != trial:
+        raise WireError(f"game of trial {info.trial!r} came where trial {trial!r} was asked")
+    return info

@@ -199,3 +199,38 @@ def _cmdline(pid: int) -> bytes:
         return Path(f"/proc/{pid}/cmdline").read_bytes()
     except OSError:
         return b""
+
+
+def test_a_tiny_game_trial_reports_three_arms_and_leaves_no_process(tmp_path: Path) -> None:
+    out = tmp_path / "game"
+    args = cli_args(
+        "trial", "--game", "football", "--team-size", "2,1", "--red", "static",
+        "--rounds", "2", "--round-episodes", "10", "--max-cycles", "60",
+        "--no-progress", "--out", str(out),
+    )  # fmt: skip
+    children: set[int] = set()
+    with subprocess.Popen(
+        args, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    ) as trial:
+        deadline = time.monotonic() + 300
+        while trial.poll() is None and time.monotonic() < deadline:
+            children |= _descendants(trial.pid)
+            time.sleep(0.05)
+        if trial.poll() is None:
+            trial.kill()
+        stdout, stderr = trial.communicate(timeout=30)
+    assert trial.returncode == 0, (stdout, stderr)
+    summary = json.loads((out / "summary.json").read_text())
+    arms = summary["arms"]
+    assert sorted(arms) == ["coop", "scripted", "solo"]
+    assert all(arms[a]["episodes"] == 20 for a in arms), {a: arms[a]["episodes"] for a in arms}
+    # the coop arm's blue coordinator merged both rounds over blue's two robots only
+    rounds = arms["coop"]["rounds"]["blue"]
+    assert rounds["merged"] == 2
+    assert rounds["participants"] == [["blue_0-sands", "blue_1-sands"]] * 2
+    assert arms["solo"]["rounds"] == {}
+    assert (out / "report.md").exists() and (out / "score_per_round.png").exists()
+    # per hosted arm a broker, a host, two robots (and a coordinator in coop): all gone
+    assert len(children) >= 9, children
+    alive = {pid for pid in children if pid_exists(pid)}
+    assert not alive, {pid: Path(f"/proc/{pid}/cmdline").read_bytes() for pid in alive}

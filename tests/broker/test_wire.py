@@ -429,7 +429,10 @@ def test_encodings_name_format_and_version() -> None:
         "application/x-swarmtree+msgpack;swarmtree.tree/1",
         "application/x-swarmtree+msgpack;swarmtree.command/1",
         "application/x-swarmtree+msgpack;swarmtree.ack/1",
-        "application/x-swarmtree+msgpack;swarmtree.status/1",
+        "application/x-swarmtree+msgpack;swarmtree.status/2",
+        "application/x-swarmtree+msgpack;swarmtree.turn/1",
+        "application/x-swarmtree+msgpack;swarmtree.move/1",
+        "application/x-swarmtree+msgpack;swarmtree.game/1",
     ]
     assert zenoh.Encoding(str(wire.SNAPSHOT_ENCODING)) == wire.SNAPSHOT_ENCODING
 
@@ -551,13 +554,18 @@ def status(**changes: Any) -> wire.Status:
         "sent": 1_700_000_002.25,
         "progress_at": 1_700_000_001.75,
         "recent": {"episodes": 100.0, "actions": 41.5, "reward": -0.31, "scored": 0.2},
+        "team": None,
     }
     fields.update(changes)
     return wire.Status(**fields)
 
 
 def test_statuses_round_trip() -> None:
-    for heartbeat in (status(), status(progress_at=None, recent={"episodes": 0.0})):
+    for heartbeat in (
+        status(),
+        status(progress_at=None, recent={"episodes": 0.0}),
+        status(team="blue"),
+    ):
         data = wire.encode_status(heartbeat)
         assert len(data) < 600
         assert wire.decode_status(data, robot=ROBOT, trial=TRIAL) == heartbeat
@@ -579,6 +587,7 @@ def test_statuses_round_trip() -> None:
         ({"recent": {"episodes": 101.0}}, "recent episodes must be a number in 0..100"),
         ({"recent": {"episodes": 1.0, "x": "y"}}, "recent x must be a finite number"),
         ({"recent": [1.0]}, "recent must be a map"),
+        ({"team": "blue/x"}, "team 'blue/x' is not valid"),
     ],
 )
 def test_bad_statuses_are_refused(fields: dict[str, Any], message: str) -> None:
@@ -587,10 +596,10 @@ def test_bad_statuses_are_refused(fields: dict[str, Any], message: str) -> None:
     doc = {name: getattr(status(), name) for name in wire.STATUS_FIELDS}
     doc.update(fields)
     with pytest.raises(WireError, match=message):
-        wire.decode_status(codec.encode(doc, format="swarmtree.status", version=1))
+        wire.decode_status(codec.encode(doc, format="swarmtree.status", version=2))
     doc = {name: getattr(status(), name) for name in wire.STATUS_FIELDS if name != "seq"}
     with pytest.raises(WireError, match="a status lacks seq"):
-        wire.decode_status(codec.encode(doc, format="swarmtree.status", version=1))
+        wire.decode_status(codec.encode(doc, format="swarmtree.status", version=2))
 
 
 # ---------------------------------------------------------------- Hypothesis trees
@@ -776,7 +785,7 @@ def test_snapshots_and_statuses_travel_through_a_router_with_their_encodings(
 
         assert wait_until(heard, timeout=10.0)
         time.sleep(0.5)  # let any heartbeat still under way arrive
-        assert str(statuses[0].encoding) == "application/x-swarmtree+msgpack;swarmtree.status/1"
+        assert str(statuses[0].encoding) == "application/x-swarmtree+msgpack;swarmtree.status/2"
         assert wire.decode_status(statuses[0].payload.to_bytes(), robot=ROBOT) == heartbeat
         count = len(statuses)
         with pytest.raises(WireError, match="exceeds the limit"):

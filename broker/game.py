@@ -1,0 +1,624 @@
+"""The game host: one PettingZoo game played by many robot processes over Zenoh.
+
+The host owns the env (``env.football_v1``), its seed and its resets.  Each
+step it sends one query, ``swarmtree/<trial>/robots/*/play``, whose payload
+is a ``wire.Turn``: every learning player's observation, its reward since its
+last move was applied, and whether the episode ended.  Every robot playing in
+the game answers for its player with a ``wire.Move``; the host collects the
+moves until all have answered or ``step_timeout`` passes, then steps the env.
+
+* A player without a valid move by the deadline plays ``DEFAULT_ACTION``
+  (Pick: it does nothing unless the free ball lies on its own cell, so a
+  missing player never drops or passes the ball) and is counted in ``missed``.
+  A dead robot's queryable is gone, so the query does not wait for it; a
+  stopped or hung one costs ``step_timeout`` per step.  An episode therefore
+  never hangs on a player.
+* The reward a player receives is the sum of its rewards over the steps since
+  its last move was applied, so a player that missed steps still sees what
+  its team got.
+* A robot in a coordinator's round (it answered the gather and waits for the
+  result) replies ``hold``: the host then re-asks that robot alone every
+  ``HOLD_POLL`` seconds and does not step until it answers with an action, or
+  ``hold`` seconds have passed since the hold began, or it has stayed silent
+  for ``HOLD_SILENT_S`` (then it plays on with the default).  A round therefore
+  freezes the simulated game instead of costing the team steps played without
+  its learners.
+* A move is taken from the robot the reply's key names (``keys.play_key``),
+  for the turn's episode and step, for a learning player.  The first robot to
+  answer for a player holds it; another robot's moves for that player are
+  refused and counted (``conflicts``) unless the holder has sent no move for
+  ``TAKEOVER_S`` seconds (a restarted robot under a new id takes its player
+  over).
+* When an episode ends the players get a last turn (``end`` set), answered
+  with an acknowledgement; after the last episode a turn with ``over`` set.
+
+The host's folder gets ``episodes.csv`` (one row per episode: steps, the goal
+and for whom it counted, the scorer, passes per team, moves missed, seconds
+held) and ``game.json`` (settings, goals and passes per player, missed moves
+per player, totals), written when the host stops (and ``game.json`` every
+``save_every`` episodes).  The description of the game (players, teams,
+features, actions) is served at ``swarmtree/<trial>/game/info``; the host's
+liveliness token is ``swarmtree/<trial>/game``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import signal
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from types import FrameType
+from typing import IO, Any
+
+import zenoh
+
+from broker import keys, wire
+from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, open_client
+from broker.robot import undeclare
+from lab.checkpoints import write_atomic
+from swarmtree.errors import ConfigError, SwarmtreeError
+
+ENVS = ("football",)
+"""Games a host can host."""
+DEFAULT_ACTION = 4
+"""A missing player's action: football's Pick (see the module docstring)."""
+GAME_CAPACITY = 420
+"""A playing U-Tree robot's samples per leaf unless told (``--capacity``): the thesis's 60
+per action (360 over football_v0's 6 actions) over football_v1's 7, so that the unbiased
+stores of SANDS and SMGR divide evenly."""
+HOLD_POLL = 0.02
+"""Seconds between two asks of a robot that holds the game."""
+HOLD_SILENT_S = 5.0
+"""A robot that held the game and then stops answering (busy adopting a large result)
+keeps holding it this long (at least ten step timeouts) before the game goes on."""
+TAKEOVER_S = 5.0
+"""Seconds without a move after which another robot may take a player over."""
+EPISODE_COLUMNS = (
+    "episode",
+    "steps",
+    "goal",
+    "scorer",
+    "passes_blue",
+    "passes_red",
+    "missed",
+    "held_s",
+    "time",
+)
+
+
+@dataclass(frozen=True)
+class GameConf:
+    """Everything the game host needs (the CLI builds it from flags)."""
+
+    trial: str
+    """The trial its players belong to."""
+    env: str = "football"
+    """The game (``ENVS``)."""
+    team_size: tuple[int, int] = (2, 2)
+    """Blue and red players."""
+    scripted: tuple[tuple[str, str], ...] = ()
+    """Scripted slots as ``(player, kind)``; the others are learning players."""
+    field_size: tuple[int, int] = (7, 5)
+    """The field's width and height."""
+    reward_preset: str = "ch4"
+    max_cycles: int = 1000
+    """Steps before an episode is truncated."""
+    intelligent_error: float = 0.4
+    order: str = "random"
+    """``random`` or ``fixed`` order of resolving the players' actions."""
+    episodes: int = 1000
+    """Episodes to host; then the players get a last turn with ``over`` set."""
+    seed: int = 0
+    """The env's seed (its first reset; later resets continue its generator)."""
+    step_timeout: float = 0.5
+    """Seconds a step waits for the players' moves."""
+    hold: float = 300.0
+    """Longest hold for one robot in a round, in seconds."""
+    expect: int = -1
+    """Learning players that must have joined before the first episode (-1: all)."""
+    start_timeout: float = 120.0
+    """Seconds to wait for them."""
+    out: Path | None = None
+    """Folder of ``episodes.csv`` and ``game.json``; None keeps nothing."""
+    save_every: int = 100
+    """Episodes between two writes of ``game.json``."""
+    connect: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
+    lease_ms: int = DEFAULT_LEASE_MS
+    max_message_size: int = DEFAULT_MAX_MESSAGE_SIZE
+    config_file: Path | None = None
+
+    def __post_init__(self) -> None:
+        keys.check_name(self.trial, "trial name")
+        if self.env not in ENVS:
+            raise ConfigError(f"unknown --env {self.env!r}; valid: {', '.join(ENVS)}")
+        if not 1 <= self.episodes <= 10**12:
+            raise ConfigError(f"--episodes must lie in 1..10^12, got {self.episodes}")
+        for name in ("step_timeout", "hold", "start_timeout"):
+            if not 0 < getattr(self, name) <= 86400:
+                raise ConfigError(
+                    f"{name} must lie in (0, 86400] seconds, got {getattr(self, name)}"
+                )
+        if self.save_every < 1:
+            raise ConfigError(f"save_every must be >= 1, got {self.save_every}")
+
+    def make_env(self) -> Any:
+        """The env, built (and so checked) from the settings."""
+        from env import football_v1
+
+        return football_v1.parallel_env(
+            team_size=self.team_size,
+            scripted=dict(self.scripted),
+            field=self.field_size,
+            reward_preset=self.reward_preset,
+            max_cycles=self.max_cycles,
+            intelligent_error=self.intelligent_error,
+            order=self.order,
+        )
+
+    def settings(self) -> dict[str, Any]:
+        """The env's arguments as plain values."""
+        return {
+            "team_size": list(self.team_size),
+            "scripted": {p: k for p, k in self.scripted},
+            "field": list(self.field_size),
+            "reward_preset": self.reward_preset,
+            "max_cycles": self.max_cycles,
+            "intelligent_error": self.intelligent_error,
+            "order": self.order,
+            "seed": self.seed,
+        }
+
+
+def team_of(player: str) -> str:
+    """``blue_1`` -> ``blue``."""
+    return player.rpartition("_")[0]
+
+
+@dataclass
+class Tally:
+    """What the host counts over the game."""
+
+    episodes: int = 0
+    steps: int = 0
+    goals: dict[str, int] = field(default_factory=dict)
+    """Goals counted for each team."""
+    scorers: dict[str, int] = field(default_factory=dict)
+    """Goals scored by each player (own goals included, under the player's name)."""
+    passes: dict[str, int] = field(default_factory=dict)
+    missed: dict[str, int] = field(default_factory=dict)
+    conflicts: int = 0
+    refused: int = 0
+    """Replies refused: undecodable, from the wrong key, for another step."""
+    held_s: float = 0.0
+    holds: int = 0
+    joined: dict[str, str] = field(default_factory=dict)
+    """The robot holding each player (the last one)."""
+    seconds: float = 0.0
+
+
+class _Stop:
+    def __init__(self) -> None:
+        self.signal: int | None = None
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        self.signal = signum
+
+
+class Host:
+    """The game loop over one session (``main`` opens it)."""
+
+    def __init__(self, conf: GameConf, session: zenoh.Session, log: IO[str]) -> None:
+        self.conf = conf
+        self.session = session
+        self.log = log
+        self.env = conf.make_env()
+        self.players: tuple[str, ...] = tuple(self.env.possible_agents)
+        self.info = wire.GameInfo(
+            trial=conf.trial,
+            env="swarmtree/football-v1",
+            players=self.players,
+            teams={p: team_of(p) for p in self.players},
+            features={p: tuple(self.env.feature_names(p)) for p in self.players},
+            actions=tuple(self.env.action_names),
+            settings=conf.settings(),
+        )
+        self.owner: dict[str, str] = {}
+        """Player -> the robot holding it."""
+        self.last_move: dict[str, float] = {}
+        """Player -> monotonic time of its holder's last valid move."""
+        self.tally = Tally(missed={p: 0 for p in self.players}, passes={p: 0 for p in self.players})
+        self.stop = _Stop()
+        self.play_key = keys.all_plays(conf.trial)
+
+    def say(self, text: str) -> None:
+        print(text, file=self.log, flush=True)
+
+    # ------------------------------------------------------------ one query
+
+    def ask(
+        self, turn: wire.Turn, timeout: float, key: str | None = None
+    ) -> tuple[dict[str, wire.Move], set[str]]:
+        """Send ``turn`` (to every player, or to ``key`` only); the valid moves by player
+        and the players whose robot replied ``hold``."""
+        payload = wire.encode_turn(turn)
+        replies = self.session.get(
+            key or self.play_key,
+            payload=payload,
+            encoding=wire.TURN.encoding,
+            timeout=timeout,
+            congestion_control=zenoh.CongestionControl.BLOCK,
+        )
+        moves: dict[str, wire.Move] = {}
+        held: set[str] = set()
+        now = time.monotonic()
+        for reply in replies:
+            sample = reply.ok
+            if sample is None:
+                self.tally.refused += 1
+                continue
+            try:
+                parts = keys.parse_key(str(sample.key_expr))
+                if parts.kind != "play" or parts.robot is None:
+                    raise ConfigError("not a play key")
+                move = wire.decode_move(sample.payload.to_bytes(), robot=parts.robot)
+            except SwarmtreeError:
+                self.tally.refused += 1
+                continue
+            player = move.player
+            if player not in turn.players or (move.episode, move.step) != (turn.episode, turn.step):
+                self.tally.refused += 1
+                continue
+            holder = self.owner.get(player)
+            if holder is not None and holder != move.robot:
+                if now - self.last_move.get(player, 0.0) < TAKEOVER_S:
+                    self.tally.conflicts += 1
+                    continue
+                self.say(f"  player {player}: robot {move.robot} takes over from {holder}")
+            if holder != move.robot:
+                self.owner[player] = move.robot
+                self.tally.joined[player] = move.robot
+                if holder is None:
+                    self.say(f"  player {player} joined: robot {move.robot}")
+            self.last_move[player] = now
+            if move.hold:
+                held.add(player)
+            else:
+                moves[player] = move
+        return moves, held
+
+    def collect(self, turn: wire.Turn) -> tuple[dict[str, int], float]:
+        """The players' actions for ``turn`` (missing ones are absent) and the seconds the
+        game was held."""
+        conf = self.conf
+        moves, held = self.ask(turn, conf.step_timeout)
+        actions = {p: m.action for p, m in moves.items() if m.action >= 0}
+        if not held:
+            return actions, 0.0
+        self.tally.holds += 1
+        started = time.monotonic()
+        heard = {p: started for p in held}
+        silent = max(HOLD_SILENT_S, 10 * conf.step_timeout)
+        while held and time.monotonic() - started < conf.hold and self.stop.signal is None:
+            time.sleep(HOLD_POLL)
+            still: set[str] = set()
+            for player in held:
+                robot = self.owner[player]
+                more, again = self.ask(turn, conf.step_timeout, keys.play_key(conf.trial, robot))
+                now = time.monotonic()
+                if player in more and more[player].action >= 0:
+                    actions[player] = more[player].action
+                elif player in again:
+                    heard[player] = now
+                    still.add(player)
+                elif now - heard[player] < silent:
+                    still.add(player)  # busy adopting a large result: not yet a dead robot
+            held = still
+        return actions, time.monotonic() - started
+
+    # ------------------------------------------------------------ the game
+
+    def lobby(self) -> None:
+        """Wait until the expected learning players have joined (``start_timeout``)."""
+        conf = self.conf
+        need = len(self.players) if conf.expect < 0 else min(conf.expect, len(self.players))
+        deadline = time.monotonic() + conf.start_timeout
+        turn = wire.Turn(trial=conf.trial, episode=0, step=0, over=False, goal="", players={})
+        while len(self.owner) < need:
+            if time.monotonic() > deadline:
+                raise ConfigError(
+                    f"only {len(self.owner)} of {need} players joined within "
+                    f"{conf.start_timeout:g} s ({', '.join(sorted(self.owner)) or 'none'})"
+                )
+            if self.stop.signal is not None:
+                return
+            self.join_round(turn)
+            time.sleep(0.1)
+
+    def join_round(self, turn: wire.Turn) -> None:
+        """Ask every playing robot which player it plays (a turn of episode 0)."""
+        replies = self.session.get(
+            self.play_key,
+            payload=wire.encode_turn(turn),
+            encoding=wire.TURN.encoding,
+            timeout=1.0,
+            congestion_control=zenoh.CongestionControl.BLOCK,
+        )
+        for reply in replies:
+            sample = reply.ok
+            if sample is None:
+                continue
+            try:
+                parts = keys.parse_key(str(sample.key_expr))
+                move = wire.decode_move(sample.payload.to_bytes(), robot=parts.robot)
+            except SwarmtreeError:
+                self.tally.refused += 1
+                continue
+            if move.player in self.players and move.player not in self.owner:
+                self.owner[move.player] = move.robot
+                self.tally.joined[move.player] = move.robot
+                self.last_move[move.player] = time.monotonic()
+                self.say(f"  player {move.player} joined: robot {move.robot}")
+
+    def play(self, writer: Any, started: float, flush: Any = None) -> None:
+        """Host ``conf.episodes`` episodes (fewer if stopped)."""
+        conf = self.conf
+        env = self.env
+        obs, _ = env.reset(seed=conf.seed)
+        tally = self.tally
+        for episode in range(1, conf.episodes + 1):
+            if episode > 1:
+                obs, _ = env.reset()
+            acc = {p: 0.0 for p in self.players}
+            step = 0
+            passes = {"blue": 0, "red": 0}
+            missed = 0
+            held_s = 0.0
+            goal = scorer = ""
+            while True:
+                turn = wire.Turn(
+                    trial=conf.trial,
+                    episode=episode,
+                    step=step,
+                    over=False,
+                    goal="",
+                    players={
+                        p: wire.PlayerTurn(obs=tuple(int(v) for v in obs[p]), reward=acc[p], end="")
+                        for p in env.agents
+                    },
+                )
+                actions, held = self.collect(turn)
+                held_s += held
+                for p in env.agents:
+                    if p in actions:
+                        acc[p] = 0.0
+                    else:
+                        actions[p] = DEFAULT_ACTION
+                        tally.missed[p] += 1
+                        missed += 1
+                obs, rewards, terms, truncs, infos = env.step(actions)
+                step += 1
+                for p, r in rewards.items():
+                    acc[p] += float(r)
+                info = next(iter(infos.values())) if infos else {}
+                for giver, _taker in info.get("passes", ()):
+                    passes[team_of(giver)] = passes.get(team_of(giver), 0) + 1
+                    if giver in tally.passes:
+                        tally.passes[giver] += 1
+                if any(terms.values()) or any(truncs.values()) or not env.agents:
+                    goal = info.get("team") or ""
+                    scorer = info.get("scorer") or ""
+                    end = "terminated" if any(terms.values()) else "truncated"
+                    last = wire.Turn(
+                        trial=conf.trial,
+                        episode=episode,
+                        step=step,
+                        over=False,
+                        goal=goal,
+                        players={
+                            p: wire.PlayerTurn(
+                                obs=tuple(int(v) for v in obs[p]), reward=acc[p], end=end
+                            )
+                            for p in self.players
+                            if p in obs
+                        },
+                    )
+                    self.ask(last, conf.step_timeout)
+                    break
+                if self.stop.signal is not None:
+                    break
+            tally.episodes = episode
+            tally.steps += step
+            tally.held_s += held_s
+            if goal:
+                tally.goals[goal] = tally.goals.get(goal, 0) + 1
+            if scorer:
+                tally.scorers[scorer] = tally.scorers.get(scorer, 0) + 1
+            writer.writerow(
+                (
+                    episode,
+                    step,
+                    goal,
+                    scorer,
+                    passes.get("blue", 0),
+                    passes.get("red", 0),
+                    missed,
+                    f"{held_s:.3f}",
+                    f"{time.time():.3f}",
+                )
+            )
+            if flush is not None:
+                flush()  # a row per episode, readable while the game goes on
+            tally.seconds = time.time() - started
+            if episode % conf.save_every == 0 or episode == conf.episodes:
+                goals = ", ".join(f"{t} {n}" for t, n in sorted(tally.goals.items())) or "none"
+                self.say(
+                    f"episode {episode}/{conf.episodes}: goals {goals}; "
+                    f"{tally.steps / max(tally.seconds, 1e-9):.0f} steps/s; "
+                    f"missed {sum(tally.missed.values())}"
+                )
+                self.save_summary()
+            if self.stop.signal is not None:
+                break
+        final = wire.Turn(
+            trial=conf.trial, episode=tally.episodes, step=0, over=True, goal="", players={}
+        )
+        for _reply in self.session.get(
+            self.play_key,
+            payload=wire.encode_turn(final),
+            encoding=wire.TURN.encoding,
+            timeout=conf.step_timeout,
+            congestion_control=zenoh.CongestionControl.BLOCK,
+        ):
+            pass  # acknowledgements: nothing to learn from them
+
+    def summary(self) -> dict[str, Any]:
+        """``game.json``'s content."""
+        tally = asdict(self.tally)
+        return {
+            "trial": self.conf.trial,
+            "settings": self.conf.settings(),
+            "players": list(self.players),
+            "teams": self.info.teams,
+            "step_timeout": self.conf.step_timeout,
+            "default_action": DEFAULT_ACTION,
+            **tally,
+        }
+
+    def save_summary(self) -> None:
+        if self.conf.out is not None:
+            text = json.dumps(self.summary(), indent=1) + "\n"
+            write_atomic(self.conf.out / "game.json", text.encode())
+
+
+def _serve_info(host: Host) -> Any:
+    data = wire.encode_game(host.info)
+
+    def callback(query: zenoh.Query) -> None:
+        with query:
+            query.reply(keys.game_info_key(host.conf.trial), data, encoding=wire.GAME.encoding)
+
+    return host.session.declare_queryable(keys.game_info_key(host.conf.trial), callback)
+
+
+def fetch_info(
+    session: zenoh.Session, trial: str, timeout: float, stop: Any = None
+) -> wire.GameInfo:
+    """The description of the game hosted for ``trial``, asked until ``timeout`` passes
+    (``ConfigError`` then)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        for reply in session.get(keys.game_info_key(trial), timeout=1.0):
+            if reply.ok is not None:
+                try:
+                    return wire.decode_game(reply.ok.payload.to_bytes(), trial=trial)
+                except SwarmtreeError as error:
+                    raise ConfigError(f"the game host sent a bad description: {error}") from None
+        if time.monotonic() > deadline or (stop is not None and stop()):
+            raise ConfigError(
+                f"no game host answered for trial {trial!r} within {timeout:g} s; "
+                "is 'swarmtree game' running there?"
+            )
+        time.sleep(0.2)
+
+
+def main(conf: GameConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys.stderr) -> int:
+    """Host the game until its episodes are played, SIGINT or SIGTERM."""
+    try:
+        host_env_check = conf.make_env()
+        del host_env_check
+    except (SwarmtreeError, ValueError) as error:
+        print(f"swarmtree game: error: {error}", file=stderr)
+        return 2
+    stop = _Stop()
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, stop)
+    try:
+        session = open_client(conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file)
+    except ConfigError as error:
+        print(f"swarmtree game: error: {error}", file=stderr)
+        return 1
+    started = time.time()
+    code = 0
+    with session:
+        host = Host(conf, session, stdout)
+        host.stop = stop
+        token = session.liveliness().declare_token(keys.game_key(conf.trial))
+        info_q = _serve_info(host)
+        rows: IO[str] | None = None
+        try:
+            print(
+                f"swarmtree game {conf.trial}: {conf.env} {conf.team_size[0]}v{conf.team_size[1]}, "
+                f"players {', '.join(host.players)}, {conf.episodes} episodes",
+                file=stdout,
+                flush=True,
+            )
+            host.lobby()
+            if conf.out is not None:
+                conf.out.mkdir(parents=True, exist_ok=True)
+                rows = (conf.out / "episodes.csv").open("w", newline="")
+            writer = csv.writer(rows if rows is not None else _Null(), lineterminator="\n")
+            writer.writerow(EPISODE_COLUMNS)
+            if stop.signal is None:
+                host.play(writer, started, rows.flush if rows is not None else None)
+        except ConfigError as error:
+            print(f"swarmtree game: error: {error}", file=stderr)
+            code = 1
+        finally:
+            if rows is not None:
+                rows.close()
+            host.tally.seconds = time.time() - started
+            host.save_summary()
+            undeclare(info_q, token)
+    if stop.signal is not None and code == 0:
+        code = 128 + stop.signal
+    print(
+        f"swarmtree game {conf.trial}: {host.tally.episodes} episodes, "
+        f"{host.tally.steps} steps in {host.tally.seconds:.1f} s",
+        file=stdout,
+        flush=True,
+    )
+    return code
+
+
+class _Null:
+    def write(self, text: str) -> int:
+        return len(text)
+
+
+def parse_scripted(text: str) -> tuple[tuple[str, str], ...]:
+    """``red_0=intelligent,red_1=static`` -> ``(("red_0", "intelligent"), ...)``."""
+    out = []
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        player, sep, kind = part.partition("=")
+        if not sep or not player or not kind:
+            raise ConfigError(f"--scripted {part!r} is not PLAYER=KIND (e.g. red_0=intelligent)")
+        out.append((player, kind))
+    return tuple(out)
+
+
+def parse_pair(text: str, flag: str, form: str) -> tuple[int, int]:
+    """``"2,2"`` -> ``(2, 2)``; ``ConfigError`` naming ``flag`` and ``form`` otherwise."""
+    try:
+        first, second = (int(v) for v in text.split(","))
+    except ValueError:
+        raise ConfigError(f"{flag} {text!r} is not {form}") from None
+    return first, second
+
+
+def parse_team_size(text: str) -> tuple[int, int]:
+    """``2,2`` -> ``(2, 2)``."""
+    return parse_pair(text, "--team-size", "BLUE,RED (e.g. 2,2)")
+
+
+__all__ = [
+    "GameConf",
+    "Host",
+    "fetch_info",
+    "main",
+    "parse_pair",
+    "parse_scripted",
+    "parse_team_size",
+]
