@@ -13,9 +13,13 @@ only in the blue team, with the same red team, seeds and episodes:
   when red is scripted too, no player learns and the game is played in-process
   (``lab.scripted_game``, the env's own rules), not hosted.
 
-The host plays ``rounds * round_episodes`` episodes; when it has finished and
-the coordinators have closed their rounds, every process the trial started is
-stopped (and killed if it does not stop in time).  ``lab.game_report`` then
+The host of an arm without a coordinator plays ``rounds * round_episodes``
+episodes; with one it plays a round more, since a round waits until every
+robot has played ``round_episodes`` episodes since the last round closed (a
+few more than the host's), and is stopped once the coordinators have closed
+their last round.  The report takes every arm's first ``rounds *
+round_episodes`` episodes.  Then every process the trial started is stopped
+(and killed if it does not stop in time).  ``lab.game_report`` then
 writes ``OUT/report.md``, ``OUT/summary.json`` and the figures from the
 files the processes left: each arm's ``game/episodes.csv`` and
 ``game/game.json``, the coordinators' ``rounds.jsonl``, the robots' state
@@ -26,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import re
+import signal
 import subprocess
 import sys
 import time
@@ -214,6 +219,7 @@ class GameTrial:
             + "; ".join(f"{t} {m}" for t, m in modes.items())
             + f"; {conf.episodes} episodes"
         )
+        cooperating = any(mode != "none" for mode in modes.values())
         if not learning:
             from lab import scripted_game
 
@@ -260,7 +266,7 @@ class GameTrial:
                     "--max-cycles",
                     str(conf.max_cycles),
                     "--episodes",
-                    str(conf.episodes),
+                    str(conf.episodes + (conf.round_episodes if cooperating else 0)),
                     "--seed",
                     str(conf.seed),
                     "--step-timeout",
@@ -340,24 +346,27 @@ class GameTrial:
                     )
                 )
             limit = conf.episodes * conf.max_cycles * 0.05 + conf.rounds * conf.deadline + 600
+            for coordinator in coordinators:
+                try:
+                    coordinator.popen.wait(limit)
+                except subprocess.TimeoutExpired:
+                    raise ConfigError(
+                        f"{coordinator.name} did not finish its rounds within {limit:g} s (log "
+                        f"{coordinator.log_path})"
+                    ) from None
+                if coordinator.popen.returncode != 0:
+                    tail = " | ".join(coordinator.lines[-3:])
+                    raise ConfigError(f"{coordinator.name} failed: {tail}")
+            if coordinators:
+                host.stop(grace=60)  # its last round is over: it writes its files and leaves
             try:
                 host.popen.wait(limit)
             except subprocess.TimeoutExpired:
                 raise ConfigError(f"the game host did not finish within {limit:g} s") from None
             bar.close()
-            if host.popen.returncode != 0:
+            if host.popen.returncode not in (0, 128 + signal.SIGTERM, -signal.SIGTERM):
                 tail = " | ".join(host.lines[-3:])
                 raise ConfigError(f"the game host failed (log {host.log_path}): {tail}")
-            for coordinator in coordinators:
-                try:
-                    coordinator.popen.wait(conf.deadline + 120)
-                except subprocess.TimeoutExpired:
-                    raise ConfigError(
-                        f"{coordinator.name} did not finish its rounds (log {coordinator.log_path})"
-                    ) from None
-                if coordinator.popen.returncode != 0:
-                    tail = " | ".join(coordinator.lines[-3:])
-                    raise ConfigError(f"{coordinator.name} failed: {tail}")
         finally:
             self.stop_all()
 
@@ -395,8 +404,6 @@ _HOST_READY = re.compile(r"^swarmtree game \S+: ")
 
 def main(conf: GameTrialConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys.stderr) -> int:
     """Run the game trial; on SIGINT or SIGTERM stop every process it started."""
-    import signal
-
     trial = GameTrial(conf, stdout)
     received: dict[str, int] = {}
 

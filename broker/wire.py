@@ -1145,7 +1145,7 @@ class PlayerTurn:
         _text(self.end, "end", 16, ENDS)
 
 
-TURN_FIELDS = ("trial", "episode", "step", "over", "goal", "players")
+TURN_FIELDS = ("trial", "episode", "step", "over", "goal", "players", "obs", "reward", "end")
 """The fields of a turn's payload map."""
 
 
@@ -1180,17 +1180,24 @@ class Turn:
 
 
 def encode_turn(turn: Turn, *, max_bytes: int = MAX_SMALL_MESSAGE) -> bytes:
-    """The bytes of ``turn``."""
+    """The bytes of ``turn``: the players' observations as one int64 array (a row per
+    player, so every player's observation must have the same length), their rewards as
+    one float64 array; ten times fewer values to check on decoding than nested lists."""
+    parts = list(turn.players.values())
+    lengths = {len(p.obs) for p in parts}
+    if len(lengths) > 1:
+        raise WireError(f"a turn's observations must have one length, not {sorted(lengths)}")
+    width = lengths.pop() if lengths else 0
     doc = {
         "trial": turn.trial,
         "episode": turn.episode,
         "step": turn.step,
         "over": turn.over,
         "goal": turn.goal,
-        "players": {
-            name: {"obs": list(p.obs), "reward": p.reward, "end": p.end}
-            for name, p in turn.players.items()
-        },
+        "players": list(turn.players),
+        "obs": np.array([p.obs for p in parts], dtype=np.int64).reshape(len(parts), width),
+        "reward": np.array([p.reward for p in parts], dtype=np.float64),
+        "end": [p.end for p in parts],
     }
     return _encode(doc, TURN, max_bytes)
 
@@ -1201,16 +1208,35 @@ def decode_turn(
     """The turn in ``data``, every field checked; ``trial``: whose it must be."""
     doc = _document(data, TURN, max_bytes)
     _fields(doc, TURN_FIELDS, "a turn")
-    players = doc["players"]
-    if not isinstance(players, dict):
-        raise WireError("players must be a map of player turns")
-    parsed = {}
-    for name, part in players.items():
-        if not isinstance(part, dict):
-            raise WireError("a player's turn must be a map")
-        _fields(part, ("obs", "reward", "end"), "a player's turn")
-        parsed[name] = PlayerTurn(**part)
-    turn = Turn(**(doc | {"players": parsed}))
+    names, obs, reward, end = doc["players"], doc["obs"], doc["reward"], doc["end"]
+    if not isinstance(names, list) or len(names) > MAX_PLAYERS:
+        raise WireError(f"players must be a list of at most {MAX_PLAYERS} names")
+    n = len(names)
+    if (
+        not isinstance(obs, np.ndarray)
+        or obs.dtype != np.int64
+        or obs.ndim != 2
+        or obs.shape[0] != n
+        or not (obs.shape[1] >= 1 or n == 0)
+        or obs.shape[1] > MAX_FEATURES
+    ):
+        raise WireError(
+            f"obs must be an int64 array of one row of 1 to {MAX_FEATURES} values per player"
+        )
+    if not isinstance(reward, np.ndarray) or reward.dtype != np.float64 or reward.shape != (n,):
+        raise WireError("reward must be a float64 array of one value per player")
+    if not isinstance(end, list) or len(end) != n:
+        raise WireError("end must be a list of one entry per player")
+    if len(set(names)) != n:
+        raise WireError("players must be distinct")
+    rows = obs.tolist()
+    players = {
+        name: PlayerTurn(obs=tuple(row), reward=float(r), end=e)
+        for name, row, r, e in zip(names, rows, reward.tolist(), end, strict=True)
+    }
+    turn = Turn(
+        **{k: doc[k] for k in ("trial", "episode", "step", "over", "goal")}, players=players
+    )
     if trial is not None and turn.trial != trial:
         raise WireError(f"turn of trial {turn.trial!r} came where trial {trial!r} was asked")
     return turn

@@ -8,7 +8,11 @@ The figures per arm: the share of episodes won by each team (a goal counted
 for it) in every block of ``round_episodes`` episodes (the "score ratio per
 round"), over the last block with a 95% Student-t interval over its episodes,
 and over the whole game; mean steps per episode; passes per episode by team;
-goals and passes by player; moves missed and seconds held; the rounds.
+goals by player; moves missed and seconds held; the rounds.  An arm with a
+coordinator plays a round more than ``rounds * round_episodes`` (its last round
+needs it); only the first ``rounds * round_episodes`` episodes are counted,
+except in the host's totals (passes and missed moves by player), which cover
+its whole game.
 """
 
 from __future__ import annotations
@@ -55,9 +59,9 @@ def _jsonl(path: Path) -> list[dict[str, Any]]:
     return out
 
 
-def arm_summary(folder: Path, block: int) -> dict[str, Any]:
-    """The figures of one arm (see the module docstring)."""
-    rows = _rows(folder / "game" / "episodes.csv")
+def arm_summary(folder: Path, block: int, episodes: int | None = None) -> dict[str, Any]:
+    """The figures of one arm's first ``episodes`` episodes (all by default)."""
+    rows = _rows(folder / "game" / "episodes.csv")[:episodes]
     game = _json(folder / "game" / "game.json")
     n = len(rows)
     goals = [r["goal"] for r in rows]
@@ -82,7 +86,12 @@ def arm_summary(folder: Path, block: int) -> dict[str, Any]:
     out["no_goal_share"] = float(np.mean([g == "" for g in goals]))
     out["missed"] = int(sum(int(r["missed"]) for r in rows))
     out["held_s"] = float(sum(float(r["held_s"]) for r in rows))
-    for name in ("scorers", "passes", "missed", "joined", "holds", "conflicts", "refused"):
+    scorers: dict[str, int] = {}
+    for r in rows:
+        if r["scorer"]:
+            scorers[r["scorer"]] = scorers.get(r["scorer"], 0) + 1
+    out["scorers"] = scorers
+    for name in ("passes", "missed", "joined", "holds", "conflicts", "refused"):
         if name in game:
             out[f"host_{name}"] = game[name]
     out["seconds"] = game.get("seconds")
@@ -132,7 +141,8 @@ def _pct(value: Any) -> str:
 def write(out: Path, conf: dict[str, Any], arms: list[str], seconds: float) -> Path:
     """Write the report of the trial in ``out``; its path."""
     block = int(conf.get("round_episodes", 100))
-    summaries = {arm: arm_summary(out / arm, block) for arm in arms}
+    episodes = block * int(conf.get("rounds", 1))
+    summaries = {arm: arm_summary(out / arm, block, episodes) for arm in arms}
     summary = {"conf": conf, "seconds": seconds, "arms": summaries}
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     figure = _figure(out, summaries, block)
@@ -182,11 +192,14 @@ def _markdown(
             values = s.get(f"{team}_per_round", [])
             lines.append(f"| {arm} | {team} | " + " | ".join(_pct(v) for v in values) + " |")
     lines += ["", f"![score per round]({figure})", "", "## Goals and passes by player", ""]
-    lines.append("| arm | goals by scorer | passes by player | missed moves by player |")
+    lines.append(
+        "| arm | goals by scorer | passes by player (whole game) | missed moves by player "
+        "(whole game) |"
+    )
     lines.append("| --- | --- | --- | --- |")
     for arm, s in arms.items():
         lines.append(
-            f"| {arm} | {_dict(s.get('host_scorers'))} | {_dict(s.get('host_passes'))} | "
+            f"| {arm} | {_dict(s.get('scorers'))} | {_dict(s.get('host_passes'))} | "
             f"{_dict(s.get('host_missed'))} |"
         )
     lines += ["", "## Rounds", ""]

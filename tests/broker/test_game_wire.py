@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import pytest
 
 from agents import codec
@@ -85,28 +86,48 @@ def test_bad_moves_are_refused(changes: dict[str, Any], message: str) -> None:
         wire.decode_move(codec.encode(doc, format="swarmtree.move", version=1))
 
 
-@pytest.mark.parametrize(
-    ("player", "message"),
-    [
-        ({"obs": [], "reward": 0.0, "end": ""}, "observation must be a list of 1 to"),
-        ({"obs": [1.5], "reward": 0.0, "end": ""}, "observation holds integers"),
-        ({"obs": [True], "reward": 0.0, "end": ""}, "observation holds integers"),
-        ({"obs": [1], "reward": "1", "end": ""}, "reward must be a finite number"),
-        ({"obs": [1], "reward": 0.0, "end": "won"}, "end 'won' is not one of"),
-        ({"obs": [1], "reward": 0.0}, "a player's turn lacks end"),
-        ([1, 0.0, ""], "a player's turn must be a map"),
-    ],
-)
-def test_bad_turns_are_refused(player: Any, message: str) -> None:
-    doc = {
+def turn_doc(**changes: Any) -> dict[str, Any]:
+    doc: dict[str, Any] = {
         "trial": "t1",
         "episode": 1,
         "step": 0,
         "over": False,
         "goal": "",
-        "players": {"blue_0": player},
+        "players": ["blue_0", "blue_1"],
+        "obs": np.array([[1, 2, 3], [4, 5, 6]], dtype=np.int64),
+        "reward": np.array([0.0, -0.01]),
+        "end": ["", ""],
     }
+    doc.update(changes)
+    return doc
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"obs": np.zeros((2, 0), dtype=np.int64)}, "obs must be an int64 array of one row"),
+        ({"obs": np.zeros((1, 3), dtype=np.int64)}, "obs must be an int64 array of one row"),
+        ({"obs": np.zeros((2, 3))}, "obs must be an int64 array"),
+        ({"obs": [[1, 2, 3], [4, 5, 6]]}, "obs must be an int64 array"),
+        ({"reward": np.array([0.0])}, "reward must be a float64 array of one value per"),
+        ({"reward": np.array([0, 1], dtype=np.int64)}, "reward must be a float64 array"),
+        ({"end": ["", "won"]}, "end 'won' is not one of"),
+        ({"end": [""]}, "end must be a list of one entry per player"),
+        ({"players": ["blue_0", "blue_0"]}, "players must be distinct"),
+        ({"players": ["blue/0", "blue_1"]}, "player 'blue/0' is not valid"),
+        ({"episode": -1}, "episode must be an integer"),
+    ],
+)
+def test_bad_turns_are_refused(changes: dict[str, Any], message: str) -> None:
+    assert wire.decode_turn(codec.encode(turn_doc(), format="swarmtree.turn", version=1))
     with pytest.raises(WireError, match=message):
+        wire.decode_turn(codec.encode(turn_doc(**changes), format="swarmtree.turn", version=1))
+
+
+def test_a_turn_lacking_a_field_is_refused() -> None:
+    doc = turn_doc()
+    del doc["end"]
+    with pytest.raises(WireError, match="a turn lacks end"):
         wire.decode_turn(codec.encode(doc, format="swarmtree.turn", version=1))
 
 
