@@ -1,20 +1,22 @@
 """Benchmark: the game host, each figure beside an anchor measured in the same run.
 
 Run ``python benchmarks/game.py`` from the repository root.  It starts a broker
-(``swarmtree broker``), four robot processes playing ``blue_0``, ``blue_1``,
-``red_0``, ``red_1`` of a 2v2 football_v1 game (SARSA players with epsilon 1:
-random actions, so that every episode is as long as the in-process one), and a
-raw echo process that answers a Zenoh get with a move-sized payload; it stops
-every one of them by its pid when it ends.
+(``swarmtree broker``) and a raw echo process that answers a Zenoh get with a
+move; then, one game after the other, 1, 2 and 4 robot processes playing the
+learning players of a football_v1 game (1v1 and 2v1 against a scripted static
+red, then 2v2), SARSA players with epsilon 1 (random actions, so that every
+episode is as long as an in-process one).  It stops every process it started
+by its pid when it ends.
 
 joint step
-    One hosted step: the turn encoded, one wildcard get to the four robots, their
+    One hosted step: the turn encoded, one wildcard get to the robots, their
     moves decoded, the env stepped (``broker.game.Host``, run in this process),
     averaged over whole episodes; against one Zenoh get/reply round trip to the
-    echo process through the same broker.  Target: at most 3 times the round trip.
+    echo process through the same broker, with that game's turn as payload.
+    Target (4 robots): at most 3 times the round trip.
 episodes
-    Hosted episodes per second against the same env played in-process with random
-    actions (same settings, 2v2, at most ``--max-cycles`` steps).
+    Hosted 2v2 episodes per second against the same env played in-process with
+    random actions (same settings, at most ``--max-cycles`` steps).
 """
 
 from __future__ import annotations
@@ -42,7 +44,6 @@ from env import football_v1
 from tests.broker.service import LISTENING, cli_args, free_port, process
 
 TRIAL = "bench"
-PLAYERS = ("blue_0", "blue_1", "red_0", "red_1")
 ECHO = """
 import sys, time, zenoh
 from broker import keys, wire
@@ -89,6 +90,71 @@ def in_process(episodes: int, max_cycles: int, seed: int) -> tuple[float, int]:
     return time.perf_counter() - t0, steps
 
 
+CONFIGS: tuple[tuple[str, tuple[int, int], dict[str, str]], ...] = (
+    ("1 robot (1v1, red scripted static)", (1, 1), {"red_0": "static"}),
+    ("2 robots (2v1, red scripted static)", (2, 1), {"red_0": "static"}),
+    ("4 robots (2v2)", (2, 2), {}),
+)
+
+
+def hosted(
+    endpoint: str,
+    session: zenoh.Session,
+    n: int,
+    team_size: tuple[int, int],
+    scripted: dict[str, str],
+    args: argparse.Namespace,
+) -> tuple[Host, float, float]:
+    """Host one game for its robots; the host, seconds of play, and the round trip (s)."""
+    trial = f"{TRIAL}{n}"
+    conf = GameConf(
+        trial=trial,
+        team_size=team_size,
+        scripted=tuple(scripted.items()),
+        episodes=args.episodes,
+        max_cycles=args.max_cycles,
+        seed=args.seed,
+        connect=(endpoint,),
+    )
+    host = Host(conf, session, io.StringIO())
+    info_data = wire.encode_game(host.info)
+
+    def info(query: zenoh.Query) -> None:
+        with query:
+            query.reply(keys.game_info_key(trial), info_data, encoding=wire.GAME.encoding)
+
+    with contextlib.ExitStack() as stack:
+        stack.callback(session.declare_queryable(keys.game_info_key(trial), info).undeclare)
+        for i, player in enumerate(host.players):
+            rid = f"p{i}"
+            args_ = cli_args(
+                "agent", "--id", rid, "--trial", trial, "--connect", endpoint, "--game",
+                "--player", player, "--learner", "sarsa", "--epsilon", "1",
+                "--epsilon-decay", "1", "--seed", str(i),
+            )  # fmt: skip
+            ready = re.compile(rf"^swarmtree agent {rid} of trial ")
+            stack.enter_context(process(args_, ready, timeout=60))
+        host.lobby()
+        turn = wire.Turn(
+            trial=trial,
+            episode=1,
+            step=1,
+            over=False,
+            goal="",
+            players={
+                p: wire.PlayerTurn(obs=tuple(range(4 * sum(team_size) + 1)), reward=-0.01, end="")
+                for p in host.players
+            },
+        )
+        payload = wire.encode_turn(turn)
+        before = round_trip(session, payload, args.repeats)
+        t0 = time.perf_counter()
+        host.play(csv.writer(io.StringIO()), time.time())
+        played = time.perf_counter() - t0
+        after = round_trip(session, payload, args.repeats)
+    return host, played, (before + after) / 2
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=40)
@@ -97,100 +163,45 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
+    rows = []
     with contextlib.ExitStack() as stack:
         stack.enter_context(process(cli_args("broker", "--listen", endpoint), LISTENING))
         stack.enter_context(
             process([sys.executable, "-c", ECHO, endpoint], re.compile("echo ready"))
         )
-        conf = GameConf(
-            trial=TRIAL,
-            team_size=(2, 2),
-            episodes=args.episodes,
-            max_cycles=args.max_cycles,
-            seed=args.seed,
-            connect=(endpoint,),
-        )
         session = stack.enter_context(open_client([endpoint]))
-        host = Host(conf, session, io.StringIO())
-        info_data = wire.encode_game(host.info)
-
-        def info(query: zenoh.Query) -> None:
-            with query:
-                query.reply(keys.game_info_key(TRIAL), info_data, encoding=wire.GAME.encoding)
-
-        stack.callback(session.declare_queryable(keys.game_info_key(TRIAL), info).undeclare)
-        for i, player in enumerate(PLAYERS):
-            stack.enter_context(
-                process(
-                    cli_args(
-                        "agent",
-                        "--id",
-                        f"p{i}",
-                        "--trial",
-                        TRIAL,
-                        "--connect",
-                        endpoint,
-                        "--game",
-                        "--player",
-                        player,
-                        "--learner",
-                        "sarsa",
-                        "--epsilon",
-                        "1",
-                        "--epsilon-decay",
-                        "1",
-                        "--seed",
-                        str(i),
-                    ),
-                    re.compile(rf"^swarmtree agent p{i} of trial "),
-                    timeout=60,
-                )
-            )
-        host.lobby()
-        turn = wire.Turn(
-            trial=TRIAL,
-            episode=1,
-            step=1,
-            over=False,
-            goal="",
-            players={
-                p: wire.PlayerTurn(obs=tuple(range(15)), reward=-0.01, end="") for p in PLAYERS
-            },
-        )
-        payload = wire.encode_turn(turn)
-        before = round_trip(session, payload, args.repeats)
-        t0 = time.perf_counter()
-        host.play(csv.writer(io.StringIO()), time.time())
-        hosted_s = time.perf_counter() - t0
-        after = round_trip(session, payload, args.repeats)
-        steps, episodes = host.tally.steps, host.tally.episodes
-        local_s, local_steps = in_process(episodes, args.max_cycles, args.seed)
-    rt = (before + after) / 2
-    step = hosted_s / steps
+        for n, (label, team_size, scripted) in enumerate(CONFIGS):
+            host, played, rt = hosted(endpoint, session, n, team_size, scripted, args)
+            rows.append((label, host, played, rt))
+    label, host, played, rt = rows[-1]
+    local_s, local_steps = in_process(host.tally.episodes, args.max_cycles, args.seed)
     print(
-        f"Hosted 2v2 football_v1, 4 robot processes (SARSA, epsilon 1), {episodes} episodes "
-        f"of at most {args.max_cycles} steps; Zenoh round trip: median of {args.repeats} gets "
-        f"before and after, {len(payload)}-byte turn as payload\n"
+        f"Hosted football_v1 games, robot processes with SARSA at epsilon 1 (random actions), "
+        f"{args.episodes} episodes of at most {args.max_cycles} steps each; the anchor: one "
+        f"Zenoh get/reply to an echo process through the same broker with that game's turn "
+        f"as payload (median of {args.repeats} before the game and {args.repeats} after)\n"
     )
     print("| figure | ours | anchor | ratio | target |")
     print("| --- | ---: | ---: | ---: | --- |")
-    verdict = "met" if step / rt <= 3 else "missed"
+    for label, h, t, r in rows:
+        step = t / h.tally.steps
+        target = f"<= 3: {'met' if step / r <= 3 else 'missed'}" if label.startswith("4") else ""
+        print(
+            f"| joint step, {label}, vs one get/reply | {1e3 * step:.3f} ms | {1e3 * r:.3f} ms "
+            f"| {step / r:.2f} | {target} |"
+        )
+    steps, episodes = host.tally.steps, host.tally.episodes
     print(
-        f"| joint step (4 robots) vs one get/reply | {1e3 * step:.3f} ms | {1e3 * rt:.3f} ms | "
-        f"{step / rt:.2f} | <= 3: {verdict} |"
+        f"| episodes/s, 2v2 hosted vs in-process | {episodes / played:.1f} | "
+        f"{episodes / local_s:.1f} | {local_s / played:.4f} | (none) |"
     )
     print(
-        f"| episodes/s hosted vs in-process | {episodes / hosted_s:.1f} | "
-        f"{episodes / local_s:.1f} | {local_s / hosted_s:.4f} | (none) |"
+        f"| steps/s, 2v2 hosted vs in-process | {steps / played:.0f} | "
+        f"{local_steps / local_s:.0f} | {(steps / played) / (local_steps / local_s):.4f} | "
+        "(none) |"
     )
-    print(
-        f"| steps/s hosted vs in-process | {steps / hosted_s:.0f} | {local_steps / local_s:.0f} | "
-        f"{(steps / hosted_s) / (local_steps / local_s):.4f} | (none) |"
-    )
-    print(
-        f"\nmissed moves: {sum(host.tally.missed.values())} of {steps * len(PLAYERS)}; "
-        f"round trip before {1e3 * before:.3f} ms, after {1e3 * after:.3f} ms"
-    )
+    missed = {label: sum(h.tally.missed.values()) for label, h, _, _ in rows}
+    print(f"\nmoves missed: {missed}")
     return 0
 
 

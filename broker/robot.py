@@ -115,7 +115,8 @@ class RobotConf:
     """A Zenoh JSON5 file laid over the built client configuration."""
     game: bool = False
     """Play a player of the game hosted for the trial (``broker.game``) instead of
-    learning in an env of its own."""
+    learning in an env of its own.  When the host's game is over the robot stays (its
+    tree served, its rounds answered) until it is stopped."""
     player: str = ""
     """The player it plays (``blue_0``, ...), with ``game``."""
     game_timeout: float = 120.0

@@ -106,6 +106,12 @@ def arm_summary(folder: Path, block: int, episodes: int | None = None) -> dict[s
             "leaves_after": [r.get("leaves_after", {}) for r in lines],
         }
     out["rounds"] = rounds
+    robots = {}
+    for robot in sorted((folder / "robots").glob("*")):
+        log = _rows(robot / "episodes.csv")
+        if log:
+            robots[robot.name] = {"episodes": len(log), "size": int(log[-1]["size"])}
+    out["robots"] = robots
     return out
 
 
@@ -202,7 +208,21 @@ def _markdown(
             f"| {arm} | {_dict(s.get('scorers'))} | {_dict(s.get('host_passes'))} | "
             f"{_dict(s.get('host_missed'))} |"
         )
-    lines += ["", "## Rounds", ""]
+    lines += ["", "## Learners", ""]
+    for arm, s in arms.items():
+        sizes = ", ".join(
+            f"{r} {v['size']:,} after {v['episodes']} episodes"
+            for r, v in s.get("robots", {}).items()
+        )
+        lines.append(f"- {arm}: {sizes or 'no learning robot'}")
+    lines += [
+        "",
+        "Size: leaves of a U-Tree, states of a SARSA table (`size` of the robot's last "
+        "`episodes.csv` row; a robot's episodes can exceed the host's when it missed ends).",
+        "",
+        "## Rounds",
+        "",
+    ]
     for arm, s in arms.items():
         for team, r in s.get("rounds", {}).items():
             lines.append(

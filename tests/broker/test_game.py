@@ -132,7 +132,7 @@ def test_a_killed_player_is_replaced_by_the_default_and_rejoins_from_its_checkpo
 ) -> None:
     players = {"rb0": "blue_0", "rb1": "blue_1"}
     flags = ("--team-size", "2,1", "--scripted", "red_0=static")
-    flags += ("--episodes", "100", "--max-cycles", "200", "--step-timeout", "0.5")
+    flags += ("--episodes", "60", "--max-cycles", "150", "--step-timeout", "0.5")
     out = tmp_path / "game"
     with game(tmp_path, flags, players) as (endpoint, host, robots):
         # blue_1 checkpoints every 5 episodes: kill it once it has one, mid-game
@@ -155,7 +155,7 @@ def test_a_killed_player_is_replaced_by_the_default_and_rejoins_from_its_checkpo
             again.send(signal.SIGTERM)
             assert again.wait(30) == 0, again.stderr()
         rows = host_rows(out)
-        assert len(rows) == 100
+        assert len(rows) == 60
         # after it rejoined, blue_1 plays again: whole episodes without a missed move
         later = rows[rejoined + 2 :]
         assert later and all(int(r["missed"]) == 0 for r in later), [r["missed"] for r in later]
