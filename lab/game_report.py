@@ -262,4 +262,26 @@ def terminal_summary(out: Path) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["arm_summary", "terminal_summary", "write"]
+def main(argv: list[str] | None = None) -> int:
+    """``python -m lab.game_report OUT``: rewrite a game trial's report from its files."""
+    import sys
+
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 1:
+        print("usage: python -m lab.game_report TRIAL_FOLDER", file=sys.stderr)
+        return 2
+    out = Path(args[0])
+    summary = _json(out / "summary.json")
+    if not summary.get("conf"):
+        print(f"{out}: no summary.json of a game trial", file=sys.stderr)
+        return 1
+    arms = [a for a in summary["conf"].get("arms", summary.get("arms", {})) if (out / a).is_dir()]
+    print(write(out, summary["conf"], arms, float(summary.get("seconds", 0.0))))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
+
+
+__all__ = ["arm_summary", "main", "terminal_summary", "write"]

@@ -12,6 +12,7 @@ import contextlib
 import json
 import os
 import re
+import signal
 import subprocess
 import time
 from collections.abc import Iterator
@@ -171,8 +172,7 @@ def test_a_tiny_trial_finishes_reports_and_leaves_no_process(tmp_path: Path) -> 
         while trial.poll() is None and time.monotonic() < deadline:
             children |= _descendants(trial.pid)
             time.sleep(0.05)
-        if trial.poll() is None:
-            trial.kill()
+        _stop_tree(trial, children)
         stdout, stderr = trial.communicate(timeout=30)
     assert trial.returncode == 0, (stdout, stderr)
     assert (out / "report.md").exists() and (out / "summary.json").exists()
@@ -192,6 +192,20 @@ def test_a_tiny_trial_finishes_reports_and_leaves_no_process(tmp_path: Path) -> 
         if str(out).encode() in _cmdline(pid)
     ]
     assert not mine, mine
+
+
+def _stop_tree(trial: subprocess.Popen[str], children: set[int]) -> None:
+    """A trial still running at the test's deadline: SIGTERM (it stops what it started),
+    then SIGKILL to it and to every descendant seen, so a failed test leaves nothing."""
+    if trial.poll() is None:
+        trial.terminate()
+        try:
+            trial.wait(60)
+        except subprocess.TimeoutExpired:
+            trial.kill()
+        for pid in children:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
 
 
 def _cmdline(pid: int) -> bytes:
@@ -216,8 +230,7 @@ def test_a_tiny_game_trial_reports_three_arms_and_leaves_no_process(tmp_path: Pa
         while trial.poll() is None and time.monotonic() < deadline:
             children |= _descendants(trial.pid)
             time.sleep(0.05)
-        if trial.poll() is None:
-            trial.kill()
+        _stop_tree(trial, children)
         stdout, stderr = trial.communicate(timeout=30)
     assert trial.returncode == 0, (stdout, stderr)
     summary = json.loads((out / "summary.json").read_text())
