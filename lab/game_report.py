@@ -128,6 +128,7 @@ def _figure(out: Path, arms: dict[str, dict[str, Any]], block: int) -> str:
             if values:
                 x = np.arange(1, len(values) + 1)
                 ax.plot(x, values, style, marker="o", label=f"{arm}: {team} wins")
+                ax.set_xticks(x)
     ax.set_xlabel(f"round (blocks of {block} episodes)")
     ax.set_ylabel("share of episodes won")
     ax.set_ylim(0, 1)
