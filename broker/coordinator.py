@@ -6,7 +6,9 @@ A round r has four stages, each timed in its ``rounds.jsonl`` line:
    (read from their heartbeats) or ``deadline`` seconds pass.  Robots whose
    token went away are *lost* (or *left*, when their last heartbeat said they
    were leaving); robots whose heartbeats stopped are *stalled*; robots short of
-   their episodes at the deadline are *late*.  The others take part.
+   their episodes at the deadline are *late*.  The others take part.  With
+   ``team`` (a hosted game), only the robots whose heartbeat names that team
+   count at all: the other team's robots are neither waited for nor asked.
 2. **gather**: one wildcard query for the participants' trees, tagged with the
    round, sent with ``BLOCK`` (the replies take the query's congestion
    control), until every participant has answered or the timeout (a robot that
