@@ -503,14 +503,16 @@ def test_under_load_block_delivers_every_tree_and_drop_loses_some(
             ],
         )
         # The same robots, the same slow receiver: rounds 1 and 2 gather with BLOCK, then the
-        # coordinator is restarted on its folder and gathers rounds 3 and 4 with DROP.
+        # coordinator is restarted on its folder and gathers rounds 3 to 6 with DROP (four
+        # rounds: with two, a clean-clone run once saw every reply arrive spread out enough
+        # that DROP lost none, and the control failed).
         finish(coordinator(s, out, "--rounds", "2", *rounds))
-        finish(coordinator(s, out, "--rounds", "4", "--fault", "gather-drop", *rounds))
+        finish(coordinator(s, out, "--rounds", "6", "--fault", "gather-drop", *rounds))
     blocked, dropped = rounds_of(out)[:2], rounds_of(out)[2:]
     for row in blocked:
         assert row["participants"] == LOAD_ROBOTS, row["missing"]
         assert (row["status"], row["missing"], row["rejected"]) == ("merged", {}, {})
-    assert [row["round"] for row in dropped] == [3, 4]
+    assert [row["round"] for row in dropped] == [3, 4, 5, 6]
     lost = sum(len(LOAD_ROBOTS) - len(row["participants"]) for row in dropped)
     record_property("drop_replies_lost", f"{lost} of {len(LOAD_ROBOTS) * len(dropped)}")
     assert lost > 0, "DROP lost no reply: the setup does not congest"
