@@ -184,3 +184,48 @@ TABLE_5_2: dict[str, tuple[float, float, float, float, float, float]] = {
     "smgr-var": (7507, 2964, 60.5, 36.9, 0.941, 26.1),
     "heterogeneous": (6628, 2864, 56.6, 36.7, 0.934, 23.9),
 }
+
+
+# CHAPTER2: mixed cockroach-InsBot societies (thesis sec. 2.5.2).  Line numbers are
+# those of the thesis text /work/shared/thesis/000_0111fb894cb5e5cb.txt.
+CHAPTER2_SOURCE = "thesis text 000_0111fb894cb5e5cb.txt"
+
+# Table 2.1 (lines 685-694): probability per second to leave a shelter when alone.
+TABLE_2_1: dict[tuple[str, str], float] = {
+    ("cockroach", "bright"): 0.030,
+    ("cockroach", "dark"): 0.006,
+    ("insbot", "bright"): 0.021,
+    ("insbot", "dark"): 0.008,
+}
+
+# Fig. 2.14 legend (line 695): experiments without InsBots n=13, with InsBots n=21.
+FIG_2_14_TRIALS = {"pure": 13, "mixed": 21}
+
+# Line 722: "In more than 85% of the experiments, both pure cockroach and mixed groups
+# choose only one shelter, out of two identical shelters (Fig. 2.14)."
+O2_ONE_CHOSEN_MIN = 0.85
+
+# Line 724 (Fig. 2.15): heterogeneous shelters, pure and mixed groups alike: dark
+# "around 60%", bright "around 25%", no clear choice "around 15%".
+O3_CHOICE = {"dark": 0.60, "bright": 0.25, "none": 0.15}
+
+# Line 741 (Fig. 2.16): robots preferring the bright shelter: bright chosen in 59%,
+# dark in 32%; bright "only in 38%" before the robots were modified (which disagrees
+# with the ~25% of line 724).
+O4_CHOICE = {"bright": 0.59, "dark": 0.32}
+O4_BRIGHT_BEFORE = 0.38
+
+# Line 730 (footnote 4): an experiment lasts 3 hours; the calm phase starts after 90 min.
+CH2_DURATION_S = 3 * 3600.0
+CH2_CALM_AFTER_S = 90 * 60.0
+
+# Where each number comes from, for reports.
+CH2_LINES = {
+    "eqs 2.1-2.4": "366-386",
+    "Table 2.1": "685-694",
+    "Fig. 2.14 n": "695",
+    "O2": "722",
+    "O3": "724",
+    "duration": "730",
+    "O4": "741",
+}
