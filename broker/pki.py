@@ -193,7 +193,7 @@ def _write(path: Path, data: bytes, mode: int, *, force: bool) -> None:
     never readable by others, even for a moment.
     """
     if path.exists() and not force:
-        raise ConfigError(f"{path} exists: pass force=True to replace it")
+        raise ConfigError(f"{path} exists: pass --force (force=True) to replace it")
     fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         os.fchmod(fd, mode)
@@ -266,7 +266,7 @@ def init_ca(
     if existing and not force:
         raise ConfigError(
             f"a CA exists in {directory} ({', '.join(p.name for p in existing)}): pass"
-            " force=True to replace it (the certificates it issued will no longer be accepted)"
+            " --force (force=True) to replace it (the certificates it issued will no longer be accepted)"
         )
     directory.mkdir(mode=0o700, parents=True, exist_ok=True)
     key = ec.generate_private_key(ec.SECP256R1())
@@ -509,7 +509,7 @@ def issue(
     if not force:
         for path in (identity.key, identity.certificate):
             if path.exists():
-                raise ConfigError(f"{path} exists: pass force=True to replace it")
+                raise ConfigError(f"{path} exists: pass --force (force=True) to replace it")
     key = ec.generate_private_key(ec.SECP256R1())
     public = key.public_key()
     usages = [ExtendedKeyUsageOID.CLIENT_AUTH]

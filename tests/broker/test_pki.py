@@ -85,7 +85,7 @@ def test_key_modes_do_not_depend_on_the_umask(tmp_path: Path) -> None:
 def test_init_ca_refuses_to_overwrite_a_ca(tmp_path: Path) -> None:
     pki.init_ca(tmp_path)
     before = (tmp_path / "ca.key").read_bytes(), (tmp_path / "ca.pem").read_bytes()
-    with pytest.raises(ConfigError, match=r"a CA exists in .*ca\.key, ca\.pem.*force=True"):
+    with pytest.raises(ConfigError, match=r"a CA exists in .*ca\.key, ca\.pem.*--force"):
         pki.init_ca(tmp_path)
     assert ((tmp_path / "ca.key").read_bytes(), (tmp_path / "ca.pem").read_bytes()) == before
 
@@ -209,7 +209,7 @@ def test_issue_rejects_bad_arguments(ca: Path, kwargs: dict[str, Any], message: 
 def test_issue_refuses_to_overwrite_an_identity(ca: Path) -> None:
     first = pki.issue(ca, role="robot", id="r1")
     key = first.key.read_bytes()
-    with pytest.raises(ConfigError, match=r"robot-r1\.key exists: pass force=True"):
+    with pytest.raises(ConfigError, match=r"robot-r1\.key exists: pass --force"):
         pki.issue(ca, role="robot", id="r1")
     assert first.key.read_bytes() == key
     again = pki.issue(ca, role="robot", id="r1", force=True)
@@ -515,3 +515,33 @@ def test_a_broker_certificate_for_another_host_is_refused(tmp_path: Path, lab: L
         unchecked = secure.client_settings(robot, [listen])
         unchecked["transport"]["link"]["tls"]["verify_name_on_connect"] = False
         assert _exchange(unchecked) == [REPLY]
+
+
+def test_the_cli_issues_identities_and_refuses_with_one_line(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    def cli(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [sys.executable, "-m", "broker.cli", "pki", *args],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+
+    ca = tmp_path / "ca"
+    assert cli("init", str(ca)).returncode == 0
+    done = cli("issue", str(ca), "--role", "robot", "--id", "r1")
+    assert done.returncode == 0, done.stderr
+    assert "PRIVATE KEY" not in done.stdout + done.stderr  # keys are never printed
+    assert (ca / "robot-r1.key").stat().st_mode & 0o777 == 0o600
+    for args, needle in (
+        (("issue", str(ca), "--role", "robot", "--id", "r1"), "--force"),
+        (("issue", str(ca), "--role", "robot", "--id", "bad id"), "not valid"),
+        (("issue", str(ca), "--role", "king", "--id", "r2"), "invalid choice"),
+        (("init", str(ca)), "a CA exists"),
+    ):
+        bad = cli(*args)
+        assert bad.returncode == 2, args
+        assert needle in bad.stderr and "Traceback" not in bad.stderr
+        assert len(bad.stderr.strip().splitlines()) == 1
