@@ -1,6 +1,7 @@
 """The game host: one PettingZoo game played by many robot processes over Zenoh.
 
-The host owns the env (``env.football_v1``), its seed and its resets.  Each
+The host owns the env (``env.football_v1``, or ``env.society_v0``: see *The mixed
+society* below), its seed and its resets.  Each
 step it sends one query, ``swarmtree/<trial>/robots/*/play``, whose payload
 is a ``wire.Turn``: every learning player's observation, its reward since its
 last move was applied, and whether the episode ended.  Every robot playing in
@@ -39,11 +40,27 @@ per player, totals), written when the host stops (and ``game.json`` every
 ``save_every`` episodes).  The description of the game (players, teams,
 features, actions) is served at ``swarmtree/<trial>/game/info``; the host's
 liveliness token is ``swarmtree/<trial>/game``.
+
+The mixed society
+-----------------
+``--env society`` hosts ``env.society_v0`` (thesis ch. 2): cockroaches simulated by
+the env and InsBots ``robot_0 ... robot_{R-1}``, each driven by a robot process
+(``swarmtree agent --controller insbot``).  An episode is one trial of
+``duration_s`` simulated seconds.  Turns carry the robots' sensor readings as numbers
+(``wire.PlayerTurn`` of floats), moves their two wheel speeds (``wire.Move.vector``);
+a vector of the wrong length or outside the action space is refused, and a player
+without a valid move by the deadline stops (wheels ``(0, 0)``), counted in ``missed``
+as football's Pick is.  The host's folder gets ``snapshots.csv`` (one row per
+snapshot, every ``snapshot_s`` simulated seconds: the cockroaches and the robots
+under each shelter) and ``game.json`` (settings, shelters, steps, missed moves per
+player, seconds, and a digest of the final positions: two runs with the same digest
+followed the same trajectory).
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import signal
 import sys
@@ -53,6 +70,7 @@ from pathlib import Path
 from types import FrameType
 from typing import IO, Any
 
+import numpy as np
 import zenoh
 
 from broker import keys, wire
@@ -61,8 +79,16 @@ from broker.robot import undeclare
 from lab.checkpoints import write_atomic
 from swarmtree.errors import ConfigError, SwarmtreeError
 
-ENVS = ("football",)
+ENVS = ("football", "society")
 """Games a host can host."""
+FOOTBALL_ID = "swarmtree/football-v1"
+SOCIETY_ID = "swarmtree/society-v0"
+SHELTERS = ("dark-bright", "identical")
+"""The society's shelter conditions."""
+DEFAULT_EPISODES = {"football": 1000, "society": 1}
+"""Episodes a game's host plays unless told (``--episodes``): a society's is a trial."""
+SOCIETY_DEFAULT = (0.0, 0.0)
+"""A missing InsBot's wheel speeds: it stops."""
 DEFAULT_ACTION = 4
 """A missing player's action: football's Pick (see the module docstring)."""
 GAME_CAPACITY = 420
@@ -87,6 +113,16 @@ EPISODE_COLUMNS = (
     "held_s",
     "time",
 )
+SNAPSHOT_COLUMNS = (
+    "episode",
+    "time_s",
+    "cockroaches_0",
+    "cockroaches_1",
+    "robots_0",
+    "robots_1",
+)
+"""``snapshots.csv`` of a society game: who is under shelter 0 and shelter 1 (their kinds
+are ``game.json``'s ``shelters``)."""
 
 
 @dataclass(frozen=True)
@@ -110,7 +146,8 @@ class GameConf:
     order: str = "random"
     """``random`` or ``fixed`` order of resolving the players' actions."""
     episodes: int = 1000
-    """Episodes to host; then the players get a last turn with ``over`` set."""
+    """Episodes to host (the society: trials); then the players get a last turn with
+    ``over`` set."""
     seed: int = 0
     """The env's seed (its first reset; later resets continue its generator)."""
     step_timeout: float = 0.5
@@ -122,18 +159,45 @@ class GameConf:
     start_timeout: float = 120.0
     """Seconds to wait for them."""
     out: Path | None = None
-    """Folder of ``episodes.csv`` and ``game.json``; None keeps nothing."""
+    """Folder of ``game.json`` and ``episodes.csv`` (the society: ``snapshots.csv``);
+    None keeps nothing."""
     save_every: int = 100
     """Episodes between two writes of ``game.json``."""
     connect: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
     lease_ms: int = DEFAULT_LEASE_MS
     max_message_size: int = DEFAULT_MAX_MESSAGE_SIZE
     config_file: Path | None = None
+    cockroaches: int = 12
+    """Society: cockroaches, simulated by the env."""
+    robots: int = 4
+    """Society: InsBots, the players ``robot_0 ... robot_{R-1}``."""
+    shelters: str = "dark-bright"
+    """Society: ``dark-bright`` or ``identical`` (``SHELTERS``)."""
+    duration_s: float = 10800.0
+    """Society: simulated seconds of one trial (an episode); the thesis's 3 hours."""
+    dt: float = 0.1
+    """Society: simulated seconds per step (the InsBots' reactive cycle)."""
+    snapshot_s: float = 60.0
+    """Society: simulated seconds between two snapshots of who is under which shelter."""
 
     def __post_init__(self) -> None:
         keys.check_name(self.trial, "trial name")
         if self.env not in ENVS:
             raise ConfigError(f"unknown --env {self.env!r}; valid: {', '.join(ENVS)}")
+        if not 1 <= self.robots <= wire.MAX_PLAYERS or not 0 <= self.cockroaches <= 10_000:
+            raise ConfigError(
+                f"--robots must lie in 1..{wire.MAX_PLAYERS} and --cockroaches in 0..10,000, "
+                f"got {self.robots} and {self.cockroaches}"
+            )
+        if self.shelters not in SHELTERS:
+            raise ConfigError(f"unknown --shelters {self.shelters!r}; valid: {', '.join(SHELTERS)}")
+        if not 0 < self.dt <= 1 or not self.dt <= self.duration_s <= 10 * 86400:
+            raise ConfigError(
+                f"--dt must lie in (0, 1] s and the duration in [dt, 10 days], got {self.dt} "
+                f"and {self.duration_s} s"
+            )
+        if not self.snapshot_s > 0:
+            raise ConfigError(f"snapshot_s must be positive, got {self.snapshot_s}")
         if not 1 <= self.episodes <= 10**12:
             raise ConfigError(f"--episodes must lie in 1..10^12, got {self.episodes}")
         for name in ("step_timeout", "hold", "start_timeout"):
@@ -146,20 +210,14 @@ class GameConf:
 
     def make_env(self) -> Any:
         """The env, built (and so checked) from the settings."""
-        from env import football_v1
-
-        return football_v1.parallel_env(
-            team_size=self.team_size,
-            scripted=dict(self.scripted),
-            field=self.field_size,
-            reward_preset=self.reward_preset,
-            max_cycles=self.max_cycles,
-            intelligent_error=self.intelligent_error,
-            order=self.order,
-        )
+        return MAKE_ENV[self.env](self)
 
     def settings(self) -> dict[str, Any]:
         """The env's arguments as plain values."""
+        return SETTINGS[self.env](self)
+
+    def football_settings(self) -> dict[str, Any]:
+        """Football's arguments as plain values."""
         return {
             "team_size": list(self.team_size),
             "scripted": {p: k for p, k in self.scripted},
@@ -170,6 +228,63 @@ class GameConf:
             "order": self.order,
             "seed": self.seed,
         }
+
+    def society_settings(self) -> dict[str, Any]:
+        """The society's arguments as plain values."""
+        return {
+            "n_cockroaches": self.cockroaches,
+            "n_robots": self.robots,
+            "shelters": self.shelters,
+            "duration_s": self.duration_s,
+            "dt": self.dt,
+            "snapshot_s": self.snapshot_s,
+            "seed": self.seed,
+        }
+
+
+def _football_env(conf: GameConf) -> Any:
+    from env import football_v1
+
+    return football_v1.parallel_env(
+        team_size=conf.team_size,
+        scripted=dict(conf.scripted),
+        field=conf.field_size,
+        reward_preset=conf.reward_preset,
+        max_cycles=conf.max_cycles,
+        intelligent_error=conf.intelligent_error,
+        order=conf.order,
+    )
+
+
+def _society_env(conf: GameConf) -> Any:
+    from env import society_v0
+
+    return society_v0.parallel_env(
+        n_cockroaches=conf.cockroaches,
+        n_robots=conf.robots,
+        shelters=conf.shelters,
+        duration_s=conf.duration_s,
+        dt=conf.dt,
+        snapshot_s=conf.snapshot_s,
+    )
+
+
+MAKE_ENV = {"football": _football_env, "society": _society_env}
+"""Each game's env from the host's settings."""
+SETTINGS = {"football": GameConf.football_settings, "society": GameConf.society_settings}
+"""Each game's settings as plain values (``GameInfo.settings``, ``game.json``)."""
+
+
+def society_features(n_robots: int) -> tuple[str, ...]:
+    """The names of an InsBot's observation entries (``env.society_v0``).
+
+    Examples
+    --------
+    >>> society_features(2)[-4:]
+    ('light_0', 'light_1', 'heard_robot_0', 'heard_robot_1')
+    """
+    ir = tuple(f"ir_{side}_{k}" for side in ("front", "right", "back", "left") for k in range(3))
+    return (*ir, "light_0", "light_1", *(f"heard_robot_{i}" for i in range(n_robots)))
 
 
 def team_of(player: str) -> str:
@@ -210,21 +325,17 @@ class _Stop:
 class Host:
     """The game loop over one session (``main`` opens it)."""
 
+    RECORD = "episodes.csv"
+    """The host's record in its folder, a row per episode."""
+    COLUMNS: tuple[str, ...] = EPISODE_COLUMNS
+
     def __init__(self, conf: GameConf, session: zenoh.Session, log: IO[str]) -> None:
         self.conf = conf
         self.session = session
         self.log = log
         self.env = conf.make_env()
         self.players: tuple[str, ...] = tuple(self.env.possible_agents)
-        self.info = wire.GameInfo(
-            trial=conf.trial,
-            env="swarmtree/football-v1",
-            players=self.players,
-            teams={p: team_of(p) for p in self.players},
-            features={p: tuple(self.env.feature_names(p)) for p in self.players},
-            actions=tuple(self.env.action_names),
-            settings=conf.settings(),
-        )
+        self.info = self.describe()
         self.owner: dict[str, str] = {}
         """Player -> the robot holding it."""
         self.last_move: dict[str, float] = {}
@@ -232,6 +343,31 @@ class Host:
         self.tally = Tally(missed={p: 0 for p in self.players}, passes={p: 0 for p in self.players})
         self.stop = _Stop()
         self.play_key = keys.all_plays(conf.trial)
+
+    def describe(self) -> wire.GameInfo:
+        """The description of the game served to the robots."""
+        return wire.GameInfo(
+            trial=self.conf.trial,
+            env=FOOTBALL_ID,
+            players=self.players,
+            teams={p: team_of(p) for p in self.players},
+            features={p: tuple(self.env.feature_names(p)) for p in self.players},
+            actions=tuple(self.env.action_names),
+            settings=self.conf.settings(),
+        )
+
+    def banner(self) -> str:
+        """The host's first line (once its session is open)."""
+        conf = self.conf
+        return (
+            f"swarmtree game {conf.trial}: {conf.env} {conf.team_size[0]}v{conf.team_size[1]}, "
+            f"players {', '.join(self.players)}, {conf.episodes} episodes"
+        )
+
+    def action_of(self, move: wire.Move) -> Any:
+        """The env's action a move gives, or None if it gives none (an acknowledgement, or
+        a vector: football's actions are indices)."""
+        return move.action if move.action >= 0 and not move.vector else None
 
     def say(self, text: str) -> None:
         print(text, file=self.log, flush=True)
@@ -289,12 +425,16 @@ class Host:
                 moves[player] = move
         return moves, held
 
-    def collect(self, turn: wire.Turn) -> tuple[dict[str, int], float]:
+    def collect(self, turn: wire.Turn) -> tuple[dict[str, Any], float]:
         """The players' actions for ``turn`` (missing ones are absent) and the seconds the
         game was held."""
         conf = self.conf
         moves, held = self.ask(turn, conf.step_timeout)
-        actions = {p: m.action for p, m in moves.items() if m.action >= 0}
+        actions = {}
+        for player, move in moves.items():
+            action = self.action_of(move)
+            if action is not None:
+                actions[player] = action
         if not held:
             return actions, 0.0
         self.tally.holds += 1
@@ -308,8 +448,9 @@ class Host:
                 robot = self.owner[player]
                 more, again = self.ask(turn, conf.step_timeout, keys.play_key(conf.trial, robot))
                 now = time.monotonic()
-                if player in more and more[player].action >= 0:
-                    actions[player] = more[player].action
+                action = self.action_of(more[player]) if player in more else None
+                if action is not None:
+                    actions[player] = action
                 elif player in again:
                     heard[player] = now
                     still.add(player)
@@ -462,8 +603,13 @@ class Host:
                 self.save_summary()
             if self.stop.signal is not None:
                 break
+        self.finish()
+
+    def finish(self) -> None:
+        """Tell the players the game is over (a turn with ``over`` set)."""
+        conf = self.conf
         final = wire.Turn(
-            trial=conf.trial, episode=tally.episodes, step=0, over=True, goal="", players={}
+            trial=conf.trial, episode=self.tally.episodes, step=0, over=True, goal="", players={}
         )
         for _reply in self.session.get(
             self.play_key,
@@ -473,6 +619,22 @@ class Host:
             congestion_control=zenoh.CongestionControl.BLOCK,
         ):
             pass  # acknowledgements: nothing to learn from them
+
+    def record(self, started: float) -> None:
+        """Play the game (unless stopped), writing its records to ``conf.out``."""
+        conf = self.conf
+        rows: IO[str] | None = None
+        try:
+            if conf.out is not None:
+                conf.out.mkdir(parents=True, exist_ok=True)
+                rows = (conf.out / self.RECORD).open("w", newline="")
+            writer = csv.writer(rows if rows is not None else _Null(), lineterminator="\n")
+            writer.writerow(self.COLUMNS)
+            if self.stop.signal is None:
+                self.play(writer, started, rows.flush if rows is not None else None)
+        finally:
+            if rows is not None:
+                rows.close()
 
     def summary(self) -> dict[str, Any]:
         """``game.json``'s content."""
@@ -491,6 +653,163 @@ class Host:
         if self.conf.out is not None:
             text = json.dumps(self.summary(), indent=1) + "\n"
             write_atomic(self.conf.out / "game.json", text.encode())
+
+
+class SocietyHost(Host):
+    """The host of the mixed society (``env.society_v0``; see the module docstring)."""
+
+    RECORD = "snapshots.csv"
+    """The host's record in its folder, a row per snapshot."""
+    COLUMNS = SNAPSHOT_COLUMNS
+
+    def __init__(self, conf: GameConf, session: zenoh.Session, log: IO[str]) -> None:
+        super().__init__(conf, session, log)
+        space = self.env.action_space(self.players[0])
+        self.low = space.low.astype(np.float64)
+        self.high = space.high.astype(np.float64)
+        self.default = np.array(SOCIETY_DEFAULT, dtype=np.float64)
+        self.tally.passes = {}
+        self.digests: list[str] = []
+        """``society_digest`` at the end of each trial."""
+
+    def describe(self) -> wire.GameInfo:
+        """The description of the game (``society_info``)."""
+        return society_info(self.conf, self.env)
+
+    def banner(self) -> str:
+        """The host's first line (once its session is open)."""
+        conf = self.conf
+        return (
+            f"swarmtree game {conf.trial}: society {conf.shelters}, {conf.cockroaches} "
+            f"cockroaches and {conf.robots} InsBots ({', '.join(self.players)}), "
+            f"{conf.episodes} trial{'s' if conf.episodes != 1 else ''} of {conf.duration_s:g} s "
+            f"at dt {conf.dt:g} s"
+        )
+
+    def action_of(self, move: wire.Move) -> Any:
+        """A move's wheel speeds, or None without a valid vector (one of the wrong length
+        or outside the action space is refused and counted)."""
+        vector = move.vector
+        if not vector:
+            return None
+        wheels = np.array(vector, dtype=np.float64)
+        if wheels.shape != self.low.shape or not (
+            bool(np.all(wheels >= self.low)) and bool(np.all(wheels <= self.high))
+        ):
+            self.tally.refused += 1
+            return None
+        return wheels
+
+    def turn(self, episode: int, step: int, obs: dict[str, Any], end: str = "") -> wire.Turn:
+        """The turn of one step: every InsBot's readings, as numbers."""
+        return wire.Turn(
+            trial=self.conf.trial,
+            episode=episode,
+            step=step,
+            over=False,
+            goal="",
+            players={
+                p: wire.PlayerTurn(
+                    obs=tuple(obs[p].astype(np.float64).tolist()), reward=0.0, end=end
+                )
+                for p in self.players
+            },
+        )
+
+    def play(self, writer: Any, started: float, flush: Any = None) -> None:
+        """Host ``conf.episodes`` trials (fewer if stopped), a snapshot row at a time."""
+        conf, env, tally = self.conf, self.env, self.tally
+        obs, _ = env.reset(seed=conf.seed)
+        for episode in range(1, conf.episodes + 1):
+            if episode > 1:
+                obs, _ = env.reset()
+            written = 0
+            step = 0
+            while True:
+                written = self.snapshots(writer, episode, written, flush)
+                actions, held = self.collect(self.turn(episode, step, obs))
+                tally.held_s += held
+                for p in env.agents:
+                    if p not in actions:
+                        actions[p] = self.default  # it stops
+                        tally.missed[p] += 1
+                obs, _, _, truncs, _ = env.step(actions)
+                step += 1
+                tally.steps += 1
+                if any(truncs.values()) or not env.agents:
+                    self.snapshots(writer, episode, written, flush)
+                    self.ask(self.turn(episode, step, obs, "truncated"), conf.step_timeout)
+                    break
+                if self.stop.signal is not None:
+                    self.snapshots(writer, episode, written, flush)
+                    break
+            tally.episodes = episode
+            tally.seconds = time.time() - started
+            self.digests.append(society_digest(env))
+            self.say(
+                f"episode {episode}/{conf.episodes}: {step} steps; "
+                f"{tally.steps / max(tally.seconds, 1e-9):.0f} steps/s; "
+                f"missed {sum(tally.missed.values())}"
+            )
+            self.save_summary()
+            if self.stop.signal is not None:
+                break
+        self.finish()
+
+    def snapshots(self, writer: Any, episode: int, written: int, flush: Any = None) -> int:
+        """Write the env's snapshots from ``written`` on; how many are written now."""
+        snapshots = self.env.snapshots
+        for t, cockroaches, robots in snapshots[written:]:
+            writer.writerow((episode, repr(float(t)), *cockroaches, *robots))
+            self.say(f"  t {t:g} s: under the shelters cockroaches {cockroaches}, robots {robots}")
+        if flush is not None and len(snapshots) > written:
+            flush()
+        return len(snapshots)
+
+    def summary(self) -> dict[str, Any]:
+        """``game.json``'s content."""
+        out = super().summary()
+        for name in ("goals", "scorers", "passes"):
+            del out[name]
+        return out | {
+            "default_action": list(SOCIETY_DEFAULT),
+            "shelters": [s.kind for s in self.env.params.arena.shelters],
+            "digests": self.digests,
+        }
+
+
+def society_info(conf: GameConf, env: Any) -> wire.GameInfo:
+    """The description of a society game: its InsBots, their readings, the wheel speeds
+    (the action space's bounds in the settings, ``action_low`` and ``action_high``)."""
+    players = tuple(env.possible_agents)
+    space = env.action_space(players[0])
+    return wire.GameInfo(
+        trial=conf.trial,
+        env=SOCIETY_ID,
+        players=players,
+        teams=dict.fromkeys(players, "insbot"),
+        features=dict.fromkeys(players, society_features(len(players))),
+        actions=("left", "right"),
+        settings=conf.settings()
+        | {
+            "action_low": [float(v) for v in space.low],
+            "action_high": [float(v) for v in space.high],
+        },
+    )
+
+
+def society_digest(env: Any) -> str:
+    """A SHA-256 of the society's state (everyone's position, heading and mode): equal
+    digests after equal steps mean equal trajectories."""
+    sim = env.sim
+    digest = hashlib.sha256()
+    for array in (sim.cx, sim.cy, sim.chx, sim.chy, sim.cmode, sim.rxy, sim.rphi):
+        digest.update(np.ascontiguousarray(array).tobytes())
+    return digest.hexdigest()
+
+
+HOSTS: dict[str, type[Host]] = {"football": Host, "society": SocietyHost}
+"""The host of each game."""
 
 
 def _serve_info(host: Host) -> Any:
@@ -543,32 +862,18 @@ def main(conf: GameConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys.
     started = time.time()
     code = 0
     with session:
-        host = Host(conf, session, stdout)
+        host = HOSTS[conf.env](conf, session, stdout)
         host.stop = stop
         token = session.liveliness().declare_token(keys.game_key(conf.trial))
         info_q = _serve_info(host)
-        rows: IO[str] | None = None
         try:
-            print(
-                f"swarmtree game {conf.trial}: {conf.env} {conf.team_size[0]}v{conf.team_size[1]}, "
-                f"players {', '.join(host.players)}, {conf.episodes} episodes",
-                file=stdout,
-                flush=True,
-            )
+            print(host.banner(), file=stdout, flush=True)
             host.lobby()
-            if conf.out is not None:
-                conf.out.mkdir(parents=True, exist_ok=True)
-                rows = (conf.out / "episodes.csv").open("w", newline="")
-            writer = csv.writer(rows if rows is not None else _Null(), lineterminator="\n")
-            writer.writerow(EPISODE_COLUMNS)
-            if stop.signal is None:
-                host.play(writer, started, rows.flush if rows is not None else None)
+            host.record(started)
         except ConfigError as error:
             print(f"swarmtree game: error: {error}", file=stderr)
             code = 1
         finally:
-            if rows is not None:
-                rows.close()
             host.tally.seconds = time.time() - started
             host.save_summary()
             undeclare(info_q, token)
@@ -616,9 +921,13 @@ def parse_team_size(text: str) -> tuple[int, int]:
 __all__ = [
     "GameConf",
     "Host",
+    "SocietyHost",
     "fetch_info",
     "main",
     "parse_pair",
     "parse_scripted",
     "parse_team_size",
+    "society_digest",
+    "society_features",
+    "society_info",
 ]

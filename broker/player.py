@@ -18,6 +18,16 @@ comes for ``turn_timeout`` seconds, or the host says the game is over, the
 robot's episode ends as truncated on its last observation with no reward.
 A turn for an older step than the one answered (the host asked again) gets the
 same move again, without learning.
+
+A robot can also play with a fixed controller instead of a learner (``Driver``,
+``swarmtree agent --controller insbot``): the InsBot controller of thesis ch. 2
+(``agents.insbot``) driving one body of the hosted mixed society.  It answers each
+turn with the controller's two wheel speeds for its body's readings, learns nothing,
+keeps no tree and no checkpoint, and leaves when the host says the game is over.
+Its controller is the one the lab runs in-process (``lab.chapter2.make_controller``,
+``n = 1``) with a generator seeded from the robot's seed and its body's index K
+(``controller_rng``), so a hosted trial in which no move was missed follows exactly
+the trajectory of the same trial played in one process with those controllers.
 """
 
 from __future__ import annotations
@@ -26,13 +36,15 @@ import queue
 import time
 from collections import deque
 from collections.abc import Callable
+from typing import Protocol
 
 import numpy as np
 import zenoh
+from numpy.typing import NDArray
 
 from agents.loop import Observation
 from broker import keys, wire
-from swarmtree.errors import SwarmtreeError
+from swarmtree.errors import ConfigError, SwarmtreeError, WireError
 
 Item = tuple[str, zenoh.Query]
 """An inbox entry: the kind of query (``tree``, ``command``, ``play``) and the query."""
@@ -52,10 +64,17 @@ def reply_move(
     turn: wire.Turn,
     action: int = -1,
     hold: bool = False,
+    vector: tuple[float, ...] = (),
 ) -> None:
     """Answer a play query (on the robot's own play key: the host tells robots apart by it)."""
     move = wire.Move(
-        robot=robot, player=player, episode=turn.episode, step=turn.step, action=action, hold=hold
+        robot=robot,
+        player=player,
+        episode=turn.episode,
+        step=turn.step,
+        action=action,
+        hold=hold,
+        vector=vector,
     )
     try:
         with query:
@@ -124,7 +143,7 @@ class GameTask:
         query, turn = self.pending
         self.pending = None
         self.held = (query, turn)
-        self.obs = turn.players[self.player].obs
+        self.obs = discrete(turn.players[self.player].obs)
         return self.obs
 
     def step(self, action: int) -> tuple[Observation, float, bool, bool, str]:
@@ -164,18 +183,18 @@ class GameTask:
                 return self.obs, 0.0, False, True, ""
             if turn.step > step + 1:
                 self.gaps += 1
-            self.obs = part.obs
+            self.obs = discrete(part.obs)
             if part.end:
                 reply_move(query, self.trial, self.robot, self.player, turn)
                 return (
-                    part.obs,
+                    self.obs,
                     part.reward,
                     part.end == "terminated",
                     part.end == "truncated",
                     (turn.goal),
                 )
             self.held = (query, turn)
-            return part.obs, part.reward, False, False, ""
+            return self.obs, part.reward, False, False, ""
 
     # ------------------------------------------------------------ plumbing
 
@@ -209,4 +228,185 @@ class GameTask:
         return None
 
 
-__all__ = ["GameTask", "read_turn", "reply_move"]
+def discrete(obs: tuple[int, ...] | tuple[float, ...]) -> Observation:
+    """A learner's observation: a turn's integers (``WireError`` for numbers, which a
+    game for controllers sends; ``wire.PlayerTurn`` holds one kind only)."""
+    if type(obs[0]) is not int:
+        raise WireError("this game's observations are numbers: play it with --controller")
+    return obs  # type: ignore[return-value]
+
+
+# ---------------------------------------------------------------- controllers
+
+
+class Controller(Protocol):
+    """What a driver needs of a controller (``agents.insbot.InsBotController``)."""
+
+    def act(self, obs: NDArray[np.floating]) -> NDArray[np.float32]:
+        """Actions ``(n, d)`` for observations ``(n, features)``."""
+        ...
+
+    def reset(self) -> None:
+        """Start a new trial."""
+        ...
+
+
+def controller_rng(seed: int, index: int) -> np.random.Generator:
+    """The generator of the controller of body ``index`` for a robot given ``seed``.
+
+    Examples
+    --------
+    >>> float(controller_rng(0, 1).random()) == float(controller_rng(0, 1).random())
+    True
+    >>> float(controller_rng(0, 1).random()) == float(controller_rng(0, 2).random())
+    False
+    """
+    return np.random.default_rng([seed, index])
+
+
+def insbot_controller(info: wire.GameInfo, player: str, seed: int) -> Controller:
+    """The InsBot controller of ``player``'s body: the lab's (``lab.chapter2``), for one
+    robot, calibrated in the game's arena, seeded by ``controller_rng(seed, K)``."""
+    from env.society_v0 import make_params
+    from lab.chapter2 import make_controller
+
+    shelters, dt = info.settings.get("shelters"), info.settings.get("dt")
+    if not isinstance(shelters, str) or not isinstance(dt, int | float):
+        raise ConfigError(f"the game of trial {info.trial!r} names no shelters and dt")
+    params = make_params(shelters, float(dt))
+    controller: Controller = make_controller(
+        params, 1, "dark", controller_rng(seed, info.players.index(player))
+    )
+    return controller
+
+
+CONTROLLERS: dict[str, tuple[str, Callable[[wire.GameInfo, str, int], Controller]]] = {
+    "insbot": ("swarmtree/society-v0", insbot_controller),  # env.society_v0.ENV_ID
+}
+"""Each controller a robot can play with: the game it drives and how it is made."""
+
+
+def make_driver(info: wire.GameInfo, player: str, robot: str, controller: str, seed: int) -> Driver:
+    """A driver of ``player`` in the game ``info`` describes (``ConfigError`` if the
+    controller does not drive that game, or the player is not one of it)."""
+    if controller not in CONTROLLERS:
+        raise ConfigError(f"unknown controller {controller!r}; valid: {', '.join(CONTROLLERS)}")
+    env, make = CONTROLLERS[controller]
+    if info.env != env:
+        raise ConfigError(
+            f"the {controller} controller drives {env}, not the {info.env} game of trial "
+            f"{info.trial!r}"
+        )
+    if player not in info.players:
+        raise ConfigError(
+            f"player {player!r} is not a player of the game of trial {info.trial!r}; "
+            f"valid: {', '.join(info.players)}"
+        )
+    return Driver(info, player, robot, make(info, player, seed))
+
+
+class Driver:
+    """A controller's side of a hosted game (see the module docstring).
+
+    ``run`` answers every turn for ``player`` with the controller's action as a move's
+    vector: a turn asked again gets the same move again, one for an older step an
+    acknowledgement; a turn of a new episode (a new trial) resets the controller.
+    """
+
+    def __init__(
+        self, info: wire.GameInfo, player: str, robot: str, controller: Controller
+    ) -> None:
+        self.trial = info.trial
+        self.player = player
+        self.robot = robot
+        self.controller = controller
+        self.width = len(info.features[player])
+        self.last: tuple[int, int] = (0, -1)
+        """(episode, step) of the last move sent."""
+        self.vector: tuple[float, ...] = ()
+        """The last move's vector."""
+        self.steps = 0
+        """Moves sent (turns answered with an action)."""
+        self.gaps = 0
+        """Turns that came after steps this robot missed."""
+        self.refused = 0
+        """Turns refused (undecodable, or readings of the wrong length)."""
+        self.over = False
+        """The host said the game is over."""
+
+    def answer(self, query: zenoh.Query) -> None:
+        """Answer one play query."""
+        try:
+            turn = read_turn(query, self.trial)
+        except SwarmtreeError as error:
+            self.refused += 1
+            with query:
+                query.reply_err(f"{self.robot}: {error}")
+            return
+        part = turn.players.get(self.player)
+        if turn.over or part is None or part.end:
+            self.over = self.over or turn.over
+            reply_move(query, self.trial, self.robot, self.player, turn)
+            return
+        now = (turn.episode, turn.step)
+        if now <= self.last:
+            again = self.vector if now == self.last else ()
+            reply_move(query, self.trial, self.robot, self.player, turn, vector=again)
+            return
+        if len(part.obs) != self.width or type(part.obs[0]) is not float:
+            self.refused += 1
+            with query:
+                query.reply_err(f"{self.robot}: readings must be {self.width} numbers")
+            return
+        if turn.episode != self.last[0]:
+            if self.last[0]:
+                self.controller.reset()  # a new trial
+        elif turn.step > self.last[1] + 1:
+            self.gaps += 1
+        wheels = self.controller.act(np.asarray(part.obs, dtype=np.float32)[None, :])[0]
+        self.vector = tuple(float(w) for w in wheels)
+        self.last = now
+        self.steps += 1
+        reply_move(query, self.trial, self.robot, self.player, turn, vector=self.vector)
+
+    def run(
+        self,
+        inbox: queue.Queue[Item],
+        stopped: Callable[[], bool],
+        host_alive: Callable[[], bool],
+        turn_timeout: float,
+    ) -> str:
+        """Answer turns until the game is over, a stop, or the host is gone (no turn for
+        ``turn_timeout`` seconds and no host token); why it ended."""
+        heard = time.monotonic()
+        while not stopped():
+            try:
+                kind, query = inbox.get(timeout=0.25)
+            except queue.Empty:
+                if time.monotonic() - heard > turn_timeout:
+                    if not host_alive():
+                        return "the game host is gone"
+                    heard = time.monotonic()
+                continue
+            heard = time.monotonic()
+            if kind != "play":
+                with query:
+                    query.reply_err(f"{self.robot}: a controller robot answers turns only")
+                continue
+            self.answer(query)
+            if self.over:
+                return "the game is over"
+        return "stopped"
+
+
+__all__ = [
+    "CONTROLLERS",
+    "Driver",
+    "GameTask",
+    "controller_rng",
+    "discrete",
+    "insbot_controller",
+    "make_driver",
+    "read_turn",
+    "reply_move",
+]

@@ -32,6 +32,12 @@ tree ever holds up learning.  What the robot does on the network:
   a round older than the robot's own is refused; an adopt for a round adopted
   already is acknowledged and not applied again.
 
+A robot started with a controller (``controller``, ``--controller insbot``) learns
+nothing: it drives one body of a hosted game with that controller
+(``broker.player.Driver``).  It has no learner, tree, heartbeat, commands or
+checkpoints; only its liveliness token and its play queryable, and it leaves when the
+host says the game is over (or it is stopped, or the host is gone).
+
 With a state folder the robot checkpoints its whole learner there every
 ``checkpoint_every`` episodes and when it stops (SIGTERM, SIGINT or a stop
 command), atomically; started again on the same folder it resumes from the
@@ -64,7 +70,7 @@ from agents.learners import restore
 from agents.loop import Episode, Learner, Observation, Task, run_episode
 from broker import keys, wire
 from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, open_client
-from broker.player import GameTask, read_turn, reply_move
+from broker.player import GameTask, make_driver, read_turn, reply_move
 from lab.checkpoints import load, run_state, save
 from lab.config import RunConfig, streams
 from swarmtree.errors import ConfigError, SwarmtreeError
@@ -122,7 +128,12 @@ class RobotConf:
     game_timeout: float = 120.0
     """Seconds to wait for the game host's description at the start (with ``game``)."""
     turn_timeout: float = 30.0
-    """Seconds without a turn after which a robot in mid-episode ends it (truncated)."""
+    """Seconds without a turn after which a robot in mid-episode ends it (truncated); a
+    controller robot then asks whether the host is still there, and leaves if not."""
+    controller: str = ""
+    """Drive the player with this fixed controller (``broker.player.CONTROLLERS``:
+    ``insbot``) instead of a learner; needs ``game``, seeded from ``run.seed`` and the
+    player's index; no learner, tree, heartbeats or checkpoints."""
     fault: str = ""
     """Test only: ``hang-after:N`` hangs the learner loop after N episodes (no heartbeats
     from then on, the token stays); ``slow:S`` sleeps S seconds after every episode and
@@ -144,6 +155,10 @@ class RobotConf:
             keys.check_name(self.player, "player")
         elif self.player:
             raise ConfigError("--player needs --game (a player of a hosted game)")
+        if self.controller and not self.game:
+            raise ConfigError("--controller needs --game (it drives a player of a hosted game)")
+        if self.controller and self.state_dir is not None:
+            raise ConfigError("--controller keeps no state: leave out --state-dir")
         for name in ("game_timeout", "turn_timeout"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
@@ -611,6 +626,8 @@ def main(conf: RobotConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys
     stop = _Stop()
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, stop)
+    if conf.controller:
+        return _drive(conf, stop, stdout, stderr)
     ckpt = conf.state_dir / CHECKPOINT if conf.state_dir is not None else None
     session: zenoh.Session | None = None
     task: GameTask | None = None
@@ -664,16 +681,67 @@ def main(conf: RobotConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys
     return code
 
 
+def _drive(conf: RobotConf, stop: _Stop, stdout: IO[str], stderr: IO[str]) -> int:
+    """A controller robot: drive its player until the game is over, a stop, or the host
+    is gone (see the module docstring)."""
+    from broker.game import fetch_info
+
+    trial, rid = conf.trial, conf.robot
+    try:
+        session = open_client(conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file)
+    except ConfigError as error:
+        print(f"swarmtree agent {rid}: error: {error}", file=stderr)
+        return 1
+    with session:
+        try:
+            info = fetch_info(session, trial, conf.game_timeout, stop.requested)
+            driver = make_driver(info, conf.player, rid, conf.controller, conf.run.seed)
+        except (ConfigError, ValueError) as error:
+            print(f"swarmtree agent {rid}: error: {error}", file=stderr)
+            return 2
+        inbox = Inbox()
+        token = session.liveliness().declare_token(keys.robot_key(trial, rid))
+        play_q = session.declare_queryable(keys.play_key(trial, rid), inbox.handler("play"))
+
+        def host_alive() -> bool:
+            replies = session.liveliness().get(keys.game_key(trial), timeout=2.0)
+            return any(reply.ok is not None for reply in replies)
+
+        print(
+            f"swarmtree agent {rid} of trial {trial}: {conf.controller} controller as "
+            f"{conf.player} in the hosted game (seed {conf.run.seed}) on "
+            f"{', '.join(conf.connect)}",
+            file=stdout,
+            flush=True,
+        )
+        try:
+            why = driver.run(inbox.queue, stop.requested, host_alive, conf.turn_timeout)
+        finally:
+            undeclare(play_q, token)
+    print(
+        f"swarmtree agent {rid}: left after {driver.steps} moves ({why}); "
+        f"{driver.gaps} gaps, {driver.refused} turns refused",
+        file=stdout,
+        flush=True,
+    )
+    return 1 if why == "the game host is gone" else 0
+
+
 def _game_task(conf: RobotConf, session: zenoh.Session, stop: _Stop) -> GameTask:
     """The player's task in the game hosted for the trial (``ConfigError`` if there is
     none within ``game_timeout``, or it has no such learning player)."""
-    from broker.game import fetch_info
+    from broker.game import FOOTBALL_ID, fetch_info
 
     info = fetch_info(session, conf.trial, conf.game_timeout, stop.requested)
     if conf.player not in info.players:
         raise ConfigError(
             f"player {conf.player!r} is not a learning player of the game of trial "
             f"{conf.trial!r}; valid: {', '.join(info.players)}"
+        )
+    if info.env != FOOTBALL_ID:
+        raise ConfigError(
+            f"the game of trial {conf.trial!r} is {info.env}, whose players a learner cannot "
+            "play: use --controller (e.g. --controller insbot)"
         )
     seed = streams(conf.run.seed)["task"]
     return GameTask(info, conf.player, conf.robot, np.random.default_rng(seed), conf.turn_timeout)

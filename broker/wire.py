@@ -10,7 +10,9 @@ its own version and its own Zenoh encoding (``FORMATS``):
     Ack       swarmtree.ack      v1  robot -> coordinator: the reply to a command
     Status    swarmtree.status   v2  a robot's heartbeat (v2: the team it plays for)
     Turn      swarmtree.turn     v1  game host -> players: one step's observations
+                                     (integers, or finite numbers: a sensor vector)
     Move      swarmtree.move     v1  player -> game host: its action for that step
+                                     (an action's index, or a vector: wheel speeds)
     GameInfo  swarmtree.game     v1  game host -> anyone: the players, features, actions
 
 docs/wire.md describes the bytes field by field for clients in other
@@ -1117,6 +1119,11 @@ def decode_status(
 
 MAX_PLAYERS = 64
 """Most players a turn or a game description may hold."""
+MAX_VALUE = 1e9
+"""Largest magnitude of a number of a float observation or of a move's vector (the
+society's readings lie in [-1, 3], its wheel speeds in [-40, 40] mm/s)."""
+MAX_VECTOR = 64
+"""Most entries of a move's vector (the society's: 2 wheel speeds)."""
 ENDS = ("", "terminated", "truncated")
 """How a player's turn ends its episode: not at all, by the game's end, by its limit."""
 
@@ -1125,8 +1132,9 @@ ENDS = ("", "terminated", "truncated")
 class PlayerTurn:
     """One player's part of a turn: what its last action led to."""
 
-    obs: tuple[int, ...]
-    """Its observation now."""
+    obs: tuple[int, ...] | tuple[float, ...]
+    """Its observation now: integers (football's features) or finite numbers within
+    ``MAX_VALUE`` (the society's sensor readings), all of one kind."""
     reward: float
     """Its reward since its last move was applied (0 on an episode's first turn)."""
     end: str
@@ -1136,10 +1144,21 @@ class PlayerTurn:
     def __post_init__(self) -> None:
         obs = self.obs
         if not isinstance(obs, list | tuple) or not 1 <= len(obs) <= MAX_FEATURES:
-            raise WireError(f"an observation must be a list of 1 to {MAX_FEATURES} integers")
-        for value in obs:
-            if type(value) is not int or not -MAX_INT <= value <= MAX_INT:
-                raise WireError(f"an observation holds integers, not {_show(value)}")
+            raise WireError(f"an observation must be a list of 1 to {MAX_FEATURES} values")
+        if type(obs[0]) is float:
+            for value in obs:
+                if type(value) is not float or not abs(value) <= MAX_VALUE:
+                    raise WireError(
+                        "an observation holds integers or finite numbers within "
+                        f"{MAX_VALUE:g}, all of one kind, not {_show(value)}"
+                    )
+        else:
+            for value in obs:
+                if type(value) is not int or not -MAX_INT <= value <= MAX_INT:
+                    raise WireError(
+                        f"an observation holds integers or finite numbers, all of one kind, "
+                        f"not {_show(value)}"
+                    )
         object.__setattr__(self, "obs", tuple(obs))
         _float(self.reward, "reward", -math.inf)
         _text(self.end, "end", 16, ENDS)
@@ -1147,6 +1166,9 @@ class PlayerTurn:
 
 TURN_FIELDS = ("trial", "episode", "step", "over", "goal", "players", "obs", "reward", "end")
 """The fields of a turn's payload map."""
+READINGS_FIELDS = tuple("readings" if name == "obs" else name for name in TURN_FIELDS)
+"""The fields of a turn whose observations are numbers: ``readings`` (float64) in
+place of ``obs`` (int64), so that a decoder of integer turns refuses it by name."""
 
 
 @dataclass(frozen=True)
@@ -1182,12 +1204,18 @@ class Turn:
 def encode_turn(turn: Turn, *, max_bytes: int = MAX_SMALL_MESSAGE) -> bytes:
     """The bytes of ``turn``: the players' observations as one int64 array (a row per
     player, so every player's observation must have the same length), their rewards as
-    one float64 array; ten times fewer values to check on decoding than nested lists."""
+    one float64 array; ten times fewer values to check on decoding than nested lists.
+    Observations of numbers (``float``) travel as one float64 array, ``readings``, in
+    place of ``obs``."""
     parts = list(turn.players.values())
     lengths = {len(p.obs) for p in parts}
     if len(lengths) > 1:
         raise WireError(f"a turn's observations must have one length, not {sorted(lengths)}")
     width = lengths.pop() if lengths else 0
+    kinds = {type(p.obs[0]) for p in parts}
+    if len(kinds) > 1:
+        raise WireError("a turn's observations must all be integers or all be numbers")
+    readings = kinds == {float}
     doc = {
         "trial": turn.trial,
         "episode": turn.episode,
@@ -1195,7 +1223,9 @@ def encode_turn(turn: Turn, *, max_bytes: int = MAX_SMALL_MESSAGE) -> bytes:
         "over": turn.over,
         "goal": turn.goal,
         "players": list(turn.players),
-        "obs": np.array([p.obs for p in parts], dtype=np.int64).reshape(len(parts), width),
+        "readings" if readings else "obs": np.array(
+            [p.obs for p in parts], dtype=np.float64 if readings else np.int64
+        ).reshape(len(parts), width),
         "reward": np.array([p.reward for p in parts], dtype=np.float64),
         "end": [p.end for p in parts],
     }
@@ -1207,22 +1237,27 @@ def decode_turn(
 ) -> Turn:
     """The turn in ``data``, every field checked; ``trial``: whose it must be."""
     doc = _document(data, TURN, max_bytes)
-    _fields(doc, TURN_FIELDS, "a turn")
-    names, obs, reward, end = doc["players"], doc["obs"], doc["reward"], doc["end"]
+    field_ = "readings" if "readings" in doc else "obs"
+    _fields(doc, READINGS_FIELDS if field_ == "readings" else TURN_FIELDS, "a turn")
+    names, obs, reward, end = doc["players"], doc[field_], doc["reward"], doc["end"]
     if not isinstance(names, list) or len(names) > MAX_PLAYERS:
         raise WireError(f"players must be a list of at most {MAX_PLAYERS} names")
     n = len(names)
+    dtype = np.float64 if field_ == "readings" else np.int64
     if (
         not isinstance(obs, np.ndarray)
-        or obs.dtype != np.int64
+        or obs.dtype != dtype
         or obs.ndim != 2
         or obs.shape[0] != n
         or not (obs.shape[1] >= 1 or n == 0)
         or obs.shape[1] > MAX_FEATURES
     ):
         raise WireError(
-            f"obs must be an int64 array of one row of 1 to {MAX_FEATURES} values per player"
+            f"{field_} must be an {np.dtype(dtype).name} array of one row of 1 to "
+            f"{MAX_FEATURES} values per player"
         )
+    if field_ == "readings" and not bool(np.all(np.abs(obs) <= MAX_VALUE)):
+        raise WireError(f"readings must be finite numbers within {MAX_VALUE:g}")
     if not isinstance(reward, np.ndarray) or reward.dtype != np.float64 or reward.shape != (n,):
         raise WireError("reward must be a float64 array of one value per player")
     if not isinstance(end, list) or len(end) != n:
@@ -1243,7 +1278,7 @@ def decode_turn(
 
 
 MOVE_FIELDS = ("robot", "player", "episode", "step", "action", "hold")
-"""The fields of a move's payload map."""
+"""The fields of a move's payload map (and ``vector``, when the move has one)."""
 
 
 @dataclass(frozen=True)
@@ -1259,9 +1294,16 @@ class Move:
     step: int
     """The turn's step."""
     action: int
-    """Its action, or -1 for none (an acknowledgement of a last turn, or a hold)."""
+    """Its action, or -1 for none (an acknowledgement of a last turn, or a hold, or a
+    move whose action is its ``vector``)."""
     hold: bool
     """The robot is in a round (waiting for its result): hold the game for it."""
+    vector: tuple[float, ...] = ()
+    """A continuous action (the society's left and right wheel speeds in mm/s): 1 to
+    ``MAX_VECTOR`` finite numbers within ``MAX_VALUE``, with ``action`` -1 and no hold;
+    ``()`` for none (the field is then absent on the wire: a move without a vector has
+    the bytes it had before vectors existed).  Its length and range are the game's to
+    check (``GameInfo.settings``)."""
 
     def __post_init__(self) -> None:
         _name(self.robot, "robot id")
@@ -1270,11 +1312,25 @@ class Move:
         _int(self.step, "step")
         _int(self.action, "action", -1, MAX_ACTIONS - 1)
         _bool(self.hold, "hold")
+        vector = self.vector
+        if not isinstance(vector, list | tuple) or len(vector) > MAX_VECTOR:
+            raise WireError(f"vector must be a list of at most {MAX_VECTOR} numbers")
+        for value in vector:
+            if type(value) not in (int, float) or not abs(value) <= MAX_VALUE:
+                raise WireError(
+                    f"vector must hold finite numbers within {MAX_VALUE:g}, not {_show(value)}"
+                )
+        if vector and (self.action != -1 or self.hold):
+            raise WireError("a move with a vector has action -1 and no hold")
+        object.__setattr__(self, "vector", tuple(float(v) for v in vector))
 
 
 def encode_move(move: Move, *, max_bytes: int = MAX_SMALL_MESSAGE) -> bytes:
-    """The bytes of ``move``."""
-    return _encode({name: getattr(move, name) for name in MOVE_FIELDS}, MOVE, max_bytes)
+    """The bytes of ``move`` (its vector, if any, as a float64 array)."""
+    doc: dict[str, Any] = {name: getattr(move, name) for name in MOVE_FIELDS}
+    if move.vector:
+        doc["vector"] = np.array(move.vector, dtype=np.float64)
+    return _encode(doc, MOVE, max_bytes)
 
 
 def decode_move(
@@ -1282,7 +1338,17 @@ def decode_move(
 ) -> Move:
     """The move in ``data``, every field checked; ``robot``: who must have sent it."""
     doc = _document(data, MOVE, max_bytes)
-    _fields(doc, MOVE_FIELDS, "a move")
+    _fields(doc, (*MOVE_FIELDS, "vector") if "vector" in doc else MOVE_FIELDS, "a move")
+    vector = doc.pop("vector", None)
+    if vector is not None:
+        if (
+            not isinstance(vector, np.ndarray)
+            or vector.dtype != np.float64
+            or vector.ndim != 1
+            or not 1 <= vector.size <= MAX_VECTOR
+        ):
+            raise WireError(f"vector must be a float64 array of 1 to {MAX_VECTOR} numbers")
+        doc["vector"] = tuple(vector.tolist())
     move = Move(**doc)
     if robot is not None and move.robot != robot:
         raise WireError(f"move of robot {move.robot!r} came where robot {robot!r} was asked")

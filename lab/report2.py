@@ -248,7 +248,8 @@ def _bars(ax: Any, groups: Sequence[str], series: Sequence[tuple[str, Sequence[A
             x + (i - (len(series) - 1) / 2) * width,
             np.nan_to_num(p),
             width,
-            yerr=np.nan_to_num(np.stack([p - lo, hi - p])),
+            # Wilson bounds can miss p by a rounding error: never a negative bar
+            yerr=np.clip(np.nan_to_num(np.stack([p - lo, hi - p])), 0.0, None),
             capsize=3,
             ecolor="dimgrey",
             label=label,

@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.insbot.arbiter import MOVING, TURNING, Arbiter, escape_angle
+from agents.insbot.arbiter import MOVING, STOPPED, TURNING, Arbiter, escape_angle
 from agents.insbot.motor import MotorParams, Percept, fuse, to_wheels
 from agents.insbot.perception import (
     N_IR,
@@ -283,6 +283,18 @@ class InsBotController:
     def shelter(self) -> NDArray[np.generic]:
         """``(n,)`` shelter type (0 none, 1 bright, 2 dark) perceived in the last cycle."""
         return _read_only(self._shelter)
+
+    def needs_ir(self) -> NDArray[np.bool_]:
+        """``(n,)``: the robots whose next ``act`` reads their IR readings.
+
+        A stopped robot reads them only when it decides (its stop ends or is renewed
+        at a decision); until then it outputs zero whatever it sees.  A batched
+        simulator may skip computing the IR of the others (their entries are then
+        ignored): the actions are the same, bit for bit.
+        """
+        arbiter = self.arbiter
+        needs: NDArray[np.bool_] = (arbiter.state != STOPPED) | (arbiter.remaining <= 0)
+        return needs
 
     def act(self, obs: NDArray[np.floating]) -> NDArray[np.float32]:
         """Wheel speeds ``(n, 2)`` (left, right; mm/s) for one cycle of observations.

@@ -3,8 +3,11 @@ every field is checked on the way in."""
 
 from __future__ import annotations
 
+import hashlib
+import math
 from typing import Any
 
+import msgpack
 import numpy as np
 import pytest
 
@@ -141,3 +144,177 @@ def test_game_keys() -> None:
     assert keys.parse_key("swarmtree/t1/robots/r0/play") == keys.KeyParts("t1", "r0", "play")
     assert keys.parse_key("swarmtree/t1/game/info") == keys.KeyParts("t1", None, "game_info")
     assert keys.parse_key("swarmtree/t1/game") == keys.KeyParts("t1", None, "game")
+
+
+# ---------------------------------------------------------------- numbers: the society's forms
+
+
+def readings_turn(**changes: Any) -> wire.Turn:
+    fields: dict[str, Any] = {
+        "trial": "t1",
+        "episode": 1,
+        "step": 40,
+        "over": False,
+        "goal": "",
+        "players": {
+            "robot_0": wire.PlayerTurn(obs=(0.0, 0.25, 1.0, -1.0), reward=0.0, end=""),
+            "robot_1": wire.PlayerTurn(obs=(3.0e-4, 0.1, 1.0, 2.0), reward=0.0, end=""),
+        },
+    }
+    fields.update(changes)
+    return wire.Turn(**fields)
+
+
+def test_a_turn_of_numbers_and_a_move_with_a_vector_round_trip_exactly() -> None:
+    readings = np.array([0.1, 1 / 3, 3.9246888e-04, -1.0], dtype=np.float32)
+    t = readings_turn(
+        players={"robot_0": wire.PlayerTurn(obs=tuple(readings.tolist()), reward=0.0, end="")}
+    )
+    back = wire.decode_turn(wire.encode_turn(t), trial="t1")
+    assert back == t
+    # the float32 readings come back bit for bit
+    got = np.array(back.players["robot_0"].obs, dtype=np.float32)
+    assert got.tobytes() == readings.tobytes()
+    wheels = np.array([17.6, -39.99], dtype=np.float32)
+    m = move(player="robot_0", action=-1, vector=tuple(float(w) for w in wheels))
+    decoded = wire.decode_move(wire.encode_move(m), robot="r0")
+    assert decoded == m
+    assert np.array(decoded.vector, dtype=np.float32).tobytes() == wheels.tobytes()
+    assert readings_turn() == wire.decode_turn(wire.encode_turn(readings_turn()))
+
+
+def test_integer_turns_and_moves_without_a_vector_have_the_bytes_they_had() -> None:
+    doc = {name: getattr(move(), name) for name in wire.MOVE_FIELDS}
+    assert wire.encode_move(move()) == codec.encode(
+        doc, format="swarmtree.move", version=1, compression="none", compact=True
+    )
+    t = turn()
+    parts = list(t.players.values())
+    doc = {
+        "trial": t.trial,
+        "episode": t.episode,
+        "step": t.step,
+        "over": t.over,
+        "goal": t.goal,
+        "players": list(t.players),
+        "obs": np.array([p.obs for p in parts], dtype=np.int64),
+        "reward": np.array([p.reward for p in parts]),
+        "end": [p.end for p in parts],
+    }
+    assert wire.encode_turn(t) == codec.encode(
+        doc, format="swarmtree.turn", version=1, compression="none", compact=True
+    )
+    assert wire.decode_move(wire.encode_move(move())).vector == ()
+
+
+def raw(doc: dict[str, Any], fmt: str) -> bytes:
+    """A v1 document of ``doc`` built by hand, as a sender other than ``agents.codec``
+    could build it (the codec refuses to encode NaN): arrays as ``__array__`` entries."""
+
+    def entry(value: Any) -> Any:
+        if isinstance(value, np.ndarray):
+            return {"__array__": [value.dtype.str, list(value.shape), value.tobytes()]}
+        return value
+
+    payload = msgpack.packb({k: entry(v) for k, v in doc.items()}, use_bin_type=True)
+    envelope = {
+        "format": fmt,
+        "version": 1,
+        "compression": "none",
+        "sha256": hashlib.sha256(payload).hexdigest(),
+        "payload": payload,
+    }
+    data: bytes = msgpack.packb(envelope, use_bin_type=True)
+    return data
+
+
+def readings_doc(**changes: Any) -> dict[str, Any]:
+    doc = turn_doc()
+    del doc["obs"]
+    doc["readings"] = np.array([[0.5, 1.0, -1.0], [0.0, 0.25, 2.0]])
+    doc.update(changes)
+    return doc
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"readings": np.array([[0.5, np.nan, 1], [0, 0, 0]])}, "NaN or infinite"),
+        ({"readings": np.array([[0.5, np.inf, 1], [0, 0, 0]])}, "NaN or infinite"),
+        ({"readings": np.array([[2e9, 0, 1], [0, 0, 0]])}, "readings must be finite numbers"),
+        ({"readings": np.zeros((2, 3), dtype=np.int64)}, "readings must be an float64 array"),
+        ({"readings": np.zeros((1, 3))}, "readings must be an float64 array of one row"),
+        ({"readings": np.zeros((2, 0))}, "readings must be an float64 array of one row"),
+        ({"readings": [[0.5, 1.0, -1.0], [0.0, 0.25, 2.0]]}, "readings must be an float64"),
+        ({"obs": np.zeros((2, 3), dtype=np.int64)}, "a turn has unknown fields"),
+    ],
+)
+def test_bad_turns_of_numbers_are_refused(changes: dict[str, Any], message: str) -> None:
+    assert wire.decode_turn(raw(readings_doc(), "swarmtree.turn"))
+    with pytest.raises(WireError, match=message):
+        wire.decode_turn(raw(readings_doc(**changes), "swarmtree.turn"))
+
+
+@pytest.mark.parametrize(
+    ("obs", "message"),
+    [
+        ((0.5, 1), "integers or finite numbers within 1e\\+09, all of one kind"),
+        ((1, 0.5), "integers or finite numbers, all of one kind, not 0.5"),
+        ((0.5, math.nan), "finite numbers"),
+        ((0.5, -math.inf), "finite numbers"),
+        ((True, 1), "integers or finite numbers"),
+        ((np.float32(0.5),), "integers or finite numbers"),
+    ],
+)
+def test_an_observation_holds_integers_or_finite_numbers_of_one_kind(
+    obs: tuple[Any, ...], message: str
+) -> None:
+    with pytest.raises(WireError, match=message):
+        wire.PlayerTurn(obs=obs, reward=0.0, end="")
+
+
+def test_a_turn_may_not_mix_integer_and_number_observations() -> None:
+    players = {
+        "blue_0": wire.PlayerTurn(obs=(1, 2), reward=0.0, end=""),
+        "robot_0": wire.PlayerTurn(obs=(1.0, 2.0), reward=0.0, end=""),
+    }
+    with pytest.raises(WireError, match="all be integers or all be numbers"):
+        wire.encode_turn(turn(players=players))
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"vector": (1.0, math.nan)}, "vector must hold finite numbers"),
+        ({"vector": (math.inf, 0.0)}, "vector must hold finite numbers"),
+        ({"vector": (2e9, 0.0)}, "vector must hold finite numbers within"),
+        ({"vector": ("1", 0.0)}, "vector must hold finite numbers"),
+        ({"vector": (0.0,) * 65}, "vector must be a list of at most 64 numbers"),
+        ({"vector": (1.0, 2.0), "action": 3}, "a move with a vector has action -1 and no hold"),
+        ({"vector": (1.0, 2.0), "hold": True}, "a move with a vector has action -1 and no hold"),
+    ],
+)
+def test_bad_vectors_are_refused(changes: dict[str, Any], message: str) -> None:
+    fields = {"action": -1} | changes
+    with pytest.raises(WireError, match=message):
+        move(**fields)
+
+
+@pytest.mark.parametrize(
+    ("vector", "message"),
+    [
+        (np.array([1.0, np.nan]), "NaN or infinite"),
+        (np.array([1.0, 3e9]), "vector must hold finite numbers within"),
+        (np.array([], dtype=np.float64), "vector must be a float64 array of 1 to 64 numbers"),
+        (np.zeros(65), "vector must be a float64 array of 1 to 64 numbers"),
+        (np.zeros((1, 2)), "vector must be a float64 array"),
+        (np.array([1, 2], dtype=np.int64), "vector must be a float64 array"),
+        ([1.0, 2.0], "vector must be a float64 array"),
+    ],
+)
+def test_bad_vectors_on_the_wire_are_refused(vector: Any, message: str) -> None:
+    doc = {name: getattr(move(), name) for name in wire.MOVE_FIELDS} | {"action": -1}
+    good = raw(doc | {"vector": np.array([17.6, -3.0])}, "swarmtree.move")
+    assert wire.decode_move(good).vector == (17.6, -3.0)
+    with pytest.raises(WireError, match=message):
+        wire.decode_move(raw(doc | {"vector": vector}, "swarmtree.move"))
