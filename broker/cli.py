@@ -82,6 +82,25 @@ is read from OUT/plan.json (flags that contradict it are refused).
 --report-only never starts a run.
 """
 
+CHAPTER2_HELP = """\
+Reproduce thesis ch. 2: cockroaches and InsBots choosing between two shelters
+(sec. 2.5.2).  Simulates every condition with thousands of trials stepped
+together (env.society.sim) and the batched InsBot controller (agents.insbot):
+O1 lone residence times (Table 2.1), O2 identical shelters (Fig. 2.14), O3 a
+dark and a bright shelter (Fig. 2.15), O4 robots preferring the bright shelter
+(Fig. 2.16, held out of every fit).  Writes OUT/report.md with both "choosing a
+shelter" rules and Wilson 95% intervals, summary.json, the figures, and one
+folder per condition (occupancy.npz: who is under which shelter every minute).
+"""
+
+SOCIETY_HELP = """\
+Simulate one condition of the mixed society (see 'swarmtree reproduce chapter2
+--help' for the conditions) and write its report to OUT: o2-pure, o2-mixed,
+o3-pure, o3-mixed, o4-mixed (groups of 16), o1-cockroach, o1-insbot (one
+individual, for the residence times).  Also writes OUT/top_view.png, the
+arena at the end of one trial.
+"""
+
 COOPERATION_HELP = """\
 Run the thesis's claim on the service: do cooperating robots learn faster or
 better than the same robots alone?  One 'swarmtree trial' (with its solo
@@ -520,6 +539,8 @@ def _add_reproduce_flags(commands: Any) -> None:
     coop.add_argument(
         "--report-only", action="store_true", help="write the report from the trials finished"
     )
+    ch2 = _sub(chapters, "chapter2", "Table 2.1, Figs 2.14-2.16 (mixed society)", CHAPTER2_HELP)
+    _add_society_flags(ch2)
     p5 = {f.name: f.default for f in dataclasses.fields(Chapter5Plan)}
     ch5 = _sub(chapters, "chapter5", "Tables 5.1-5.2 (ensembles and CLASS)", REPRODUCE_HELP)
     ch5.add_argument("--out", type=_path, required=True, help="output folder")
@@ -582,6 +603,42 @@ def _add_reproduce_flags(commands: Any) -> None:
     )
 
 
+def _add_society_flags(parser: argparse.ArgumentParser, one: bool = False) -> None:
+    parser.add_argument("--out", type=_path, required=True, help="output folder")
+    if one:
+        from lab.chapter2 import CONDITIONS, O1_CONDITIONS
+
+        parser.add_argument(
+            "--condition",
+            choices=(*CONDITIONS, *O1_CONDITIONS),
+            required=True,
+            help="the condition to simulate",
+        )
+    parser.add_argument(
+        "--trials",
+        type=_positive_int,
+        default=1000,
+        help="trials per condition; default 1,000 (the issue's minimum)",
+    )
+    parser.add_argument(
+        "--hours",
+        type=float,
+        default=3.0,
+        help="simulated hours per trial; default 3 (the thesis's experiment length)",
+    )
+    parser.add_argument(
+        "--dt", type=float, default=0.1, help="seconds per simulated step; default 0.1"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="base seed; default 0")
+    parser.add_argument(
+        "--workers", type=_positive_int, default=None, help="worker processes; default: cores"
+    )
+    parser.add_argument(
+        "--report-only", action="store_true", help="write the report from OUT; simulate nothing"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress lines")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every sub-command."""
     parser = _Parser(
@@ -608,6 +665,27 @@ def build_parser() -> argparse.ArgumentParser:
     )
 
     _add_reproduce_flags(commands)
+    pki = _sub(commands, "pki", "certificates for the secure service", PKI_HELP)
+    pki_commands = pki.add_subparsers(dest="pki_command", metavar="ACTION", required=True)
+    init = _sub(pki_commands, "init", "create a certificate authority", PKI_HELP)
+    init.add_argument("dir", type=_path, help="the folder of the CA (created 0700)")
+    init.add_argument("--days", type=_positive_int, default=3650, help="validity; default 3650")
+    init.add_argument("--force", action="store_true", help="replace an existing CA")
+    iss = _sub(pki_commands, "issue", "issue a key and certificate", PKI_HELP)
+    iss.add_argument("dir", type=_path, help="the folder of the CA")
+    iss.add_argument("--role", choices=("robot", "coordinator", "reader", "broker"), required=True)
+    iss.add_argument("--id", required=True, help="the robot's, coordinator's or operator's id")
+    iss.add_argument("--days", type=_positive_int, default=365, help="validity; default 365")
+    iss.add_argument(
+        "--san",
+        action="append",
+        default=None,
+        help="a host name or IP address the certificate is valid for (repeatable); "
+        "default localhost and 127.0.0.1",
+    )
+    iss.add_argument("--force", action="store_true", help="replace an existing identity")
+    soc = _sub(commands, "society", "simulate one condition of the mixed society", SOCIETY_HELP)
+    _add_society_flags(soc, one=True)
 
     cls = _sub(commands, "class", "combine two learned trees (CLASS)", CLASS_HELP)
     cls.add_argument("first", type=_path, help="run folder or checkpoint of the first tree (T1)")
@@ -658,6 +736,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+PKI_HELP = """\
+Certificates for the secure service (mutual TLS): 'pki init DIR' creates a
+certificate authority in DIR (ca.key, readable by you only, and ca.pem);
+'pki issue DIR --role robot|coordinator|reader|broker --id ID' issues a key
+and a certificate signed by it (DIR/ROLE-ID.key and .pem; CN = the id, the
+role in the certificate's OU).  Keys are never printed.  Give every robot,
+the coordinator, each operator (reader) and each broker its own identity.
+"""
+
 BROKER_HELP = """\
 Run the broker: a Zenoh router that the robots, the coordinator and the
 operator's commands connect to.  Prints the endpoint it listens on and runs
@@ -673,6 +760,11 @@ its tree with a snapshot taken between episodes, and takes commands from the
 coordinator (pause, resume, adopt a round's result, stop).  With --state-dir
 it checkpoints there every --checkpoint-every episodes and on SIGTERM, and
 started again on the same folder it resumes from the checkpoint.
+
+With --controller insbot --game --player robot_K it learns nothing: it drives
+body K of a hosted mixed society (swarmtree game --env society) with the
+InsBot controller of thesis ch. 2, seeded from --seed and K, and leaves when
+the host says the game is over (no learner, tree, heartbeat or checkpoint).
 """
 
 COORDINATOR_HELP = """\
@@ -705,6 +797,15 @@ cell) and counted.  A robot in a coordinator's round holds the game (at most
 --hold seconds).  Robots join with `swarmtree agent --game --player blue_0`.
 OUT gets episodes.csv (per episode: steps, goal, scorer, passes, missed
 moves) and game.json (goals and passes per player, totals).
+
+With --env society it hosts the mixed society of thesis ch. 2 (society_v0):
+--cockroaches simulated by the env and --robots InsBots robot_0, robot_1, ...,
+each driven by a robot process (`swarmtree agent --controller insbot --game
+--player robot_0`) that answers each step with two wheel speeds; a missing move
+stops the robot for that step (wheels 0, 0) and is counted.  An episode is one
+trial of --hours.  OUT gets snapshots.csv (every --snapshot-s simulated
+seconds: cockroaches and robots under each shelter) and game.json (steps,
+missed moves per player, seconds, a digest of the final state).
 """
 
 TRIAL_HELP = """\
@@ -763,6 +864,7 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
     from broker.config import DEFAULT_LEASE_MS, DEFAULT_LISTEN, DEFAULT_MAX_MESSAGE_SIZE
     from broker.coordinator import MODES, CoordinatorConf
     from broker.game import ENVS
+    from broker.player import CONTROLLERS
     from broker.robot import RobotConf
     from broker.trial import TrialConf
 
@@ -794,6 +896,32 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
         default=DEFAULT_MAX_MESSAGE_SIZE,
         metavar="BYTES",
         help=f"largest message; default {DEFAULT_MAX_MESSAGE_SIZE}",
+    )
+    broker.add_argument(
+        "--secure",
+        type=_path,
+        default=None,
+        metavar="DIR",
+        help="PKI directory ('swarmtree pki'): mutual TLS on tls/ endpoints (default"
+        " tls/127.0.0.1:7447) and the roster's access control; needs --id and --roster",
+    )
+    broker.add_argument(
+        "--id",
+        default=None,
+        metavar="BROKER_ID",
+        help="the broker's id in DIR (its key and certificate DIR/broker-BROKER_ID.*)",
+    )
+    broker.add_argument(
+        "--roster",
+        type=_path,
+        default=None,
+        metavar="FILE",
+        help="TOML roster: the trial and its participants' ids and roles (broker/acl.py)",
+    )
+    broker.add_argument(
+        "--insecure",
+        action="store_true",
+        help="without --secure, listen beyond loopback anyway (a warning says so)",
     )
 
     rc = RobotConf(robot="x", trial="x")
@@ -843,6 +971,13 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
         "learning in an env of its own",
     )
     agent.add_argument("--player", default="", help="with --game: the player, e.g. blue_0")
+    agent.add_argument(
+        "--controller",
+        choices=tuple(CONTROLLERS),
+        default="",
+        help="with --game: drive the player with this fixed controller instead of a "
+        "learner (insbot: the InsBot of thesis ch. 2, for --env society games)",
+    )
     agent.add_argument(
         "--game-timeout",
         type=_positive_float,
@@ -938,9 +1073,10 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
     )
     _connect_flag(coord)
 
-    from broker.game import GameConf
+    from broker.game import SHELTERS, GameConf
 
     gc = {f.name: f.default for f in dataclasses.fields(GameConf)}
+    hours = GameConf(trial="x").duration_s / 3600
     game = _sub(commands, "game", "host one game for many robot processes", GAME_HELP)
     game.add_argument("--trial", required=True, help="the trial whose robots play")
     game.add_argument("--env", choices=ENVS, default=gc["env"], help=f"default {gc['env']}")
@@ -979,8 +1115,47 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
     game.add_argument(
         "--episodes",
         type=_positive_int,
-        default=gc["episodes"],
-        help=f"episodes to host; default {gc['episodes']}",
+        default=None,
+        help=f"episodes to host (society: trials); default {gc['episodes']} (society: 1)",
+    )
+    game.add_argument(
+        "--cockroaches",
+        type=_nonnegative_int,
+        default=gc["cockroaches"],
+        help=f"with --env society: cockroaches; default {gc['cockroaches']}",
+    )
+    game.add_argument(
+        "--robots",
+        type=_positive_int,
+        default=gc["robots"],
+        help=f"with --env society: InsBots (robot_0, ...); default {gc['robots']}",
+    )
+    game.add_argument(
+        "--shelters",
+        choices=SHELTERS,
+        default=gc["shelters"],
+        help=f"with --env society: the shelters; default {gc['shelters']}",
+    )
+    game.add_argument(
+        "--hours",
+        type=_positive_float,
+        default=hours,
+        help=f"with --env society: simulated hours of a trial; default {hours:g} (the thesis's)",
+    )
+    game.add_argument(
+        "--dt",
+        type=_positive_float,
+        default=gc["dt"],
+        metavar="S",
+        help=f"with --env society: simulated seconds per step; default {gc['dt']:g}",
+    )
+    game.add_argument(
+        "--snapshot-s",
+        type=_positive_float,
+        default=gc["snapshot_s"],
+        metavar="S",
+        help="with --env society: simulated seconds between two snapshots; "
+        f"default {gc['snapshot_s']:g}",
     )
     game.add_argument("--seed", type=_seed, default=gc["seed"], help="the env's seed; default 0")
     game.add_argument(
@@ -1010,7 +1185,12 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
         metavar="S",
         help=f"seconds to wait for them; default {gc['start_timeout']:g}",
     )
-    game.add_argument("--out", type=_path, default=None, help="episodes.csv and game.json folder")
+    game.add_argument(
+        "--out",
+        type=_path,
+        default=None,
+        help="folder of game.json and episodes.csv (society: snapshots.csv)",
+    )
     _connect_flag(game)
 
     agents = _sub(commands, "agents", "list the live robots", AGENTS_HELP)
@@ -1226,9 +1406,60 @@ def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
     )
 
 
-def _reproduce(args: argparse.Namespace) -> int:
+def _society(args: argparse.Namespace, argv: Sequence[str], conditions: Any = None) -> int:
+    from lab import chapter2
+    from lab.jobs import default_workers
+
+    if not 0 < args.hours <= 48:
+        raise ConfigError(f"--hours must be in (0, 48], got {args.hours}")
+    if not 0 < args.dt <= 1:
+        raise ConfigError(f"--dt must be in (0, 1] seconds, got {args.dt}")
+    workers = args.workers or default_workers()
+    names = conditions if conditions is not None else (args.condition,)
+    plan = chapter2.Chapter2Plan(
+        out=args.out,
+        trials=args.trials,
+        duration_s=args.hours * 3600.0,
+        o1_duration_s=min(args.hours, 2.0) * 3600.0,
+        dt=args.dt,
+        seed=args.seed,
+        workers=workers,
+        chunks=max(workers, 1),
+        conditions=tuple(names),
+        report_only=args.report_only,
+        progress=not args.no_progress,
+    )
+    report = chapter2.run_chapter2(plan, command=" ".join(["swarmtree", *argv]))
+    print(f"report written to {report}")
+    return 0
+
+
+def _pki(args: argparse.Namespace) -> int:
+    from broker import pki
+
+    if args.pki_command == "init":
+        path = pki.init_ca(args.dir, days=args.days, force=args.force)
+        print(f"certificate authority written to {path} (its key is readable by you only)")
+        return 0
+    sans = tuple(args.san) if args.san else pki.DEFAULT_SANS
+    who = pki.issue(
+        args.dir, role=args.role, id=args.id, days=args.days, sans=sans, force=args.force
+    )
+    print(
+        f"{who.role} {who.id}: {who.certificate} and {who.key} (valid until "
+        f"{who.not_after:%Y-%m-%d})"
+    )
+    return 0
+
+
+def _reproduce(args: argparse.Namespace, argv: Sequence[str] = ()) -> int:
     from lab import chapter4, chapter5, commands
     from lab.jobs import default_workers
+
+    if args.chapter == "chapter2":
+        from lab import chapter2
+
+        return _society(args, argv, (*chapter2.O1_CONDITIONS, *chapter2.CONDITIONS))
 
     if args.chapter == "cooperation":
         from lab import cooperation
@@ -1278,15 +1509,20 @@ def _connect(args: argparse.Namespace) -> tuple[str, ...]:
 def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
     """The service's commands."""
     if args.command == "broker":
-        from broker import router
+        from broker import router, secure
         from broker.config import DEFAULT_LISTEN
 
+        default_listen = secure.DEFAULT_LISTEN if args.secure else DEFAULT_LISTEN
         return router.main(
             router.RouterConf(
-                listen=tuple(args.listen) if args.listen else DEFAULT_LISTEN,
+                listen=tuple(args.listen) if args.listen else default_listen,
                 config_file=args.config,
                 lease_ms=args.lease,
                 max_message_size=args.max_message_size,
+                secure=args.secure,
+                secure_id=args.id,
+                roster=args.roster,
+                insecure=args.insecure,
             )
         )
     if args.command == "agent":
@@ -1308,6 +1544,7 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 player=args.player,
                 game_timeout=args.game_timeout,
                 turn_timeout=args.turn_timeout,
+                controller=args.controller,
                 fault=args.fault,
             )
         )
@@ -1324,7 +1561,7 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 reward_preset=args.reward_preset,
                 max_cycles=args.max_cycles,
                 order=args.order,
-                episodes=args.episodes,
+                episodes=args.episodes or game.DEFAULT_EPISODES[args.env],
                 seed=args.seed,
                 step_timeout=args.step_timeout,
                 hold=args.hold,
@@ -1333,6 +1570,12 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 out=args.out,
                 connect=_connect(args),
                 config_file=args.config,
+                cockroaches=args.cockroaches,
+                robots=args.robots,
+                shelters=args.shelters,
+                duration_s=args.hours * 3600.0,
+                dt=args.dt,
+                snapshot_s=args.snapshot_s,
             )
         )
     if args.command == "coordinator":
@@ -1513,7 +1756,11 @@ def _dispatch(args: argparse.Namespace, argv: Sequence[str]) -> int:
     if args.command == "tree":
         return commands.tree_show(args.source, args.depth)
     if args.command == "reproduce":
-        return _reproduce(args)
+        return _reproduce(args, argv)
+    if args.command == "society":
+        return _society(args, argv)
+    if args.command == "pki":
+        return _pki(args)
     if args.command == "class":
         return commands.class_(
             args.first,

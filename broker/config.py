@@ -122,6 +122,25 @@ address or an [IPv6] address, PORT 0-65535 (0 only to listen), e.g. tcp/127.0.0.
     return endpoint
 
 
+def endpoint_host(endpoint: str) -> str:
+    """The host an endpoint names, brackets of an IPv6 address removed.
+
+    Raises
+    ------
+    ConfigError
+        As ``check_endpoint``.
+
+    Examples
+    --------
+    >>> endpoint_host("tls/[::1]:7447#iface=lo"), endpoint_host("tcp/localhost:0")
+    ('::1', 'localhost')
+    """
+    check_endpoint(endpoint)
+    match = _ENDPOINT.fullmatch(endpoint)
+    assert match is not None  # check_endpoint has matched it
+    return match["host"].strip("[]")
+
+
 def _check_endpoints(endpoints: Sequence[str], *, listen: bool) -> list[str]:
     if isinstance(endpoints, str) or len(endpoints) == 0:
         what = "listen on" if listen else "connect to"

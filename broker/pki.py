@@ -266,7 +266,8 @@ def init_ca(
     if existing and not force:
         raise ConfigError(
             f"a CA exists in {directory} ({', '.join(p.name for p in existing)}): pass"
-            " --force (force=True) to replace it (the certificates it issued will no longer be accepted)"
+            " --force (force=True) to replace it (the certificates it issued will no longer"
+            " be accepted)"
         )
     directory.mkdir(mode=0o700, parents=True, exist_ok=True)
     key = ec.generate_private_key(ec.SECP256R1())

@@ -11,6 +11,27 @@ and runs until SIGINT or SIGTERM, then closes the session and returns 0.  An
 endpoint that cannot be used (port in use, unknown host, malformed) ends in
 one line on stderr naming it, and 1.
 
+Security
+--------
+With ``secure`` (``--secure DIR --id ID --roster FILE``) the router loads its
+own identity ``DIR/broker-ID.pem`` (``broker.pki``), listens on TLS endpoints
+only (default ``tls/127.0.0.1:7447``), accepts only clients holding a
+certificate of the same CA (mutual TLS, ``broker.secure``) and grants each of
+them what its role in the roster allows, denying everything else
+(``broker.acl``).  Without ``secure`` anyone who reaches the router may read
+and write every key, so it refuses to listen anywhere but loopback
+(127.0.0.0/8, ::1, ``localhost``, or a name that resolves only to them)
+unless given ``insecure``, and then warns on stderr.  The check is made on the
+endpoints of the final configuration (a ``--config`` file's included), before
+the session, and so any socket, is opened.
+
+Zenoh's log goes to stdout when ``RUST_LOG`` is set: with
+``RUST_LOG=zenoh::net::routing::interceptor::access_control=trace`` every
+message the access control denies is logged ("... CertCommonName(r1) ... is
+unauthorized to Put (ingress) on ...").  Trap: when a key expression is first
+declared, the same words are logged for every message kind, after a line
+"caching permissions for ..."; those are verdicts computed ahead, not denials.
+
 For manual use: ``python -m broker.router --listen tcp/127.0.0.1:0``; the
 ``swarmtree`` CLI calls ``main`` with its own flags.
 """
@@ -20,6 +41,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import ipaddress
 import json
 import re
 import signal
@@ -32,10 +54,12 @@ from typing import Any, TextIO
 
 import zenoh
 
+from broker import acl, keys, pki, secure
 from broker.config import (
     DEFAULT_LEASE_MS,
     DEFAULT_LISTEN,
     DEFAULT_MAX_MESSAGE_SIZE,
+    endpoint_host,
     merge_file,
     router_settings,
     to_config,
@@ -61,25 +85,59 @@ class RouterConf:
     """Link lease in milliseconds (``broker.config`` says why 2,000)."""
     max_message_size: int = DEFAULT_MAX_MESSAGE_SIZE
     """Largest message the router accepts, in bytes (``broker.config`` says why 256 MiB)."""
+    secure: Path | None = None
+    """A PKI directory (``broker.pki``): serve mutual TLS with the broker identity
+    ``secure_id`` and the access control of ``roster``; ``listen`` must then be TLS
+    endpoints (``broker.secure.DEFAULT_LISTEN``).  None: plain TCP, loopback only."""
+    secure_id: str | None = None
+    """The broker's id in ``secure`` (its files ``broker-<id>.key`` and ``.pem``)."""
+    roster: Path | None = None
+    """The roster file (TOML, ``broker.acl``) the access control is built from."""
+    insecure: bool = False
+    """Without ``secure``, listen beyond loopback all the same (with a warning)."""
 
     def __post_init__(self) -> None:
         # Validate first: tuple() of a string would make a tuple of characters.
         router_settings(self.listen, self.lease_ms, self.max_message_size)
         object.__setattr__(self, "listen", tuple(self.listen))
-        if self.config_file is not None:
-            object.__setattr__(self, "config_file", Path(self.config_file))
+        for name in ("config_file", "secure", "roster"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, Path(getattr(self, name)))
+        if self.secure is not None:
+            if self.secure_id is None or self.roster is None:
+                raise ConfigError(
+                    "--secure DIR needs --id (the broker's id: DIR/broker-ID.pem) and"
+                    " --roster FILE (who may do what)"
+                )
+            keys.check_name(self.secure_id, "broker id")
+            if self.insecure:
+                raise ConfigError("--insecure contradicts --secure: give one of them")
+        elif self.secure_id is not None or self.roster is not None:
+            raise ConfigError("--id and --roster belong to --secure DIR: give it too")
 
 
 def settings_of(conf: RouterConf) -> dict[str, Any]:
     """The router's Zenoh settings: built from ``conf``, its file laid over them.
 
+    With ``conf.secure`` they are ``broker.secure.router_settings`` of the
+    broker's identity with the roster's ``access_control`` (``broker.acl``);
+    the identity and the roster are read and checked here.
+
     Raises
     ------
     ConfigError
         If the file cannot be read or Zenoh rejects it, or if it sets a mode
-        other than router.
+        other than router; with ``secure``, if the identity or the roster is
+        not valid, or an endpoint is not TLS.
     """
-    settings = router_settings(conf.listen, conf.lease_ms, conf.max_message_size)
+    if conf.secure is None or conf.secure_id is None or conf.roster is None:
+        settings = router_settings(conf.listen, conf.lease_ms, conf.max_message_size)
+    else:
+        identity = pki.load_identity(conf.secure, role="broker", id=conf.secure_id)
+        access = {"access_control": acl.access_control(acl.read_roster(conf.roster))}
+        settings = secure.router_settings(
+            identity, conf.listen, conf.lease_ms, conf.max_message_size, access
+        )
     if conf.config_file is not None:
         settings = merge_file(settings, conf.config_file)
         if settings.get("mode") != "router":
@@ -96,6 +154,56 @@ def _listen_endpoints(settings: dict[str, Any]) -> list[str]:
     if isinstance(endpoints, dict):
         endpoints = endpoints.get("router", [])
     return [str(endpoint) for endpoint in endpoints]
+
+
+def is_exposed(endpoint: str) -> bool:
+    """Whether a router listening on ``endpoint`` would accept links from other hosts.
+
+    Loopback addresses (127.0.0.0/8, ::1) and ``localhost`` are not exposed; a
+    wildcard (0.0.0.0, ::) or any other address is.  Another name is exposed if
+    it resolves to an address that is not loopback; one that does not resolve
+    cannot be listened on at all (Zenoh will say so), so it is not.
+
+    Examples
+    --------
+    >>> [is_exposed(e) for e in ("tcp/127.0.0.2:0", "tls/[::1]:7447", "tcp/localhost:0")]
+    [False, False, False]
+    >>> [is_exposed(e) for e in ("tcp/0.0.0.0:7447", "tcp/[::]:7447", "tcp/192.0.2.1:7447")]
+    [True, True, True]
+    """
+    host = endpoint_host(endpoint)
+    if host.lower() == "localhost":
+        return False
+    try:
+        return not ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        pass  # a name
+    try:
+        found = socket.getaddrinfo(host, None)
+    except (OSError, UnicodeError):
+        return False
+    return any(not ipaddress.ip_address(str(info[4][0])).is_loopback for info in found)
+
+
+def check_exposure(conf: RouterConf, settings: dict[str, Any]) -> list[str]:
+    """The endpoints of ``settings`` served in the clear beyond loopback ([] with ``secure``).
+
+    Raises
+    ------
+    ConfigError
+        If there are any and ``conf.insecure`` is not set.
+    """
+    if conf.secure is not None:
+        return []
+    exposed = [e for e in _listen_endpoints(settings) if is_exposed(e)]
+    if exposed and not conf.insecure:
+        raise ConfigError(
+            f"refusing to listen on {', '.join(exposed)} without --secure: in the clear the"
+            " broker serves loopback only (127.0.0.0/8, ::1, localhost); give --secure DIR"
+            " --id ID --roster FILE for mutual TLS and access control, or --insecure to let"
+            " anyone who reaches it read and write every key"
+        )
+    return exposed
 
 
 def _reason(error: BaseException) -> str:
@@ -165,7 +273,8 @@ def main(conf: RouterConf, *, stdout: TextIO | None = None, stderr: TextIO | Non
     Returns
     -------
     int
-        0 after a clean shutdown; 1 if the configuration is invalid or an
+        0 after a clean shutdown; 1 if the configuration is invalid, would
+        serve beyond loopback in the clear without ``insecure``, or an
         endpoint cannot be listened on (one line on stderr says which and why).
 
     Notes
@@ -180,10 +289,19 @@ def main(conf: RouterConf, *, stdout: TextIO | None = None, stderr: TextIO | Non
     try:
         settings = settings_of(conf)
         config = to_config(settings)
+        exposed = check_exposure(conf, settings)
     except ConfigError as error:
         print(f"swarmtree broker: {error}", file=err, flush=True)
         return 1
+    if exposed:
+        print(
+            f"swarmtree broker: warning: listening on {', '.join(exposed)} in the clear"
+            " (--insecure): anyone who reaches it can read and write every key",
+            file=err,
+            flush=True,
+        )
     endpoints = _listen_endpoints(settings)
+    zenoh.try_init_log_from_env()  # type: ignore[no-untyped-call]  # stdout; needs RUST_LOG
     with _stop_signals() as wait_for_signal:
         try:
             session = zenoh.open(config)
@@ -216,10 +334,23 @@ def _parse(argv: Sequence[str]) -> RouterConf:
     parser.add_argument(
         "--config", type=Path, metavar="FILE", help="Zenoh JSON5 file laid over the built config"
     )
+    parser.add_argument(
+        "--secure", type=Path, metavar="DIR", help="PKI directory: mutual TLS and access control"
+    )
+    parser.add_argument("--id", metavar="ID", help="the broker's id in DIR (with --secure)")
+    parser.add_argument("--roster", type=Path, metavar="FILE", help="roster TOML (with --secure)")
+    parser.add_argument(
+        "--insecure", action="store_true", help="listen beyond loopback without --secure (warns)"
+    )
     args = parser.parse_args(argv)
+    default = secure.DEFAULT_LISTEN if args.secure else DEFAULT_LISTEN
     return RouterConf(
-        listen=tuple(args.listen) if args.listen else DEFAULT_LISTEN,
+        listen=tuple(args.listen) if args.listen else default,
         config_file=args.config,
+        secure=args.secure,
+        secure_id=args.id,
+        roster=args.roster,
+        insecure=args.insecure,
     )
 
 

@@ -17,12 +17,14 @@ import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 import zenoh
 
 from broker import keys
 from broker.router import RouterConf, main
+from swarmtree.errors import ConfigError
 from tests.broker.service import (
     LISTENING,
     client_session,
@@ -328,3 +330,136 @@ def test_a_message_over_max_message_size_is_dropped_silently(limited: str, tmp_p
         # The oversized reply is dropped: the get ends with no reply and no error.
         assert reply_sizes("large") == []
         assert reply_sizes("small") == [len(small)]  # and the session still works
+
+
+# --- listening beyond loopback (issue 13) -----------------------------------------------
+
+
+class _Opened(Exception):
+    """Raised by a stand-in for zenoh.open: the router got as far as opening its session."""
+
+
+def _no_open(monkeypatch: pytest.MonkeyPatch) -> list[zenoh.Config]:
+    """Replace zenoh.open so that nothing is listened on; return the configs it was given."""
+    opened: list[zenoh.Config] = []
+
+    def fake_open(conf: zenoh.Config) -> zenoh.Session:
+        opened.append(conf)
+        raise _Opened
+
+    monkeypatch.setattr(zenoh, "open", fake_open)
+    return opened
+
+
+@pytest.mark.parametrize(
+    "endpoint", ["tcp/0.0.0.0:7447", "tcp/[::]:7447", "tcp/192.0.2.1:7447", "udp/10.0.0.1:0"]
+)
+def test_beyond_loopback_without_secure_is_refused_before_any_socket(
+    endpoint: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    opened = _no_open(monkeypatch)
+    out, err = io.StringIO(), io.StringIO()
+    assert main(RouterConf(listen=(endpoint,)), stdout=out, stderr=err) == 1
+    assert opened == []  # refused before the session (and so any socket) was opened
+    assert out.getvalue() == ""
+    lines = err.getvalue().splitlines()
+    assert len(lines) == 1
+    assert lines[0].startswith(f"swarmtree broker: refusing to listen on {endpoint} without")
+    assert "--secure DIR --id ID --roster FILE" in lines[0] and "--insecure" in lines[0]
+
+
+def test_insecure_warns_and_then_opens(monkeypatch: pytest.MonkeyPatch) -> None:
+    opened = _no_open(monkeypatch)
+    err = io.StringIO()
+    endpoint = "tcp/0.0.0.0:7447"
+    with pytest.raises(_Opened):
+        main(RouterConf(listen=(endpoint,), insecure=True), stdout=io.StringIO(), stderr=err)
+    assert len(opened) == 1
+    assert json.loads(opened[0].get_json("listen/endpoints")) == [endpoint]
+    assert err.getvalue() == (
+        f"swarmtree broker: warning: listening on {endpoint} in the clear (--insecure): anyone"
+        " who reaches it can read and write every key\n"
+    )
+
+
+@pytest.mark.parametrize(
+    "endpoint", ["tcp/127.0.0.1:0", "tcp/127.3.2.1:7447", "tls/[::1]:7447", "tcp/localhost:0"]
+)
+def test_loopback_needs_neither_secure_nor_insecure(
+    endpoint: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    opened = _no_open(monkeypatch)
+    err = io.StringIO()
+    with pytest.raises(_Opened):
+        main(RouterConf(listen=(endpoint,)), stdout=io.StringIO(), stderr=err)
+    assert len(opened) == 1
+    assert err.getvalue() == ""
+
+
+def test_a_config_file_cannot_widen_listening_without_secure(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    opened = _no_open(monkeypatch)
+    path = tmp_path / "wide.json5"
+    path.write_text("{listen: {endpoints: ['tcp/0.0.0.0:7447']}}")
+    err = io.StringIO()
+    assert main(RouterConf(config_file=path), stdout=io.StringIO(), stderr=err) == 1
+    assert opened == []
+    assert "refusing to listen on tcp/0.0.0.0:7447 without --secure" in err.getvalue()
+
+
+def test_the_cli_refuses_beyond_loopback_in_one_line(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from broker import cli
+
+    opened = _no_open(monkeypatch)
+    assert cli.main(["broker", "--listen", "tcp/0.0.0.0:7447"]) == 1
+    assert opened == []
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert len(captured.err.splitlines()) == 1
+    assert "refusing to listen on tcp/0.0.0.0:7447 without --secure" in captured.err
+
+
+@pytest.mark.parametrize(
+    ("arguments", "says"),
+    [
+        ({"secure": Path("pki")}, "--secure DIR needs --id"),
+        ({"secure": Path("pki"), "secure_id": "b1"}, "--roster FILE"),
+        ({"secure": Path("pki"), "roster": Path("r.toml")}, "needs --id"),
+        ({"secure": Path("pki"), "secure_id": "b/1", "roster": Path("r.toml")}, "broker id"),
+        (
+            {"secure": Path("pki"), "secure_id": "b1", "roster": Path("r.toml"), "insecure": True},
+            "--insecure contradicts --secure",
+        ),
+        ({"roster": Path("r.toml")}, "belong to --secure DIR"),
+        ({"secure_id": "b1"}, "belong to --secure DIR"),
+    ],
+)
+def test_router_conf_refuses_inconsistent_security_flags(
+    arguments: dict[str, Any], says: str
+) -> None:
+    with pytest.raises(ConfigError, match=re.escape(says)):
+        RouterConf(**arguments)
+
+
+def test_the_security_flags_reach_router_conf(tmp_path: Path) -> None:
+    from broker import router, secure
+
+    conf = router._parse(["--secure", "pki", "--id", "b1", "--roster", "r.toml"])
+    assert (conf.secure, conf.secure_id, conf.roster) == (Path("pki"), "b1", Path("r.toml"))
+    assert conf.listen == secure.DEFAULT_LISTEN  # TLS by default when secure
+    assert router._parse(["--insecure"]).insecure
+
+
+def test_the_cli_refuses_inconsistent_security_flags_in_one_line(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from broker import cli
+
+    with pytest.raises(SystemExit) as exited:
+        cli.main(["broker", "--roster", "r.toml"])
+    assert exited.value.code == 2
+    err = capsys.readouterr().err
+    assert err == "swarmtree broker: error: --id and --roster belong to --secure DIR: give it too\n"

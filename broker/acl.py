@@ -1,0 +1,436 @@
+"""The broker's access control: who may touch which key, from a roster of the trial.
+
+A secure broker (``swarmtree broker --secure DIR --roster FILE``) knows every
+participant of its trial by the common name of its certificate (``broker.pki``:
+CN = id) and grants each only what its role needs.  Everything else is denied
+(``default_permission: deny``), and a denial is silent: the message is dropped
+at the router, the sender is not told.
+
+The roster
+----------
+A TOML file naming the trial and its participants::
+
+    trial = "t1"                                # the trial the broker serves
+    participants = [
+      { id = "r1", role = "robot" },            # ids as in the certificates (CN)
+      { id = "r2", role = "robot" },
+      { id = "c1", role = "coordinator" },
+      { id = "op", role = "reader" },           # an operator's 'agents' and 'tree get'
+    ]
+
+Ids are unique and valid robot ids (``broker.keys.check_name``); roles are
+``robot``, ``coordinator`` or ``reader`` (a broker is the router itself and needs
+no place).  ``read_roster`` refuses anything else with a one-line ``ConfigError``.
+
+What each role may do (T the trial, r the robot's own id)
+----------------------------------------------------------
+robot r
+    send (ingress): put its status and late results (``status_key``,
+    ``result_key``), declare and answer its queryables (``tree_key``,
+    ``command_key``, ``play_key``), declare its liveliness token
+    (``robot_key``), and ask whether the coordinator is alive (liveliness query
+    of ``coordinator_key``, which the robot's outbox does before a late result).
+    receive (egress): the queries addressed to it (``all_trees(T)``, as the
+    coordinator asks, and its own tree, command and play keys), the
+    coordinator's token in answer to its liveliness query, and the declarations
+    of the subscribers to statuses and results (a Zenoh client sends a put only
+    when it knows of a matching subscriber: without them its heartbeats would
+    never leave it).
+coordinator
+    send: query every tree (``all_trees(T)``) and send commands (a query of
+    ``command_key(T, r)`` for each robot of the roster); subscribe to statuses
+    and late results; watch and ask the robots' tokens; declare its own token.
+    receive: the replies of trees and commands, statuses, late results, tokens.
+reader
+    as the coordinator, but only trees, statuses and the robots' tokens: no
+    commands, no token, no late results.
+
+Besides these allow rules every participant has an explicit deny rule on the
+keys of every *other* participant (their tokens, queryables and publications)
+for the messages that would speak in their name (put, delete, declare
+queryable, reply, liveliness token): a broader allow laid over the built config
+by mistake cannot let one robot pose as another.  Zenoh checks deny rules
+before allow rules whatever their order in the file (``policy_decision_point``
+in zenoh's ``authorization.rs``; ``tests/broker/test_acl.py`` runs both orders).
+
+Not covered yet: a hosted game's host (no role; it queries ``all_plays(T)`` and
+serves ``game_info_key``), so hosted games need a plain broker for now; and a
+reader listing the robots of every trial (``swarmtree agents`` without
+``--trial`` asks ``all_trials_robots()``, which this trial's roster does not grant).
+
+The Zenoh 1.x schema (``access_control`` of its ``DEFAULT_CONFIG.json5``)
+-------------------------------------------------------------------------
+``enabled``, ``default_permission`` (allow|deny); ``rules``: ``{id, permission,
+flows: [ingress|egress], messages: [...], key_exprs: [...]}`` with messages
+among put, delete, declare_subscriber, query, reply, declare_queryable,
+liveliness_token, liveliness_query, declare_liveliness_subscriber; ``subjects``:
+``{id, cert_common_names: [...]}`` (also interfaces, usernames, link_protocols,
+zids, unused here); ``policies``: ``{id, rules: [...], subjects: [...]}``.  A
+rule applies to a message when one of its key expressions *includes* the
+message's: a robot's allow on ``robots/r1/tree`` does not cover the
+coordinator's query on ``robots/*/tree``, which is why that wildcard is
+granted as it is asked.  Ingress is what a client sends to the router, egress
+what the router sends to it.  Each rule here holds one flow (a rule with both
+flows misbehaved when measured).
+
+Examples
+--------
+>>> roster = Roster("t1", (Participant("r1", "robot"), Participant("c1", "coordinator")))
+>>> acl = access_control(roster)
+>>> acl["default_permission"], acl["subjects"][0]
+('deny', {'id': 'r1', 'cert_common_names': ['r1']})
+>>> [rule["id"] for rule in acl["rules"] if rule["id"].startswith("r1/")][:2]
+['r1/publish', 'r1/serve']
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from broker import keys
+from swarmtree.errors import ConfigError
+
+Role = Literal["robot", "coordinator", "reader"]
+"""The roles a roster may give (``broker.pki.ROLES`` less the broker itself)."""
+
+ROLES: tuple[Role, ...] = ("robot", "coordinator", "reader")
+"""Every role of a roster, in the order they are documented."""
+
+MESSAGES: tuple[str, ...] = (
+    "put",
+    "delete",
+    "declare_subscriber",
+    "query",
+    "reply",
+    "declare_queryable",
+    "liveliness_token",
+    "liveliness_query",
+    "declare_liveliness_subscriber",
+)
+"""Every message kind Zenoh 1.x access control filters."""
+
+IMPERSONATION: tuple[str, ...] = (
+    "put",
+    "delete",
+    "declare_queryable",
+    "reply",
+    "liveliness_token",
+)
+"""The messages that speak in a key's owner's name: denied on others' keys."""
+
+_VALID_ROLES = ", ".join(ROLES)
+
+
+@dataclass(frozen=True)
+class Participant:
+    """One entry of the roster: a certificate's id and the role it is granted."""
+
+    id: str
+    """The participant's id: its certificate's common name."""
+    role: Role
+    """What it may do (module docstring)."""
+
+    def __post_init__(self) -> None:
+        keys.check_name(self.id, "participant id")
+        if self.role not in ROLES:
+            broker = str(self.role) == "broker"
+            extra = " (the broker is the router itself: leave it out)" * broker
+            raise ConfigError(
+                f"role {self.role!r} of {self.id!r} is not valid: use one of {_VALID_ROLES}{extra}"
+            )
+
+
+@dataclass(frozen=True)
+class Roster:
+    """The trial a broker serves and who takes part in it."""
+
+    trial: str
+    """The trial's name (``swarmtree/<trial>/...``)."""
+    participants: tuple[Participant, ...]
+    """Every participant, ids unique, at least one."""
+
+    def __post_init__(self) -> None:
+        keys.check_name(self.trial, "trial name")
+        object.__setattr__(self, "participants", tuple(self.participants))
+        if not self.participants:
+            raise ConfigError("the roster names no participant: give at least one {id, role}")
+        seen: set[str] = set()
+        for participant in self.participants:
+            if not isinstance(participant, Participant):
+                raise ConfigError(f"a roster holds Participant entries, not {participant!r}")
+            if participant.id in seen:
+                raise ConfigError(f"id {participant.id!r} appears twice in the roster")
+            seen.add(participant.id)
+
+    def ids(self, role: Role) -> list[str]:
+        """The ids of the participants of ``role``, in roster order."""
+        return [p.id for p in self.participants if p.role == role]
+
+
+def parse_roster(data: Mapping[str, Any], source: str = "the roster") -> Roster:
+    """A ``Roster`` from the table a roster file holds (see the module docstring).
+
+    Raises
+    ------
+    ConfigError
+        On a missing or unknown key, a value of the wrong type, a bad id or
+        role, or a repeated id; the message names ``source`` and the entry.
+
+    Examples
+    --------
+    >>> parse_roster({"trial": "t1", "participants": [{"id": "r1", "role": "robot"}]})
+    Roster(trial='t1', participants=(Participant(id='r1', role='robot'),))
+    >>> parse_roster({"trial": "t1", "participants": [{"id": "r1", "role": "king"}]})
+    Traceback (most recent call last):
+    ...
+    swarmtree.errors.ConfigError: the roster: participant 1: role 'king' of 'r1' is not \
+valid: use one of robot, coordinator, reader
+    """
+    unknown = sorted(set(data) - {"trial", "participants"})
+    if unknown:
+        raise ConfigError(
+            f"{source}: unknown key {unknown[0]!r}: a roster holds trial and participants"
+        )
+    for key in ("trial", "participants"):
+        if key not in data:
+            raise ConfigError(f"{source}: {key} is missing: a roster holds trial and participants")
+    entries = data["participants"]
+    if not isinstance(data["trial"], str):
+        raise ConfigError(f"{source}: trial must be a string, not {data['trial']!r}")
+    if not isinstance(entries, list):
+        raise ConfigError(f"{source}: participants must be a list of {{id, role}} tables")
+    participants = []
+    for number, entry in enumerate(entries, start=1):
+        where = f"{source}: participant {number}"
+        if not isinstance(entry, dict):
+            raise ConfigError(f"{where}: must be a table {{id = ..., role = ...}}, not {entry!r}")
+        if set(entry) != {"id", "role"}:
+            raise ConfigError(f"{where}: has keys {sorted(entry)}: give exactly id and role")
+        try:
+            participants.append(Participant(entry["id"], entry["role"]))
+        except ConfigError as error:
+            raise ConfigError(f"{where}: {error}") from None
+    try:
+        return Roster(data["trial"], tuple(participants))
+    except ConfigError as error:
+        raise ConfigError(f"{source}: {error}") from None
+
+
+def read_roster(path: Path) -> Roster:
+    """Read and check a roster file (TOML; see the module docstring).
+
+    Raises
+    ------
+    ConfigError
+        If the file cannot be read or is not TOML, or as ``parse_roster``; one
+        line naming the file.
+    """
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as error:
+        raise ConfigError(f"cannot read the roster {path}: {error}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(f"the roster {path} is not TOML: {error}") from None
+    return parse_roster(data, source=f"the roster {path}")
+
+
+def _rule(
+    rule_id: str, permission: str, flow: str, messages: Sequence[str], key_exprs: Sequence[str]
+) -> dict[str, Any]:
+    return {
+        "id": rule_id,
+        "permission": permission,
+        "flows": [flow],
+        "messages": list(messages),
+        "key_exprs": list(key_exprs),
+    }
+
+
+_ROBOT_KEYS: tuple[Callable[[str, str], str], ...] = (
+    keys.robot_key,
+    keys.status_key,
+    keys.tree_key,
+    keys.command_key,
+    keys.result_key,
+    keys.play_key,
+)
+
+
+def owned_keys(roster: Roster, participant: Participant) -> list[str]:
+    """The keys that speak in ``participant``'s name: a robot's token and every key
+    below it, the coordinator's token and status; a reader owns none.
+
+    Examples
+    --------
+    >>> coordinator = Participant("c", "coordinator")
+    >>> owned_keys(Roster("t1", (coordinator,)), coordinator)
+    ['swarmtree/t1/coordinator', 'swarmtree/t1/coordinator/status']
+    """
+    trial = roster.trial
+    if participant.role == "robot":
+        return [key(trial, participant.id) for key in _ROBOT_KEYS]
+    if participant.role == "coordinator":
+        return [keys.coordinator_key(trial), keys.coordinator_status_key(trial)]
+    return []
+
+
+def _robot_rules(trial: str, robot: str) -> list[dict[str, Any]]:
+    own_queryables = [keys.tree_key(trial, robot), keys.command_key(trial, robot)]
+    own_queryables.append(keys.play_key(trial, robot))
+    return [
+        _rule(
+            f"{robot}/publish",
+            "allow",
+            "ingress",
+            ["put"],
+            [keys.status_key(trial, robot), keys.result_key(trial, robot)],
+        ),
+        _rule(f"{robot}/serve", "allow", "ingress", ["declare_queryable", "reply"], own_queryables),
+        _rule(
+            f"{robot}/token",
+            "allow",
+            "ingress",
+            ["liveliness_token"],
+            [keys.robot_key(trial, robot)],
+        ),
+        _rule(
+            f"{robot}/ask-coordinator",
+            "allow",
+            "ingress",
+            ["liveliness_query"],
+            [keys.coordinator_key(trial)],
+        ),
+        _rule(
+            f"{robot}/queries-to-it",
+            "allow",
+            "egress",
+            ["query"],
+            [keys.all_trees(trial), *own_queryables],
+        ),
+        _rule(
+            f"{robot}/coordinator-token",
+            "allow",
+            "egress",
+            ["liveliness_token"],
+            [keys.coordinator_key(trial)],
+        ),
+        _rule(
+            f"{robot}/its-subscribers",
+            "allow",
+            "egress",
+            ["declare_subscriber"],
+            [
+                keys.all_statuses(trial),
+                keys.all_results(trial),
+                keys.status_key(trial, robot),
+                keys.result_key(trial, robot),
+            ],
+        ),
+    ]
+
+
+def _reader_rules(trial: str, who: str) -> list[dict[str, Any]]:
+    return [
+        _rule(f"{who}/ask-trees", "allow", "ingress", ["query"], [keys.all_trees(trial)]),
+        _rule(
+            f"{who}/watch-status",
+            "allow",
+            "ingress",
+            ["declare_subscriber"],
+            [keys.all_statuses(trial)],
+        ),
+        _rule(
+            f"{who}/watch-robots",
+            "allow",
+            "ingress",
+            ["liveliness_query", "declare_liveliness_subscriber"],
+            [keys.all_robots(trial)],
+        ),
+        _rule(f"{who}/trees", "allow", "egress", ["reply"], [keys.all_trees(trial)]),
+        _rule(f"{who}/statuses", "allow", "egress", ["put"], [keys.all_statuses(trial)]),
+        _rule(f"{who}/robots", "allow", "egress", ["liveliness_token"], [keys.all_robots(trial)]),
+    ]
+
+
+def _coordinator_rules(trial: str, who: str, robots: Sequence[str]) -> list[dict[str, Any]]:
+    commands = [keys.command_key(trial, robot) for robot in robots]
+    rules = _reader_rules(trial, who)
+    if commands:
+        rules.append(_rule(f"{who}/command", "allow", "ingress", ["query"], commands))
+        rules.append(_rule(f"{who}/acks", "allow", "egress", ["reply"], commands))
+    return [
+        *rules,
+        _rule(
+            f"{who}/watch-results",
+            "allow",
+            "ingress",
+            ["declare_subscriber"],
+            [keys.all_results(trial)],
+        ),
+        _rule(f"{who}/results", "allow", "egress", ["put"], [keys.all_results(trial)]),
+        _rule(
+            f"{who}/token", "allow", "ingress", ["liveliness_token"], [keys.coordinator_key(trial)]
+        ),
+    ]
+
+
+def rules_of(roster: Roster, participant: Participant) -> list[dict[str, Any]]:
+    """The Zenoh rules of one participant: its allow rules, then its deny rule.
+
+    Every rule holds one flow and one permission; its id is ``<participant id>/<what>``.
+    """
+    trial = roster.trial
+    if participant.role == "robot":
+        rules = _robot_rules(trial, participant.id)
+    elif participant.role == "coordinator":
+        rules = _coordinator_rules(trial, participant.id, roster.ids("robot"))
+    else:
+        rules = _reader_rules(trial, participant.id)
+    others = [
+        key
+        for other in roster.participants
+        if other.id != participant.id
+        for key in owned_keys(roster, other)
+    ]
+    if others:
+        rules.append(
+            _rule(f"{participant.id}/not-others", "deny", "ingress", IMPERSONATION, others)
+        )
+    return rules
+
+
+def access_control(roster: Roster) -> dict[str, Any]:
+    """The router's ``access_control`` settings for ``roster`` (module docstring).
+
+    One subject per participant (its id, matched by ``cert_common_names``), its
+    rules (``rules_of``) and one policy joining them.  A client whose
+    certificate names no participant matches no subject and gets the default:
+    deny.
+    """
+    rules: list[dict[str, Any]] = []
+    subjects: list[dict[str, Any]] = []
+    policies: list[dict[str, Any]] = []
+    for participant in roster.participants:
+        own = rules_of(roster, participant)
+        rules.extend(own)
+        subjects.append({"id": participant.id, "cert_common_names": [participant.id]})
+        policies.append(
+            {
+                "id": participant.id,
+                "rules": [rule["id"] for rule in own],
+                "subjects": [participant.id],
+            }
+        )
+    return {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": subjects,
+        "policies": policies,
+    }
