@@ -621,6 +621,13 @@ def _add_society_flags(parser: argparse.ArgumentParser, one: bool = False) -> No
         help="trials per condition; default 1,000 (the issue's minimum)",
     )
     parser.add_argument(
+        "--mixed-trials",
+        type=_positive_int,
+        default=None,
+        help="trials of the conditions with robots (they cost several times as much); "
+        "default --trials",
+    )
+    parser.add_argument(
         "--hours",
         type=float,
         default=3.0,
@@ -860,6 +867,37 @@ def _connect_flag(parser: argparse.ArgumentParser) -> None:
     )
 
 
+DEFAULT_READER = "reader"
+"""An operator's id in a PKI directory unless told otherwise (``--as``): its certificate
+is ``reader-reader.pem``."""
+
+
+def _secure_flag(parser: argparse.ArgumentParser, role: str, whose: str) -> None:
+    """``--secure DIR``: connect to a secure broker with ``role``'s identity in DIR."""
+    from broker.secure import DEFAULT_CONNECT
+
+    parser.add_argument(
+        "--secure",
+        type=_path,
+        default=None,
+        metavar="DIR",
+        help=f"PKI directory ('swarmtree pki') holding ca.pem and {whose}: connect to a"
+        f" secure broker over mutual TLS as a {role} (tls/ endpoints only; default"
+        f" {DEFAULT_CONNECT[0]})",
+    )
+
+
+def _reader_flags(parser: argparse.ArgumentParser) -> None:
+    _secure_flag(parser, "reader", "your key and certificate reader-ID.key and .pem")
+    parser.add_argument(
+        "--as",
+        dest="as_id",
+        default=None,
+        metavar="ID",
+        help=f"with --secure: your id as a reader in DIR; default {DEFAULT_READER}",
+    )
+
+
 def _add_service_commands(commands: Any, tree_sub: Any) -> None:
     from broker.config import DEFAULT_LEASE_MS, DEFAULT_LISTEN, DEFAULT_MAX_MESSAGE_SIZE
     from broker.coordinator import MODES, CoordinatorConf
@@ -929,6 +967,7 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
     agent.add_argument("--id", required=True, help="the robot's id (letters, digits, _ . -)")
     agent.add_argument("--trial", required=True, help="the trial it takes part in")
     _connect_flag(agent)
+    _secure_flag(agent, "robot", "its key and certificate robot-ID.key and .pem")
     agent.add_argument(
         "--state-dir",
         type=_path,
@@ -1072,6 +1111,13 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
         "--out", type=_path, required=True, help="rounds.jsonl and checkpoint folder"
     )
     _connect_flag(coord)
+    _secure_flag(coord, "coordinator", "its key and certificate coordinator-ID.key and .pem")
+    coord.add_argument(
+        "--id",
+        default=None,
+        metavar="ID",
+        help=f"with --secure: the coordinator's id in DIR; default {cc['secure_id']}",
+    )
 
     from broker.game import SHELTERS, GameConf
 
@@ -1197,6 +1243,7 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
     agents.add_argument("--trial", default=None, help="one trial (default: every trial)")
     agents.add_argument("--json", action="store_true", help="print a JSON list")
     _connect_flag(agents)
+    _reader_flags(agents)
 
     get = _sub(tree_sub, "get", "fetch a robot's tree from the service", TREE_GET_HELP)
     get.add_argument("robot", metavar="ID", help="the robot's id")
@@ -1207,6 +1254,7 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
         "--depth", type=_positive_int, default=None, help="print only this many levels"
     )
     _connect_flag(get)
+    _reader_flags(get)
 
     from broker.game_trial import GameTrialConf
 
@@ -1320,6 +1368,15 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
         metavar="ENDPOINT",
         help="use this broker and the robots already there (no control)",
     )
+    trial.add_argument(
+        "--secure",
+        type=_path,
+        default=None,
+        metavar="DIR",
+        help="run everything over mutual TLS with access control: the trial makes in DIR"
+        " what is missing of a CA and the identities of its broker, coordinator and robots"
+        " (with --connect: DIR holds the coordinator's identity coordinator-coordinator.*)",
+    )
     trial.add_argument("--out", type=_path, default=None, help="default trials/<name>-<time>")
     _ = (DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE)
 
@@ -1419,6 +1476,7 @@ def _society(args: argparse.Namespace, argv: Sequence[str], conditions: Any = No
     plan = chapter2.Chapter2Plan(
         out=args.out,
         trials=args.trials,
+        mixed_trials=args.mixed_trials,
         duration_s=args.hours * 3600.0,
         o1_duration_s=min(args.hours, 2.0) * 3600.0,
         dt=args.dt,
@@ -1501,9 +1559,22 @@ def _reproduce(args: argparse.Namespace, argv: Sequence[str] = ()) -> int:
 
 
 def _connect(args: argparse.Namespace) -> tuple[str, ...]:
-    from broker.config import DEFAULT_CONNECT
+    from broker import config, secure
 
-    return tuple(args.connect) if args.connect else DEFAULT_CONNECT
+    if args.connect:
+        return tuple(args.connect)
+    return secure.DEFAULT_CONNECT if getattr(args, "secure", None) else config.DEFAULT_CONNECT
+
+
+def _reader(args: argparse.Namespace) -> Any:
+    """The reader's identity of ``--secure DIR --as ID`` (checked), or None without it."""
+    if args.secure is None:
+        if args.as_id is not None:
+            raise ConfigError("--as names your certificate in --secure DIR: give --secure too")
+        return None
+    from broker import pki
+
+    return pki.load_identity(args.secure, role="reader", id=args.as_id or DEFAULT_READER)
 
 
 def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
@@ -1540,6 +1611,7 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 wait_timeout=args.wait_timeout,
                 max_message_size=args.max_message_size,
                 config_file=args.config,
+                secure=args.secure,
                 game=args.game,
                 player=args.player,
                 game_timeout=args.game_timeout,
@@ -1581,6 +1653,10 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
     if args.command == "coordinator":
         from broker import coordinator
 
+        if args.id is not None and args.secure is None:
+            raise ConfigError(
+                "--id names the coordinator's certificate in --secure DIR: give --secure too"
+            )
         return coordinator.main(
             coordinator.CoordinatorConf(
                 trial=args.trial,
@@ -1600,6 +1676,8 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 team=args.team,
                 connect=_connect(args),
                 config_file=args.config,
+                secure=args.secure,
+                secure_id=args.id or coordinator.DEFAULT_ID,
                 fault=args.fault,
             )
         )
@@ -1632,6 +1710,7 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 quorum=args.quorum or 0,
                 robot_args=tuple(shlex.split(args.robot_args)),
                 progress=not args.no_progress,
+                secure=args.secure,
             )
         )
     raise ConfigError(f"unknown command {args.command!r}")
@@ -1641,6 +1720,11 @@ def _game_trial(args: argparse.Namespace) -> int:
     from broker import game_trial
     from broker.game import parse_pair, parse_team_size
 
+    if args.secure is not None:
+        raise ConfigError(
+            "--secure is not for --game yet: a hosted game's host has no role in a secure"
+            " broker's roster (broker/acl.py); run hosted games on a plain loopback broker"
+        )
     name = args.name if args.name != "trial" else "game"
     out = args.out or Path("trials") / f"{name}-{datetime.now():%Y%m%d-%H%M%S}"
     gt = game_trial.GameTrialConf(out=out)
@@ -1675,7 +1759,13 @@ def _agents(args: argparse.Namespace) -> int:
     from broker.client import live_robots, trials_with_robots
     from broker.config import open_client
 
-    with open_client(_connect(args), config_file=args.config) as session:
+    identity = _reader(args)
+    if identity is not None and not args.trial:
+        raise ConfigError(
+            "with --secure give --trial: a secure broker lets a reader see the robots of its"
+            " own trial only"
+        )
+    with open_client(_connect(args), config_file=args.config, identity=identity) as session:
         robots = live_robots(session, args.trial)
         if not robots and args.trial:
             others = trials_with_robots(session)
@@ -1709,7 +1799,8 @@ def _tree_get(args: argparse.Namespace) -> int:
 
     keys.check_name(args.robot, "robot id")
     keys.check_name(args.trial, "trial name")
-    with open_client(_connect(args), config_file=args.config) as session:
+    identity = _reader(args)
+    with open_client(_connect(args), config_file=args.config, identity=identity) as session:
         snap = fetch_tree(session, args.trial, args.robot, samples=args.samples)
     learner = restore(snap.state)
     print(

@@ -245,6 +245,9 @@ class Chapter2Plan:
     """The run folder."""
     trials: int = 1000
     """Simulated trials per condition (issue 12: at least 1,000)."""
+    mixed_trials: int | None = None
+    """Trials of the mixed conditions (with robots), if not ``trials``: they cost
+    several times as much per trial."""
     duration_s: float = 10800.0
     """Simulated seconds per trial: 3 hours, the thesis's experiment length."""
     o1_duration_s: float = 7200.0
@@ -267,10 +270,19 @@ class Chapter2Plan:
         bad = [c for c in self.conditions if c not in known]
         if bad:
             raise ConfigError(f"unknown condition {bad[0]!r}; valid: {', '.join(known)}")
+        if self.mixed_trials is not None and self.mixed_trials < 1:
+            raise ConfigError("mixed_trials must be >= 1")
         if self.trials < 1 or self.chunks < 1 or self.workers < 1:
             raise ConfigError("trials, chunks and workers must be >= 1")
         if not self.duration_s > 0 or not 0 < self.dt <= 1:
             raise ConfigError("duration must be > 0 s and dt in (0, 1] s")
+
+    def trials_of(self, name: str) -> int:
+        """Trials of condition ``name``."""
+        cond = O1_CONDITIONS.get(name) or CONDITIONS[name]
+        if cond.n_robots and name not in O1_CONDITIONS and self.mixed_trials is not None:
+            return self.mixed_trials
+        return self.trials
 
     @property
     def params(self) -> SocietyParams:
@@ -281,6 +293,10 @@ class Chapter2Plan:
 def chunk_seed(seed: int, condition: str, chunk: int) -> int:
     """A chunk's seed: stable across runs and machines (not Python's ``hash``)."""
     return int(np.random.SeedSequence([seed, *condition.encode(), chunk]).generate_state(1)[0])
+
+
+def _condition(name: str) -> Condition:
+    return O1_CONDITIONS.get(name) or CONDITIONS[name]
 
 
 def _task(args: tuple[Chapter2Plan, str, int, int]) -> tuple[str, int, Outcome]:
@@ -329,28 +345,37 @@ def run_chapter2(plan: Chapter2Plan, command: str = "") -> Path:
         tasks = [
             (plan, name, i, n)
             for name in plan.conditions
-            for i, n in enumerate(_split(plan.trials, plan.chunks))
+            for i, n in enumerate(_split(plan.trials_of(name), plan.chunks))
         ]
+        # the costliest chunks first (robots cost most), so the two cores finish together
+        tasks.sort(key=lambda t: -t[3] * (1 + 10 * _condition(t[1]).n_robots))
+        expected = {name: sum(1 for t in tasks if t[1] == name) for name in plan.conditions}
         results: dict[str, list[tuple[int, Outcome]]] = {}
         bar = _progress(len(tasks), plan.progress)
-        ctx = multiprocessing.get_context("spawn")
+
+        def finished(name: str, chunk: int, outcome: Outcome) -> None:
+            # a condition is saved as soon as its last chunk is in: a run stopped
+            # later keeps what it has finished
+            results.setdefault(name, []).append((chunk, outcome))
+            bar(name)
+            if len(results[name]) == expected[name]:
+                parts = [o for _, o in sorted(results.pop(name), key=lambda x: x[0])]
+                _save(out, plan, name, parts)
+
         if plan.workers == 1:
-            finished = map(_task, tasks)
-            for name, chunk, outcome in finished:
-                results.setdefault(name, []).append((chunk, outcome))
-                bar(name)
+            for name, chunk, outcome in map(_task, tasks):
+                finished(name, chunk, outcome)
         else:
+            ctx = multiprocessing.get_context("spawn")
             with ctx.Pool(min(plan.workers, len(tasks))) as pool:
                 for name, chunk, outcome in pool.imap_unordered(_task, tasks):
-                    results.setdefault(name, []).append((chunk, outcome))
-                    bar(name)
-        for name, parts in results.items():
-            _save(out, plan, name, [o for _, o in sorted(parts, key=lambda x: x[0])])
+                    finished(name, chunk, outcome)
         wall = time.perf_counter() - started
         (out / "run.json").write_text(
             json.dumps(
                 {
                     "trials": plan.trials,
+                    "mixed_trials": plan.mixed_trials or plan.trials,
                     "duration_s": plan.duration_s,
                     "o1_duration_s": plan.o1_duration_s,
                     "dt_s": plan.dt,
@@ -522,8 +547,11 @@ def write_report(out: Path) -> Path:
         )
     o1 = society_stats.residence_table(load_bouts(out))
     checks = meanfield_checks(SocietyParams())
+    mixed = run.get("mixed_trials", run["trials"])
     run_info = {
-        "trials": run["trials"],
+        "trials": run["trials"]
+        if mixed == run["trials"]
+        else (f"{run['trials']} (pure groups and O1), {mixed} (mixed groups)"),
         "duration_s": run["duration_s"],
         "dt_s": run["dt_s"],
         "seeds": f"base seed {run['seed']}, {run['chunks']} chunks per condition",

@@ -380,7 +380,11 @@ class Society:
             centres = np.stack([ox[bi, mi], oy[bi, mi]], axis=-1)[:, None, :]  # (K, 1, 2)
             bot, top = sensors.pair_readings(pos[slot], dirs[slot], centres, radii[mi], mi < nc)
             seen = np.where(sensors.TOP, top, bot)
-            np.maximum.at(out, flat, seen)
+            # pairs come in row-major order, so each robot's pairs are one run: a
+            # reduceat per run is much faster than np.maximum.at
+            starts = np.flatnonzero(np.r_[True, flat[1:] != flat[:-1]])
+            rows_hit = flat[starts]
+            out[rows_hit] = np.maximum(out[rows_hit], np.maximum.reduceat(seen, starts, axis=0))
         return out.reshape(b, nr, 12)
 
     def _heard(self) -> F:
