@@ -620,6 +620,14 @@ def _add_society_flags(parser: argparse.ArgumentParser, one: bool = False) -> No
         default=1000,
         help="trials per condition; default 1,000 (the issue's minimum)",
     )
+    if not one:
+        parser.add_argument(
+            "--conditions",
+            type=_names,
+            default=None,
+            help="comma-separated conditions to (re)run into OUT; default all: "
+            "o1-cockroach, o1-insbot, o2-pure, o2-mixed, o3-pure, o3-mixed, o4-mixed",
+        )
     parser.add_argument(
         "--mixed-trials",
         type=_positive_int,
@@ -1517,7 +1525,8 @@ def _reproduce(args: argparse.Namespace, argv: Sequence[str] = ()) -> int:
     if args.chapter == "chapter2":
         from lab import chapter2
 
-        return _society(args, argv, (*chapter2.O1_CONDITIONS, *chapter2.CONDITIONS))
+        every = (*chapter2.O1_CONDITIONS, *chapter2.CONDITIONS)
+        return _society(args, argv, args.conditions or every)
 
     if args.chapter == "cooperation":
         from lab import cooperation

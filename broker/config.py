@@ -50,12 +50,15 @@ import json
 import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import zenoh
 
 from broker import json5
 from swarmtree.errors import ConfigError
+
+if TYPE_CHECKING:  # a plain client need not load the cryptography package
+    from broker.pki import Identity
 
 DEFAULT_LISTEN: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
 """The router's endpoints unless told otherwise: Zenoh's port, loopback only."""
@@ -359,31 +362,105 @@ def client_config(
     return to_config(client_settings(connect, lease_ms, max_message_size, extra))
 
 
+def check_security(connect: Sequence[str], *, secure: bool) -> list[str]:
+    """Return ``connect`` if its endpoints suit a client with (or without) ``--secure``.
+
+    A secure broker listens on TLS only (``tls/``) and a plain one on TCP:
+    a client without an identity is refused a TLS endpoint (it would present
+    no certificate), and a client with one is refused anything but TLS (it
+    would send its traffic in the clear, to a broker that checks no one).
+
+    Raises
+    ------
+    ConfigError
+        Naming the endpoint and the fix, in one line.
+
+    Examples
+    --------
+    >>> check_security(["tls/127.0.0.1:7447"], secure=True)
+    ['tls/127.0.0.1:7447']
+    >>> check_security(["tls/127.0.0.1:7447"], secure=False)
+    Traceback (most recent call last):
+    ...
+    swarmtree.errors.ConfigError: tls/127.0.0.1:7447 is a secure broker's TLS endpoint: give \
+--secure DIR (your key and certificate and the CA, 'swarmtree pki'), or connect to a plain \
+broker's tcp/HOST:PORT
+    """
+    endpoints = _check_endpoints(connect, listen=False)
+    for endpoint in endpoints:
+        tls = endpoint.startswith("tls/")
+        if tls and not secure:
+            raise ConfigError(
+                f"{endpoint} is a secure broker's TLS endpoint: give --secure DIR (your key"
+                " and certificate and the CA, 'swarmtree pki'), or connect to a plain"
+                " broker's tcp/HOST:PORT"
+            )
+        if secure and not tls:
+            raise ConfigError(
+                f"--secure connects over TLS only, and {endpoint} is not a tls/ endpoint:"
+                " connect to the secure broker's tls/HOST:PORT (e.g. tls/127.0.0.1:7447),"
+                " or leave out --secure for a plain broker"
+            )
+    return endpoints
+
+
+def _connect_endpoints(settings: Mapping[str, Any]) -> list[str]:
+    # Zenoh allows one list for every mode or a list per mode.
+    endpoints = settings.get("connect", {}).get("endpoints", [])
+    if isinstance(endpoints, Mapping):
+        endpoints = endpoints.get("client", [])
+    return [str(endpoint) for endpoint in endpoints]
+
+
 def open_client(
     connect: Sequence[str],
     lease_ms: int = DEFAULT_LEASE_MS,
     max_message_size: int = DEFAULT_MAX_MESSAGE_SIZE,
     config_file: Path | None = None,
+    identity: Identity | None = None,
 ) -> zenoh.Session:
     """Open a client session to the broker at ``connect`` (a JSON5 file laid over it).
+
+    With ``identity`` (``broker.pki.load_identity``, checked by the caller
+    before it gets here) the session is a mutual TLS one
+    (``broker.secure.client_settings``): it presents that key and certificate
+    and trusts only the CA beside them.  The endpoints of the final settings
+    (a file's included) must be TLS with an identity and must not be without
+    one (``check_security``).
 
     Raises
     ------
     ConfigError
-        On bad settings, and when no endpoint can be reached (the message names them).
+        On bad settings or endpoints that do not suit ``identity``, and when no
+        endpoint can be reached (the message names them; with an identity, also
+        the likely reason: a broker of another CA).
     """
-    settings = client_settings(connect, lease_ms, max_message_size)
+    check_security(connect, secure=identity is not None)
+    if identity is None:
+        settings = client_settings(connect, lease_ms, max_message_size)
+    else:
+        from broker import secure  # it builds on this module
+
+        settings = secure.client_settings(identity, connect, lease_ms, max_message_size)
     if config_file is not None:
         settings = merge_file(settings, config_file)
+        check_security(_connect_endpoints(settings), secure=identity is not None)
     config = to_config(settings)
     try:
         return zenoh.open(config)
     except zenoh.ZError as error:
         first = str(error).splitlines()[0] if str(error) else "no answer"
-        raise BrokerUnreachable(
-            f"cannot reach the broker at {', '.join(connect)} ({first}); is "
-            "'swarmtree broker' running there?"
-        ) from None
+        first = re.sub(r"\s+at \S+\.rs:\d+\.?", "", first).strip()
+        where = ", ".join(_connect_endpoints(settings)) or ", ".join(connect)
+        if identity is None:
+            hint = "is 'swarmtree broker' running there?"
+        else:
+            hint = (
+                "is 'swarmtree broker --secure' running there, and did its CA issue your"
+                f" certificate {identity.certificate}? (you trust only {identity.ca}, and the"
+                " broker only certificates of its own CA)"
+            )
+        raise BrokerUnreachable(f"cannot reach the broker at {where} ({first}); {hint}") from None
 
 
 class BrokerUnreachable(ConfigError):

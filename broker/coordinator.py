@@ -68,14 +68,23 @@ from agents.loop import Learner
 from agents.sarsa import Sarsa
 from agents.sharing import EXPERTNESS, WEIGHTINGS, expertness
 from agents.utree.learner import UTree
-from broker import keys, wire
-from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, open_client
+from broker import keys, pki, wire
+from broker.config import (
+    DEFAULT_LEASE_MS,
+    DEFAULT_MAX_MESSAGE_SIZE,
+    check_security,
+    open_client,
+)
 from broker.robot import undeclare
 from lab.checkpoints import write_atomic
 from swarmtree.errors import ConfigError, SwarmtreeError
 
 MODES = ("class", "wss", "none")
 """What a round does with the trees it gathers."""
+
+DEFAULT_ID = "coordinator"
+"""The coordinator's id in a PKI directory unless told otherwise (``--id``): its
+certificate is ``coordinator-coordinator.pem``."""
 
 
 @dataclass(frozen=True)
@@ -129,12 +138,25 @@ class CoordinatorConf:
     lease_ms: int = DEFAULT_LEASE_MS
     max_message_size: int = DEFAULT_MAX_MESSAGE_SIZE
     config_file: Path | None = None
+    secure: Path | None = None
+    """A PKI directory (``broker.pki``) holding the CA's ``ca.pem`` and the coordinator's
+    ``coordinator-<secure_id>.key`` and ``.pem``: connect to a secure broker over mutual
+    TLS, its ``connect`` endpoints all ``tls/``.  None: a plain broker, ``tcp/`` endpoints."""
+    secure_id: str = DEFAULT_ID
+    """The coordinator's id in ``secure`` (the common name the broker's roster grants)."""
     fault: str = ""
     """Test only: ``gather-drop`` sends the gather with ``CongestionControl.DROP`` (its
     replies then may be dropped on a full queue)."""
 
     def __post_init__(self) -> None:
         keys.check_name(self.trial, "trial name")
+        # Validate first: tuple() of a string would make a tuple of characters.
+        object.__setattr__(
+            self, "connect", tuple(check_security(self.connect, secure=self.secure is not None))
+        )
+        keys.check_name(self.secure_id, "coordinator id")
+        if self.secure is not None:
+            object.__setattr__(self, "secure", Path(self.secure))
         if self.team:
             keys.check_name(self.team, "team")
         if self.fault not in ("", "gather-drop"):
@@ -903,7 +925,12 @@ def main(
         print(f"swarmtree coordinator: error: --out {conf.out}: {error.strerror}", file=stderr)
         return 2
     try:
-        session = open_client(conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file)
+        identity = None
+        if conf.secure is not None:  # checked first: one line naming the problem
+            identity = pki.load_identity(conf.secure, role="coordinator", id=conf.secure_id)
+        session = open_client(
+            conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file, identity
+        )
     except ConfigError as error:
         print(f"swarmtree coordinator: error: {error}", file=stderr)
         return 1

@@ -68,8 +68,13 @@ import zenoh
 from agents.combine import adopt
 from agents.learners import restore
 from agents.loop import Episode, Learner, Observation, Task, run_episode
-from broker import keys, wire
-from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, open_client
+from broker import keys, pki, wire
+from broker.config import (
+    DEFAULT_LEASE_MS,
+    DEFAULT_MAX_MESSAGE_SIZE,
+    check_security,
+    open_client,
+)
 from broker.player import GameTask, make_driver, read_turn, reply_move
 from lab.checkpoints import load, run_state, save
 from lab.config import RunConfig, streams
@@ -119,6 +124,10 @@ class RobotConf:
     holds a tree to before sending it (a larger one is refused with an error reply)."""
     config_file: Path | None = None
     """A Zenoh JSON5 file laid over the built client configuration."""
+    secure: Path | None = None
+    """A PKI directory (``broker.pki``) holding the CA's ``ca.pem`` and the robot's own
+    ``robot-<robot>.key`` and ``.pem``: connect to a secure broker over mutual TLS, its
+    ``connect`` endpoints all ``tls/``.  None: a plain broker, ``tcp/`` endpoints."""
     game: bool = False
     """Play a player of the game hosted for the trial (``broker.game``) instead of
     learning in an env of its own.  When the host's game is over the robot stays (its
@@ -145,6 +154,12 @@ class RobotConf:
     def __post_init__(self) -> None:
         keys.check_name(self.robot, "robot id")
         keys.check_name(self.trial, "trial name")
+        # Validate first: tuple() of a string would make a tuple of characters.
+        object.__setattr__(
+            self, "connect", tuple(check_security(self.connect, secure=self.secure is not None))
+        )
+        if self.secure is not None:
+            object.__setattr__(self, "secure", Path(self.secure))
         if self.checkpoint_every < 1:
             raise ConfigError(f"checkpoint_every must be >= 1, got {self.checkpoint_every}")
         if not 0 < self.heartbeat <= 60:
@@ -626,15 +641,22 @@ def main(conf: RobotConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys
     stop = _Stop()
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, stop)
+    identity = None
+    if conf.secure is not None:  # checked before anything else: one line naming the problem
+        try:
+            identity = pki.load_identity(conf.secure, role="robot", id=conf.robot)
+        except ConfigError as error:
+            print(f"swarmtree agent {conf.robot}: error: {error}", file=stderr)
+            return 1
     if conf.controller:
-        return _drive(conf, stop, stdout, stderr)
+        return _drive(conf, stop, stdout, stderr, identity)
     ckpt = conf.state_dir / CHECKPOINT if conf.state_dir is not None else None
     session: zenoh.Session | None = None
     task: GameTask | None = None
     if conf.game:  # the learner's shape comes from the game: ask its host first
         try:
             session = open_client(
-                conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file
+                conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file, identity
             )
         except ConfigError as error:
             print(f"swarmtree agent {conf.robot}: error: {error}", file=stderr)
@@ -669,7 +691,7 @@ def main(conf: RobotConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys
     if session is None:
         try:
             session = open_client(
-                conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file
+                conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file, identity
             )
         except ConfigError as error:
             print(f"swarmtree agent {conf.robot}: error: {error}", file=stderr)
@@ -681,14 +703,22 @@ def main(conf: RobotConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys
     return code
 
 
-def _drive(conf: RobotConf, stop: _Stop, stdout: IO[str], stderr: IO[str]) -> int:
+def _drive(
+    conf: RobotConf,
+    stop: _Stop,
+    stdout: IO[str],
+    stderr: IO[str],
+    identity: pki.Identity | None = None,
+) -> int:
     """A controller robot: drive its player until the game is over, a stop, or the host
     is gone (see the module docstring)."""
     from broker.game import fetch_info
 
     trial, rid = conf.trial, conf.robot
     try:
-        session = open_client(conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file)
+        session = open_client(
+            conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file, identity
+        )
     except ConfigError as error:
         print(f"swarmtree agent {rid}: error: {error}", file=stderr)
         return 1

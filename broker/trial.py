@@ -9,6 +9,16 @@ that only gather), unless ``control`` is off.  With ``connect`` it coordinates
 the robots already registered on that broker under ``name`` (and runs no
 control: it did not start those robots, so it cannot start their twins).
 
+With ``secure`` (``--secure DIR``) everything runs over mutual TLS with the
+broker's access control (``broker.secure``, ``broker.acl``).  The trial makes
+in DIR what is missing (``broker.pki``): a CA, the broker's identity
+``broker``, the coordinator's ``coordinator`` (``broker.coordinator.DEFAULT_ID``)
+and one per robot id; an identity already there is checked and kept, never
+replaced.  Each arm's broker listens on ``tls/127.0.0.1:0`` with the roster
+``OUT/<arm>/roster.toml`` (the arm's trial, its robots and the coordinator).
+With ``connect`` DIR holds only the coordinator's identity, for a secure
+broker someone else runs.
+
 Every arm has a folder (``OUT/coop``, ``OUT/solo``) holding the coordinator's
 ``rounds.jsonl`` and ``events.jsonl``, one state folder per robot (its
 checkpoint and ``episodes.csv``) and the processes' logs; ``lab.trial_report``
@@ -31,12 +41,16 @@ from pathlib import Path
 from typing import IO, Any
 
 from agents.utree.criteria import CRITERIA
-from broker import keys
-from broker.coordinator import MODES
+from broker import keys, pki
+from broker.config import check_security
+from broker.coordinator import DEFAULT_ID, MODES
 from lab.progress import Progress
 from swarmtree.errors import ConfigError
 
 LISTENING = re.compile(r"^swarmtree broker listening on (\S+)")
+
+BROKER_ID = "broker"
+"""The id of the broker's identity a secure trial makes."""
 
 
 @dataclass(frozen=True)
@@ -79,9 +93,16 @@ class TrialConf:
     robot_args: tuple[str, ...] = ()
     """Further flags for every robot (e.g. ``--tie-tolerance 0``)."""
     progress: bool = True
+    secure: Path | None = None
+    """A PKI directory: run over mutual TLS with access control (module docstring).
+    None: plain TCP on loopback."""
 
     def __post_init__(self) -> None:
         keys.check_name(self.name, "trial name")
+        if self.secure is not None:
+            object.__setattr__(self, "secure", Path(self.secure))
+        if self.connect:
+            check_security(self.connect, secure=self.secure is not None)
         if self.mode not in MODES:
             raise ConfigError(f"unknown --mode {self.mode!r}; valid: {', '.join(MODES)}")
         if not 1 <= self.robots <= 64:
@@ -134,6 +155,36 @@ def _threshold_ok(text: str) -> bool:
         return float(threshold) >= 0
     except ValueError:
         return False
+
+
+def prepare_pki(directory: Path, robots: Sequence[str]) -> None:
+    """Make in ``directory`` what a secure trial lacks: a CA, the identities of the
+    broker, the coordinator and ``robots``; check and keep those already there.
+
+    Raises
+    ------
+    ConfigError
+        If an identity there is not valid (``broker.pki.load_identity``), or an id is
+        taken by another role.
+    """
+    if not (directory / pki.CA_CERTIFICATE).exists():
+        pki.init_ca(directory)
+    wanted = [("broker", BROKER_ID), ("coordinator", DEFAULT_ID)]
+    for role, ident in [*wanted, *(("robot", robot) for robot in robots)]:
+        if (directory / f"{role}-{ident}.pem").exists():
+            pki.load_identity(directory, role=role, id=ident)
+        else:
+            pki.issue(directory, role=role, id=ident)
+
+
+def write_roster(path: Path, trial: str, robots: Sequence[str]) -> Path:
+    """A roster (``broker.acl``) of ``trial``: ``robots`` and the coordinator."""
+    lines = [f'trial = "{trial}"', "participants = ["]
+    lines += [f'  {{ id = "{robot}", role = "robot" }},' for robot in robots]
+    lines += [f'  {{ id = "{DEFAULT_ID}", role = "coordinator" }},', "]"]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + "\n")
+    return path
 
 
 class Child:
@@ -223,6 +274,9 @@ class Trial:
 
         conf = self.conf
         conf.out.mkdir(parents=True, exist_ok=True)
+        if conf.secure is not None and not conf.connect:
+            prepare_pki(conf.secure, conf.robot_ids())
+            self.say(f"secure: mutual TLS and access control, identities in {conf.secure}")
         arms = [("coop", conf.mode)]
         if conf.control:
             arms.append(("solo", "none"))
@@ -232,7 +286,8 @@ class Trial:
         self.say("evaluating every robot greedily beside the exact optimum ...")
         report = trial_report.write(
             conf.out,
-            asdict(conf) | {"out": str(conf.out)},
+            asdict(conf)
+            | {"out": str(conf.out), "secure": None if conf.secure is None else str(conf.secure)},
             [a for a, _ in arms],
             greedy_episodes=conf.greedy_episodes,
             seconds=time.time() - started,
@@ -251,14 +306,18 @@ class Trial:
             f"{arm}: {len(ids)} robots ({', '.join(ids)}), mode {mode}, {conf.rounds} rounds "
             f"of {conf.round_episodes} episodes against {conf.opponents}"
         )
+        secure = [] if conf.secure is None else ["--secure", str(conf.secure)]
         try:
             if conf.connect:
                 endpoint = conf.connect[0]
             else:
+                listen = ["--listen", "tcp/127.0.0.1:0"]
+                if secure:
+                    roster = write_roster(folder / "roster.toml", trial, ids)
+                    listen = ["--listen", "tls/127.0.0.1:0", *secure, "--id", BROKER_ID]
+                    listen += ["--roster", str(roster)]
                 router = self._start(
-                    "broker",
-                    _cli("broker", "--listen", "tcp/127.0.0.1:0"),
-                    folder / "logs" / "broker.log",
+                    "broker", _cli("broker", *listen), folder / "logs" / "broker.log"
                 )
                 endpoint = router.wait_for(LISTENING, 30).group(1)
                 budget = conf.rounds * conf.round_episodes * 3 + 1000
@@ -291,6 +350,7 @@ class Trial:
                             "--episodes",
                             str(budget),
                             *learner,
+                            *secure,
                             *conf.robot_args,
                         ),
                         folder / "logs" / f"{rid}.log",
@@ -333,6 +393,7 @@ class Trial:
                     conf.expertness,
                     "--weighting",
                     conf.weighting,
+                    *secure,
                 ),
                 folder / "logs" / "coordinator.log",
                 on_line,

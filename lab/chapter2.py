@@ -371,20 +371,25 @@ def run_chapter2(plan: Chapter2Plan, command: str = "") -> Path:
                 for name, chunk, outcome in pool.imap_unordered(_task, tasks):
                     finished(name, chunk, outcome)
         wall = time.perf_counter() - started
-        (out / "run.json").write_text(
+        run_path = out / "run.json"
+        runs = json.loads(run_path.read_text()).get("runs", []) if run_path.exists() else []
+        runs.append(
+            {
+                "command": command,
+                "wall_time_s": round(wall, 1),
+                "conditions": {name: plan.trials_of(name) for name in plan.conditions},
+            }
+        )
+        run_path.write_text(
             json.dumps(
                 {
-                    "trials": plan.trials,
-                    "mixed_trials": plan.mixed_trials or plan.trials,
                     "duration_s": plan.duration_s,
                     "o1_duration_s": plan.o1_duration_s,
                     "dt_s": plan.dt,
                     "seed": plan.seed,
                     "workers": plan.workers,
                     "chunks": plan.chunks,
-                    "wall_time_s": round(wall, 1),
-                    "command": command,
-                    "conditions": list(plan.conditions),
+                    "runs": runs,
                 },
                 indent=2,
             )
@@ -547,16 +552,18 @@ def write_report(out: Path) -> Path:
         )
     o1 = society_stats.residence_table(load_bouts(out))
     checks = meanfield_checks(SocietyParams())
-    mixed = run.get("mixed_trials", run["trials"])
+    # the runs that filled the folder (a rerun of some conditions adds one)
+    runs = run.get("runs", [])
+    trials: dict[str, int] = {}
+    for entry in runs:
+        trials.update(entry["conditions"])
     run_info = {
-        "trials": run["trials"]
-        if mixed == run["trials"]
-        else (f"{run['trials']} (pure groups and O1), {mixed} (mixed groups)"),
+        "trials": ", ".join(f"{name} {n:,}" for name, n in trials.items()),
         "duration_s": run["duration_s"],
         "dt_s": run["dt_s"],
         "seeds": f"base seed {run['seed']}, {run['chunks']} chunks per condition",
-        "wall_time_s": run.get("wall_time_s"),
-        "command": run.get("command", ""),
+        "wall_time_s": round(sum(entry["wall_time_s"] for entry in runs), 1),
+        "command": "; ".join(entry["command"] for entry in runs),
         "held_out": HELD_OUT,
     }
     return report2.write_report(out, summaries, o1, checks, run_info)
