@@ -214,9 +214,12 @@ def winner_share_histogram(total_counts: ArrayLike, group_size: int) -> FloatArr
     table = _counts2d(total_counts)
     if table.shape[0] == 0:
         return np.full(len(SHARE_BINS), np.nan)
-    if np.any(table.sum(axis=1) > group_size):
+    # counts averaged over snapshots and rounded per shelter can exceed the group by
+    # less than one per shelter (8.5 + 7.5 -> 9 + 8): allow that rounding, no more
+    if np.any(table.sum(axis=1) > group_size + table.shape[1] - 1):
         raise SocietyDataError(f"more individuals sheltered than the group of {group_size}")
-    bins = np.minimum(5 * table.max(axis=1) // group_size, len(SHARE_BINS) - 1)
+    top = np.minimum(table.max(axis=1), group_size)
+    bins = np.minimum(5 * top // group_size, len(SHARE_BINS) - 1)
     counts = np.bincount(bins, minlength=len(SHARE_BINS))
     fractions: FloatArray = counts / table.shape[0]
     return fractions

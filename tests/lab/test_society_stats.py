@@ -238,3 +238,13 @@ def test_summarise_condition_is_json_and_consistent() -> None:
     assert ss.summarise_condition(pure, t, roaches, None)["who_follows_whom"] is None
     with pytest.raises(ss.SocietyDataError):
         ss.summarise_condition(dict(meta, n_cockroaches=10), t, roaches, robots)
+
+
+def test_rounded_means_may_exceed_the_group_by_rounding_only() -> None:
+    """8.5 + 7.5 under two shelters rounds to 9 + 8 of a group of 16: accepted (the
+    committed reproduction met it); 10 + 9 is more than rounding and refused."""
+    from lab.society_stats import SocietyDataError, winner_share_histogram
+
+    assert winner_share_histogram([[9, 8]], 16).tolist() == [0.0, 0.0, 1.0, 0.0, 0.0]
+    with pytest.raises(SocietyDataError):
+        winner_share_histogram([[10, 9]], 16)
