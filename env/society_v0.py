@@ -76,7 +76,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from env.society import render
-from env.society.params import ArenaParams, SocietyParams, two_shelters
+from env.society.params import SocietyParams, two_shelters
 from env.society.sim import REST, Society
 from swarmtree.errors import ConfigError
 
@@ -91,11 +91,7 @@ def make_params(
     """The model for a shelter condition: ``params`` with its shelters and ``dt`` set."""
     base = params if params is not None else SocietyParams()
     arena = dataclasses.replace(base.arena, shelters=two_shelters(shelters))
-    return dataclasses.replace(base, arena=ArenaParams(**_fields(arena)), dt=dt)
-
-
-def _fields(obj: Any) -> dict[str, Any]:
-    return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+    return dataclasses.replace(base, arena=arena, dt=dt)
 
 
 # PettingZoo ships no type information: ParallelEnv is Any to mypy.

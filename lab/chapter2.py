@@ -71,6 +71,12 @@ O1_CONDITIONS: dict[str, Condition] = {
     "o1-cockroach": Condition("o1-cockroach", "dark-bright", 1, 0),
     "o1-insbot": Condition("o1-insbot", "dark-bright", 0, 1, "dark"),
 }
+
+
+def _condition(name: str) -> Condition:
+    return O1_CONDITIONS.get(name) or CONDITIONS[name]
+
+
 TOP_VIEW_CONDITION = "o3-mixed"
 """The condition whose first trial's end is the report's top view."""
 HELD_OUT = (
@@ -279,7 +285,7 @@ class Chapter2Plan:
 
     def trials_of(self, name: str) -> int:
         """Trials of condition ``name``."""
-        cond = O1_CONDITIONS.get(name) or CONDITIONS[name]
+        cond = _condition(name)
         if cond.n_robots and name not in O1_CONDITIONS and self.mixed_trials is not None:
             return self.mixed_trials
         return self.trials
@@ -295,13 +301,9 @@ def chunk_seed(seed: int, condition: str, chunk: int) -> int:
     return int(np.random.SeedSequence([seed, *condition.encode(), chunk]).generate_state(1)[0])
 
 
-def _condition(name: str) -> Condition:
-    return O1_CONDITIONS.get(name) or CONDITIONS[name]
-
-
 def _task(args: tuple[Chapter2Plan, str, int, int]) -> tuple[str, int, Outcome]:
     plan, name, chunk, trials = args
-    cond = O1_CONDITIONS.get(name) or CONDITIONS[name]
+    cond = _condition(name)
     o1 = name in O1_CONDITIONS
     duration = plan.o1_duration_s if o1 else plan.duration_s
     simulated = [0.0]
@@ -413,7 +415,7 @@ def _progress(total: int, enabled: bool) -> Callable[[str], None]:
 def _save(out: Path, plan: Chapter2Plan, name: str, parts: Sequence[Outcome]) -> None:
     folder = out / name
     folder.mkdir(parents=True, exist_ok=True)
-    cond = O1_CONDITIONS.get(name) or CONDITIONS[name]
+    cond = _condition(name)
     cockroaches = np.concatenate([p.cockroaches for p in parts])
     robots = np.concatenate([p.robots for p in parts])
     np.savez_compressed(

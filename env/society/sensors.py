@@ -113,52 +113,14 @@ def wall_readings(pos: F, dirs: F, arena_radius: float) -> F:
     return wall_curve(np.maximum(t, 0.0))
 
 
-def object_readings(
-    pos: F,
-    dirs: F,
-    centres: F,
-    radii: F,
-    curves: tuple[NDArray[np.bool_], ...],
-    present: NDArray[np.bool_] | None = None,
-) -> tuple[F, F]:
-    """Bottom and top readings (..., 12) of disc objects.
-
-    Parameters
-    ----------
-    pos, dirs
-        Sensors (..., 12, 2) in the world frame.
-    centres, radii
-        Objects (..., M, 2) and (M,) or (..., M).
-    curves
-        ``(is_cockroach, is_robot)`` masks over the M objects (..., M).
-    present
-        Optional (..., M) mask of objects to see (for example: not the robot itself).
-    """
-    q = centres[..., None, :, :] - pos[..., :, None, :]  # (..., 12, M, 2)
-    dist = np.sqrt(np.sum(q * q, axis=-1))
-    cosb = np.sum(q * dirs[..., :, None, :], axis=-1) / np.maximum(dist, 1e-9)
-    cone = np.clip((cosb - CONE_COS) / (1.0 - CONE_COS), 0.0, 1.0)
-    gap = np.maximum(dist - np.asarray(radii)[..., None, :], 0.0)
-    is_c, is_r = curves
-    bottom_each = np.where(is_c[..., None, :], cockroach_curve(gap), 0.0)
-    bottom_each = np.where(is_r[..., None, :], robot_curve(gap), bottom_each) * cone
-    top_each = np.where(is_c[..., None, :], COCKROACH_TOP_FACTOR, 1.0) * bottom_each
-    if present is not None:
-        bottom_each = np.where(present[..., None, :], bottom_each, 0.0)
-        top_each = np.where(present[..., None, :], top_each, 0.0)
-    if bottom_each.shape[-1] == 0:
-        zero = np.zeros(bottom_each.shape[:-1])
-        return zero, zero
-    return bottom_each.max(axis=-1), top_each.max(axis=-1)
-
-
-def pair_readings(
-    pos: F, dirs: F, centres: F, radii: F, is_cockroach: NDArray[np.bool_]
-) -> tuple[F, F]:
-    """Bottom and top readings (K, 12) of K sensor sets, each seeing one disc object.
+def pair_readings(pos: F, dirs: F, centres: F, radii: F, is_cockroach: NDArray[np.bool_]) -> F:
+    """Readings (K, 12) of K sensor sets, each seeing one disc object.
 
     ``pos``/``dirs`` (K, 12, 2), ``centres`` (K, 1, 2), ``radii`` and ``is_cockroach``
-    (K,).  See ``object_readings`` for the model.
+    (K,).  A sensor sees an object within its cone (``CONE_COS``), its reading falling
+    linearly to 0 at the cone's edge; bottom sensors read the object's curve at the
+    gap between the sensor and the object's body, top sensors the same (a robot) or
+    ``COCKROACH_TOP_FACTOR`` of it (a cockroach).
     """
     qx = centres[..., 0] - pos[..., 0]
     qy = centres[..., 1] - pos[..., 1]
@@ -168,14 +130,9 @@ def pair_readings(
     gap = np.maximum(dist - radii[:, None], 0.0)
     c = is_cockroach[:, None]
     bottom = np.where(c, cockroach_curve(gap), robot_curve(gap)) * cone
-    top = np.where(c, COCKROACH_TOP_FACTOR * bottom, bottom)
-    return bottom, top
-
-
-def combine(wall: F, bottom: F, top: F) -> F:
-    """The 12 readings: bottom sensors see the bottom value, top sensors the top one."""
-    obj = np.where(TOP, top, bottom)
-    return np.maximum(wall, obj)
+    top_factor = np.where(c & TOP, COCKROACH_TOP_FACTOR, 1.0)
+    readings: F = bottom * top_factor
+    return readings
 
 
 def light_at(

@@ -115,11 +115,6 @@ class Society:
         """Cockroach centres (B, n_cockroaches, 2)."""
         return np.stack([self.cx, self.cy], axis=-1)
 
-    @property
-    def cheading(self) -> F:
-        """Cockroach headings (B, n_cockroaches), radians."""
-        return np.arctan2(self.chy, self.chx)
-
     def disc_of(self, xy: F) -> I8:
         """The shelter whose disc holds each point (..., 2), or -1."""
         return self.disc_of_xy(xy[..., 0], xy[..., 1])
@@ -378,8 +373,7 @@ class Society:
             flat = bi * nr + ri
             slot = np.searchsorted(rows, flat)  # rows is sorted and holds every flat
             centres = np.stack([ox[bi, mi], oy[bi, mi]], axis=-1)[:, None, :]  # (K, 1, 2)
-            bot, top = sensors.pair_readings(pos[slot], dirs[slot], centres, radii[mi], mi < nc)
-            seen = np.where(sensors.TOP, top, bot)
+            seen = sensors.pair_readings(pos[slot], dirs[slot], centres, radii[mi], mi < nc)
             # pairs come in row-major order, so each robot's pairs are one run: a
             # reduceat per run is much faster than np.maximum.at
             starts = np.flatnonzero(np.r_[True, flat[1:] != flat[:-1]])
