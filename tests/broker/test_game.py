@@ -174,6 +174,29 @@ def test_a_team_coordinator_merges_only_its_team_and_the_game_holds_for_rounds(
     flags = ("--team-size", "2,2", "--episodes", "40", "--max-cycles", "150")
     with contextlib.ExitStack() as stack:
         _, endpoint = stack.enter_context(broker())
+        # The coordinator first: a round's episodes count from when it begins, so a
+        # coordinator that started late (a loaded machine) would leave round 2 after
+        # the game's last episode.
+        out = tmp_path / "coord"
+        coordinator = stack.enter_context(
+            process(
+                coordinator_args(
+                    endpoint,
+                    TRIAL,
+                    out,
+                    "--team",
+                    "blue",
+                    "--rounds",
+                    "2",
+                    "--round-episodes",
+                    "15",
+                    "--expect",
+                    "2",
+                    "--quorum",
+                    "2",
+                )
+            )
+        )
         host = stack.enter_context(
             process(host_args(endpoint, tmp_path / "game", *flags), HOST_READY)
         )
@@ -204,26 +227,6 @@ def test_a_team_coordinator_merges_only_its_team_and_the_game_holds_for_rounds(
                     timeout=60,
                 )
             )
-        out = tmp_path / "coord"
-        coordinator = stack.enter_context(
-            process(
-                coordinator_args(
-                    endpoint,
-                    TRIAL,
-                    out,
-                    "--team",
-                    "blue",
-                    "--rounds",
-                    "2",
-                    "--round-episodes",
-                    "15",
-                    "--expect",
-                    "2",
-                    "--quorum",
-                    "2",
-                )
-            )
-        )
         assert coordinator.wait(GAME_S) == 0, (coordinator.stdout_lines, coordinator.stderr())
         assert host.wait(GAME_S) == 0, host.stderr()
     rounds = read_jsonl(out / "rounds.jsonl")
