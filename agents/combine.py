@@ -10,6 +10,12 @@ learners restored from the robots' snapshots:
   thesis's sec. 5.2.1, after Ahmadabadi and Asadpour): the tables are aligned
   on the union of their visited observations (an unvisited row holds the
   initial value, 0), and robot i adopts ``Q_i' = sum_j W_ij Q_j``.
+* ``wss_tables(..., robust="median")`` (or ``"trimmed"``): every robot adopts
+  the coordinate-wise median (or trimmed mean, ``agents.sharing.TRIM``) of the
+  aligned tables instead, ignoring expertness: a weighting trusts the reward
+  sums each robot reports, and one robot inflating them (or sending extreme
+  values) takes the whole share; a median over four robots moves only within
+  the honest robots' values.
 * ``wss_trees``: the same over U-Trees of one structure (after a CLASS round,
   say), leaf by leaf, with per-leaf expertness from the trees' reward history.
 
@@ -67,18 +73,54 @@ def weights(expertness: FloatArray, weighting: str, alpha: float = 0.5) -> Float
     return weigh(expertness)
 
 
+def check_robust(robust: str) -> str:
+    """``robust`` if it names a robust combination (or is ``""``, none); ``ConfigError``
+    naming the valid ones."""
+    if robust not in ("", *sharing.ROBUST):
+        raise ConfigError(
+            f"unknown robust combination {robust!r}; valid: {', '.join(sharing.ROBUST)}"
+        )
+    return robust
+
+
+def _combined(
+    stacked: FloatArray, e: FloatArray, weighting: str, alpha: float, robust: str
+) -> FloatArray:
+    """Each learner's new values from the stacked ``(n, ...)`` values: its row of
+    weighted strategy sharing, or (``robust``) the one robust combination for all."""
+    if robust:
+        one = sharing.robust(stacked, robust, trim=sharing.TRIM)
+        spread: FloatArray = np.broadcast_to(one, stacked.shape)  # read-only: one result
+        return spread
+    return sharing.share(stacked, weights(e, weighting, alpha))
+
+
 def wss_tables(
     learners: Sequence[Sarsa],
     expertness: Sequence[float],
     *,
     weighting: str = "all",
     alpha: float = 0.5,
+    robust: str = "",
 ) -> list[Sarsa]:
     """Weighted strategy sharing over SARSA tables; robot i's learner with its new row.
 
     ``expertness[i]`` is robot i's expertness (a measure of its reward history,
-    ``agents.sharing.expertness``).
+    ``agents.sharing.expertness``).  With ``robust`` (``"median"`` or
+    ``"trimmed"``) every robot adopts the coordinate-wise median or trimmed mean
+    of the aligned tables (``agents.sharing.robust``; trimmed by
+    ``agents.sharing.TRIM``), and expertness is ignored.
+
+    Examples
+    --------
+    >>> from agents.sarsa import SarsaConfig
+    >>> tables = [Sarsa(1, SarsaConfig(), np.random.default_rng(i)) for i in range(3)]
+    >>> for table, value in zip(tables, [1.0, 2.0, 1e9]):
+    ...     table.table.q[table.table.row((0,))] = value
+    >>> [t.table.values().item() for t in wss_tables(tables, [1, 1, 1e9], robust="median")]
+    [2.0, 2.0, 2.0]
     """
+    check_robust(robust)
     if not learners:
         return []
     if any(not isinstance(learner, Sarsa) for learner in learners):
@@ -94,12 +136,12 @@ def wss_tables(
     for i, learner in enumerate(learners):
         rows = [keys[k] for k in learner.table.index]
         stacked[i, rows] = learner.table.values()
-    shared = sharing.share(stacked, weights(np.asarray(expertness, float), weighting, alpha))
+    shared = _combined(stacked, np.asarray(expertness, float), weighting, alpha, robust)
     ordered = list(keys)
     out = []
     for i, learner in enumerate(learners):
         twin = copy.deepcopy(learner)
-        twin.table.load(ordered, shared[i])
+        twin.table.load(ordered, np.array(shared[i]))
         out.append(twin)
     return out
 
@@ -124,12 +166,16 @@ def wss_trees(
     measure: str = "absolute",
     weighting: str = "all",
     alpha: float = 0.5,
+    robust: str = "",
 ) -> list[UTree]:
     """Weighted strategy sharing leaf by leaf over U-Trees of one structure.
 
     A leaf's expertness is its reward history's ``measure`` in each tree; robot i
-    adopts ``Q_i'(leaf) = sum_j W_ij(leaf) Q_j(leaf)``, keeping its samples.
+    adopts ``Q_i'(leaf) = sum_j W_ij(leaf) Q_j(leaf)``, keeping its samples.  With
+    ``robust`` every robot's leaf takes the leaf's robust combination instead (as
+    ``wss_tables``).
     """
+    check_robust(robust)
     if not learners:
         return []
     if any(not isinstance(learner, UTree) for learner in learners):
@@ -145,7 +191,7 @@ def wss_trees(
     out = [copy.deepcopy(t) for t in learners]
     for k in range(len(leaves)):
         e = sharing.expertness(measure, history[:, k])
-        shared = sharing.share(values[:, k], weights(e, weighting, alpha))
+        shared = _combined(values[:, k], e, weighting, alpha, robust)
         for i, twin in enumerate(out):
             twin.tree.q[leaves[k]] = shared[i]
     for twin in out:

@@ -151,6 +151,13 @@ def share(q: Sequence[ArrayLike] | FloatArray, weights: ArrayLike) -> FloatArray
     return out
 
 
+ROBUST = ("median", "trimmed")
+"""The robust combinations of ``robust``: coordinate-wise median, trimmed mean."""
+TRIM = 0.25
+"""The fraction a ``"trimmed"`` combination of the service cuts from each end: one of
+four to seven learners (``floor(0.25 n)``), so that four resist one hostile learner."""
+
+
 def robust(
     q: Sequence[ArrayLike] | FloatArray, method: str = "median", trim: float = 0.2
 ) -> FloatArray:
@@ -177,4 +184,4 @@ def robust(
         ordered = np.sort(stacked, axis=0)
         kept: FloatArray = ordered[cut : n - cut].mean(axis=0)
         return kept
-    raise ValueError(f"unknown robust method {method!r}; valid: median, trimmed")
+    raise ValueError(f"unknown robust method {method!r}; valid: {', '.join(ROBUST)}")

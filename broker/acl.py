@@ -4,7 +4,10 @@ A secure broker (``swarmtree broker --secure DIR --roster FILE``) knows every
 participant of its trial by the common name of its certificate (``broker.pki``:
 CN = id) and grants each only what its role needs.  Everything else is denied
 (``default_permission: deny``), and a denial is silent: the message is dropped
-at the router, the sender is not told.
+at the router, the sender is not told.  A lab broker with user/password
+authentication (``swarmtree broker --users FILE --roster FILE``,
+``broker.usrpwd``) knows them by user name instead (``usernames``; the same
+roles and rules, ``access_control(roster, match="usernames")``).
 
 The roster
 ----------
@@ -64,8 +67,8 @@ The Zenoh 1.x schema (``access_control`` of its ``DEFAULT_CONFIG.json5``)
 flows: [ingress|egress], messages: [...], key_exprs: [...]}`` with messages
 among put, delete, declare_subscriber, query, reply, declare_queryable,
 liveliness_token, liveliness_query, declare_liveliness_subscriber; ``subjects``:
-``{id, cert_common_names: [...]}`` (also interfaces, usernames, link_protocols,
-zids, unused here); ``policies``: ``{id, rules: [...], subjects: [...]}``.  A
+``{id, cert_common_names: [...]}`` or ``{id, usernames: [...]}`` (also interfaces,
+link_protocols, zids, unused here); ``policies``: ``{id, rules: [...], subjects: [...]}``.  A
 rule applies to a message when one of its key expressions *includes* the
 message's: a robot's allow on ``robots/r1/tree`` does not cover the
 coordinator's query on ``robots/*/tree``, which is why that wildcard is
@@ -405,21 +408,42 @@ def rules_of(roster: Roster, participant: Participant) -> list[dict[str, Any]]:
     return rules
 
 
-def access_control(roster: Roster) -> dict[str, Any]:
+SUBJECT_MATCHES: tuple[str, ...] = ("cert_common_names", "usernames")
+"""How a subject names a participant: by its certificate's CN (``--secure``) or by
+its user name (``--users``, ``broker.usrpwd``)."""
+
+
+def access_control(roster: Roster, match: str = "cert_common_names") -> dict[str, Any]:
     """The router's ``access_control`` settings for ``roster`` (module docstring).
 
-    One subject per participant (its id, matched by ``cert_common_names``), its
-    rules (``rules_of``) and one policy joining them.  A client whose
-    certificate names no participant matches no subject and gets the default:
-    deny.
+    One subject per participant (its id, matched by ``match``: the common name
+    of its certificate, or its user name of user/password authentication),
+    its rules (``rules_of``) and one policy joining them.  The rules are the
+    same whatever ``match``.  A client whose certificate or user names no
+    participant matches no subject and gets the default: deny.
+
+    Raises
+    ------
+    ConfigError
+        If ``match`` is not one of ``SUBJECT_MATCHES``.
+
+    Examples
+    --------
+    >>> roster = Roster("t1", (Participant("r1", "robot"),))
+    >>> access_control(roster, match="usernames")["subjects"]
+    [{'id': 'r1', 'usernames': ['r1']}]
     """
+    if match not in SUBJECT_MATCHES:
+        raise ConfigError(
+            f"a subject is matched by one of {', '.join(SUBJECT_MATCHES)}, not {match!r}"
+        )
     rules: list[dict[str, Any]] = []
     subjects: list[dict[str, Any]] = []
     policies: list[dict[str, Any]] = []
     for participant in roster.participants:
         own = rules_of(roster, participant)
         rules.extend(own)
-        subjects.append({"id": participant.id, "cert_common_names": [participant.id]})
+        subjects.append({"id": participant.id, match: [participant.id]})
         policies.append(
             {
                 "id": participant.id,

@@ -24,7 +24,7 @@ from typing import Any, NoReturn
 from agents.classtree.balance import FACTORS
 from agents.learners import KINDS
 from agents.sarsa import DECAY_UNITS, SarsaConfig
-from agents.sharing import EXPERTNESS, WEIGHTINGS
+from agents.sharing import EXPERTNESS, ROBUST, WEIGHTINGS
 from agents.utree.criteria import CRITERIA, IGR_VALUES
 from agents.utree.learner import EXAMINE, UTreeConfig
 from env.football.game import REWARD_PRESETS
@@ -699,6 +699,19 @@ def build_parser() -> argparse.ArgumentParser:
         "default localhost and 127.0.0.1",
     )
     iss.add_argument("--force", action="store_true", help="replace an existing identity")
+    users = _sub(commands, "users", "passwords for a broker run with --users", USERS_HELP)
+    users_commands = users.add_subparsers(dest="users_command", metavar="ACTION", required=True)
+    uadd = _sub(users_commands, "add", "give a user a random password", USERS_HELP)
+    uadd.add_argument("file", type=_path, help="the broker's users file (made 0600 if missing)")
+    uadd.add_argument("--user", required=True, help="the user: a participant id of the roster")
+    uadd.add_argument(
+        "--password-file",
+        type=_path,
+        default=None,
+        metavar="OUT",
+        help="where the password goes (mode 0600); default USER.password beside FILE",
+    )
+    uadd.add_argument("--force", action="store_true", help="give an existing user a new password")
     soc = _sub(commands, "society", "simulate one condition of the mixed society", SOCIETY_HELP)
     _add_society_flags(soc, one=True)
 
@@ -758,6 +771,15 @@ certificate authority in DIR (ca.key, readable by you only, and ca.pem);
 and a certificate signed by it (DIR/ROLE-ID.key and .pem; CN = the id, the
 role in the certificate's OU).  Keys are never printed.  Give every robot,
 the coordinator, each operator (reader) and each broker its own identity.
+"""
+
+USERS_HELP = """\
+Passwords for a lab broker run with --users FILE --roster FILE (the simpler
+alternative to --secure): 'users add FILE --user NAME' draws a random password
+(32 characters), adds the line NAME:PASSWORD to FILE and writes the password
+alone to NAME.password beside it, both readable by you only.  The password is
+never printed: hand the password file to the robot, coordinator or operator
+NAME, who gives --user NAME --password-file FILE.
 """
 
 BROKER_HELP = """\
@@ -895,8 +917,28 @@ def _secure_flag(parser: argparse.ArgumentParser, role: str, whose: str) -> None
     )
 
 
+def _login_flags(parser: argparse.ArgumentParser, who: str) -> None:
+    """``--user NAME --password-file FILE``: log in to a broker run with ``--users``."""
+    parser.add_argument(
+        "--user",
+        default=None,
+        metavar="NAME",
+        help=f"the {who}'s user name at a broker run with --users (its id in the roster);"
+        " needs --password-file",
+    )
+    parser.add_argument(
+        "--password-file",
+        type=_path,
+        default=None,
+        metavar="FILE",
+        help="the file holding the password alone (mode 0600; 'swarmtree users add');"
+        " a password is never given on the command line",
+    )
+
+
 def _reader_flags(parser: argparse.ArgumentParser) -> None:
     _secure_flag(parser, "reader", "your key and certificate reader-ID.key and .pem")
+    _login_flags(parser, "reader")
     parser.add_argument(
         "--as",
         dest="as_id",
@@ -965,9 +1007,27 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
         help="TOML roster: the trial and its participants' ids and roles (broker/acl.py)",
     )
     broker.add_argument(
+        "--users",
+        type=_path,
+        default=None,
+        metavar="FILE",
+        help="a lab's alternative to --secure: accept only clients proving a password of FILE"
+        " (lines user:password, mode 0600; 'swarmtree users add'), the roster's access control"
+        " by user name; needs --roster.  A challenge/response keeps passwords off the wire,"
+        " but every message is in the clear on tcp/: loopback only unless --insecure",
+    )
+    broker.add_argument(
         "--insecure",
         action="store_true",
         help="without --secure, listen beyond loopback anyway (a warning says so)",
+    )
+    broker.add_argument(
+        "--peer",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="another host's broker to mesh with, router to router (repeatable; tls/ with"
+        " --secure); retried until it answers (deploy/README.md)",
     )
 
     rc = RobotConf(robot="x", trial="x")
@@ -976,6 +1036,7 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
     agent.add_argument("--trial", required=True, help="the trial it takes part in")
     _connect_flag(agent)
     _secure_flag(agent, "robot", "its key and certificate robot-ID.key and .pem")
+    _login_flags(agent, "robot")
     agent.add_argument(
         "--state-dir",
         type=_path,
@@ -1088,6 +1149,14 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
         help=f"weighting of strategy sharing; default {cc['weighting']}",
     )
     coord.add_argument(
+        "--robust",
+        choices=ROBUST,
+        default=cc["robust"] or None,
+        help="with --mode wss: every robot adopts the coordinate-wise median or trimmed mean "
+        "of the tables, ignoring expertness (resists one hostile robot of four); default: "
+        "weighted by --weighting",
+    )
+    coord.add_argument(
         "--stall-after",
         type=_positive_float,
         default=cc["stall_after"],
@@ -1109,6 +1178,29 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
         help=f"seconds a command waits for its acknowledgement; default {cc['push_timeout']:g}",
     )
     coord.add_argument(
+        "--rate-limit",
+        type=_nonnegative_float,
+        default=cc["rate_limit"],
+        metavar="N",
+        help="heartbeats (and late results) a second each robot may send; the excess is "
+        f"dropped and counted; 0: no limit; default {cc['rate_limit']:g}",
+    )
+    coord.add_argument(
+        "--rate-burst",
+        type=_positive_float,
+        default=cc["rate_burst"],
+        metavar="N",
+        help=f"messages a robot may send at once above --rate-limit; default {cc['rate_burst']:g}",
+    )
+    coord.add_argument(
+        "--queue-size",
+        type=_nonnegative_int,
+        default=cc["queue_size"],
+        metavar="N",
+        help="most messages waiting for the round loop, more are dropped and counted; "
+        f"0: unbounded; default {cc['queue_size']}",
+    )
+    coord.add_argument(
         "--team",
         default="",
         help="coordinate only the robots playing for this team of a hosted game (blue, red)",
@@ -1120,6 +1212,7 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
     )
     _connect_flag(coord)
     _secure_flag(coord, "coordinator", "its key and certificate coordinator-ID.key and .pem")
+    _login_flags(coord, "coordinator")
     coord.add_argument(
         "--id",
         default=None,
@@ -1385,6 +1478,7 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
         " what is missing of a CA and the identities of its broker, coordinator and robots"
         " (with --connect: DIR holds the coordinator's identity coordinator-coordinator.*)",
     )
+    _login_flags(trial, "coordinator")  # with --connect only (TrialConf)
     trial.add_argument("--out", type=_path, default=None, help="default trials/<name>-<time>")
     _ = (DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE)
 
@@ -1518,6 +1612,14 @@ def _pki(args: argparse.Namespace) -> int:
     return 0
 
 
+def _users(args: argparse.Namespace) -> int:
+    from broker import usrpwd
+
+    path = usrpwd.add_user(args.file, args.user, args.password_file, force=args.force)
+    print(f"user {args.user} added to {args.file}; its password is in {path} (yours only)")
+    return 0
+
+
 def _reproduce(args: argparse.Namespace, argv: Sequence[str] = ()) -> int:
     from lab import chapter4, chapter5, commands
     from lab.jobs import default_workers
@@ -1586,6 +1688,31 @@ def _reader(args: argparse.Namespace) -> Any:
     return pki.load_identity(args.secure, role="reader", id=args.as_id or DEFAULT_READER)
 
 
+def _login(args: argparse.Namespace, own_id: str | None = None) -> Any:
+    """The ``broker.usrpwd.Login`` of ``--user NAME --password-file FILE``, or None.
+
+    ``own_id``: the id the user name must be (a robot's: the roster grants its keys
+    to the user of that name)."""
+    user, password_file = getattr(args, "user", None), getattr(args, "password_file", None)
+    if user is None and password_file is None:
+        return None
+    if user is None or password_file is None:
+        raise ConfigError("--user NAME and --password-file FILE go together: give both")
+    if getattr(args, "secure", None) is not None:
+        raise ConfigError(
+            "give --secure DIR (mutual TLS) or --user NAME --password-file FILE"
+            " (user/password), not both"
+        )
+    if own_id is not None and user != own_id:
+        raise ConfigError(
+            f"--user {user} is not the robot's --id {own_id}: the broker's roster grants a"
+            " robot its keys by its user name, so log in as the robot's id"
+        )
+    from broker.usrpwd import Login
+
+    return Login(user, password_file)
+
+
 def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
     """The service's commands."""
     if args.command == "broker":
@@ -1602,7 +1729,9 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 secure=args.secure,
                 secure_id=args.id,
                 roster=args.roster,
+                users=args.users,
                 insecure=args.insecure,
+                peers=tuple(args.peer),
             )
         )
     if args.command == "agent":
@@ -1621,6 +1750,7 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 max_message_size=args.max_message_size,
                 config_file=args.config,
                 secure=args.secure,
+                login=_login(args, own_id=args.id),
                 game=args.game,
                 player=args.player,
                 game_timeout=args.game_timeout,
@@ -1678,15 +1808,20 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 expect=args.expect,
                 expertness=args.expertness,
                 weighting=args.weighting,
+                robust=args.robust or "",
                 stall_after=args.stall_after,
                 gather_timeout=args.gather_timeout,
                 push_timeout=args.push_timeout,
+                rate_limit=args.rate_limit,
+                rate_burst=args.rate_burst,
+                queue_size=args.queue_size,
                 stop_robots=args.stop_robots,
                 team=args.team,
                 connect=_connect(args),
                 config_file=args.config,
                 secure=args.secure,
                 secure_id=args.id or coordinator.DEFAULT_ID,
+                login=_login(args),
                 fault=args.fault,
             )
         )
@@ -1720,6 +1855,7 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 robot_args=tuple(shlex.split(args.robot_args)),
                 progress=not args.no_progress,
                 secure=args.secure,
+                login=_login(args),
             )
         )
     raise ConfigError(f"unknown command {args.command!r}")
@@ -1729,10 +1865,10 @@ def _game_trial(args: argparse.Namespace) -> int:
     from broker import game_trial
     from broker.game import parse_pair, parse_team_size
 
-    if args.secure is not None:
+    if args.secure is not None or args.user is not None or args.password_file is not None:
         raise ConfigError(
-            "--secure is not for --game yet: a hosted game's host has no role in a secure"
-            " broker's roster (broker/acl.py); run hosted games on a plain loopback broker"
+            "--secure and --user are not for --game yet: a hosted game's host has no role in"
+            " a broker's roster (broker/acl.py); run hosted games on a plain loopback broker"
         )
     name = args.name if args.name != "trial" else "game"
     out = args.out or Path("trials") / f"{name}-{datetime.now():%Y%m%d-%H%M%S}"
@@ -1768,13 +1904,15 @@ def _agents(args: argparse.Namespace) -> int:
     from broker.client import live_robots, trials_with_robots
     from broker.config import open_client
 
-    identity = _reader(args)
-    if identity is not None and not args.trial:
+    identity, login = _reader(args), _login(args)
+    if (identity is not None or login is not None) and not args.trial:
+        which = "--secure" if identity is not None else "--user"
         raise ConfigError(
-            "with --secure give --trial: a secure broker lets a reader see the robots of its"
-            " own trial only"
+            f"with {which} give --trial: a broker with access control lets a reader see the"
+            " robots of its own trial only"
         )
-    with open_client(_connect(args), config_file=args.config, identity=identity) as session:
+    connect = _connect(args)
+    with open_client(connect, config_file=args.config, identity=identity, login=login) as session:
         robots = live_robots(session, args.trial)
         if not robots and args.trial:
             others = trials_with_robots(session)
@@ -1808,8 +1946,9 @@ def _tree_get(args: argparse.Namespace) -> int:
 
     keys.check_name(args.robot, "robot id")
     keys.check_name(args.trial, "trial name")
-    identity = _reader(args)
-    with open_client(_connect(args), config_file=args.config, identity=identity) as session:
+    identity, login = _reader(args), _login(args)
+    connect = _connect(args)
+    with open_client(connect, config_file=args.config, identity=identity, login=login) as session:
         snap = fetch_tree(session, args.trial, args.robot, samples=args.samples)
     learner = restore(snap.state)
     print(
@@ -1861,6 +2000,8 @@ def _dispatch(args: argparse.Namespace, argv: Sequence[str]) -> int:
         return _society(args, argv)
     if args.command == "pki":
         return _pki(args)
+    if args.command == "users":
+        return _users(args)
     if args.command == "class":
         return commands.class_(
             args.first,

@@ -42,6 +42,23 @@ it pauses, waits for the clients to come back, and redoes the stage it was in.
 Events are stamped with the time their sample arrived, not the time the round
 loop got to them; a loss with the time a liveliness query confirmed it (a few
 milliseconds later).
+
+The zenoh callbacks only hand their samples to the round loop, and a robot that
+floods (a bug, or a hostile robot with a valid certificate: the broker lets it
+publish on its own keys only) costs the coordinator bounded memory and little
+time.  Heartbeats and late results pass a token bucket per robot and kind
+(``broker.ratelimit``: ``rate_limit`` a second, bursts of ``rate_burst``); the
+excess is dropped in the callback, before its payload is read, and counted.
+What passes goes into a queue of at most ``queue_size`` messages, beyond which
+messages are dropped and counted as well.  A round's line in ``rounds.jsonl``
+gives the messages dropped since the round before (``dropped``: robot to count);
+``events.jsonl`` says once when a robot starts being limited (``rate_limited``,
+``messages``: the kind) and when it has kept below its rate again (``rate_limit_over``,
+with the count), and once a round that the queue was full (``queue_full``).  An
+honest robot's heartbeats (two a second) never reach the limit.  Liveliness
+events are never dropped: they have their own queue, and the loop applies both
+queues in the order their samples arrived, only what was queued when it looked
+(a stream faster than the loop cannot hold it in ``drain``).
 """
 
 from __future__ import annotations
@@ -51,18 +68,19 @@ import json
 import queue
 import signal
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
-from typing import IO, Any
+from typing import IO, Any, TypeVar
 
 import numpy as np
 import zenoh
 
-from agents.combine import class_round, same_structure, wss_tables, wss_trees
+from agents.combine import check_robust, class_round, same_structure, wss_tables, wss_trees
 from agents.learners import restore
 from agents.loop import Learner
 from agents.sarsa import Sarsa
@@ -75,9 +93,13 @@ from broker.config import (
     check_security,
     open_client,
 )
+from broker.ratelimit import RateLimiter
 from broker.robot import undeclare
+from broker.usrpwd import Login
 from lab.checkpoints import write_atomic
 from swarmtree.errors import ConfigError, SwarmtreeError
+
+_T = TypeVar("_T")
 
 MODES = ("class", "wss", "none")
 """What a round does with the trees it gathers."""
@@ -127,6 +149,12 @@ class CoordinatorConf:
     """Weighting of weighted strategy sharing (``agents.sharing.WEIGHTINGS``)."""
     alpha: float = 0.5
     """``experts`` weighting: how much a robot takes from more expert ones."""
+    robust: str = ""
+    """Mode ``wss`` only: ``median`` or ``trimmed`` makes every robot adopt the
+    coordinate-wise median (or trimmed mean) of the tables or leaf values, ignoring
+    expertness, so that one robot inflating its reward sums or sending extreme values
+    cannot take the whole share (``agents.combine.wss_tables``); ``""``: weighted
+    strategy sharing by ``weighting``."""
     factor: str = "similarity"
     """CLASS balance factor."""
     team: str = ""
@@ -144,6 +172,21 @@ class CoordinatorConf:
     TLS, its ``connect`` endpoints all ``tls/``.  None: a plain broker, ``tcp/`` endpoints."""
     secure_id: str = DEFAULT_ID
     """The coordinator's id in ``secure`` (the common name the broker's roster grants)."""
+    login: Login | None = None
+    """The coordinator's user name and password file for a broker run with ``--users``
+    (``broker.usrpwd``); the password is read when the session opens, never stored here."""
+    rate_limit: float = 20.0
+    """Messages a second each robot may send of each kind the coordinator listens to
+    (heartbeats, late results); the excess is dropped unread and counted (``dropped`` in
+    ``rounds.jsonl``).  Keep it well above the robots' heartbeat rate (2 a second by
+    default).  0: no limit (test only: a flood then fills the queue)."""
+    rate_burst: float = 40.0
+    """Messages of one kind a robot may send at once above ``rate_limit`` (the size of its
+    token bucket)."""
+    queue_size: int = 10000
+    """Most heartbeats and late results waiting for the round loop; more are dropped and
+    counted (the robots' liveliness events have their own queue and are never dropped).
+    0: unbounded (test only)."""
     fault: str = ""
     """Test only: ``gather-drop`` sends the gather with ``CongestionControl.DROP`` (its
     replies then may be dropped on a full queue)."""
@@ -171,12 +214,25 @@ class CoordinatorConf:
             raise ConfigError(
                 f"unknown weighting {self.weighting!r}; valid: {', '.join(WEIGHTINGS)}"
             )
+        check_robust(self.robust)
+        if self.robust and self.mode != "wss":
+            raise ConfigError(
+                f"robust {self.robust!r} combines the tables of mode wss, not {self.mode}"
+            )
         for name in ("rounds", "round_episodes", "quorum"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
         for name in ("deadline", "gather_timeout", "push_timeout", "stall_after"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
+        if not (self.rate_limit == 0 or self.rate_limit >= 1):
+            raise ConfigError(
+                f"rate_limit must be 0 (no limit) or at least 1 a second, got {self.rate_limit}"
+            )
+        if not self.rate_burst >= 1:
+            raise ConfigError(f"rate_burst must be at least 1, got {self.rate_burst}")
+        if self.queue_size < 0:
+            raise ConfigError(f"queue_size must be 0 (unbounded) or more, got {self.queue_size}")
 
 
 @dataclass
@@ -225,7 +281,22 @@ class Coordinator:
         self.session = session
         self.log = log
         self.robots: dict[str, Seen] = {}
-        self.events: queue.Queue[tuple[str, Any, float]] = queue.Queue()
+        self.events: queue.Queue[tuple[str, Any, float]] = queue.Queue(conf.queue_size)
+        """Heartbeats and late results, bounded (``listen``)."""
+        self.tokens: queue.Queue[tuple[str, Any, float]] = queue.Queue()
+        """Liveliness events: never dropped (a robot's token changes seldom)."""
+        self.arrived = threading.Event()
+        """Set by the callbacks when they queue something (``drain`` waits on it)."""
+        self.limiter: RateLimiter[tuple[str, str]] | None = (
+            RateLimiter(conf.rate_limit, conf.rate_burst) if conf.rate_limit > 0 else None
+        )
+        self.overflow: dict[str, int] = {}
+        """Messages dropped on a full ``events`` queue per robot, since the last round."""
+        self.full_noted = False
+        """Whether the overflow of this round is in ``events.jsonl``."""
+        self.hand_lock = threading.Lock()
+        """Held by the callbacks (zenoh runs them on several threads) and the loop around
+        ``limiter`` and ``overflow``."""
         self.resync_due = False
         """A token vanished across a router change: rebuild the live set at the next stage."""
         self.stale = 0
@@ -298,21 +369,22 @@ class Coordinator:
     # ------------------------------------------------------------ listening
 
     def listen(self) -> list[Any]:
-        """Declare the subscribers whose callbacks feed ``events`` (kept alive by the list)."""
+        """Declare the subscribers whose callbacks feed ``events`` and ``tokens`` (kept
+        alive by the list)."""
         trial = self.conf.trial
-        put = self.events.put
 
         def status(sample: zenoh.Sample) -> None:
-            put(("status", (str(sample.key_expr), sample.payload.to_bytes()), time.time()))
+            self.hand_over("status", sample)
 
         def token(sample: zenoh.Sample) -> None:
             # Whether the link was up when the token went: a router outage removes every
             # token, and the loop may get to the event only after the link is back.
             alive = sample.kind == zenoh.SampleKind.PUT
-            put(("token", (str(sample.key_expr), alive, self.link()), time.time()))
+            self.tokens.put(("token", (str(sample.key_expr), alive, self.link()), time.time()))
+            self.arrived.set()
 
         def late(sample: zenoh.Sample) -> None:
-            put(("late", (str(sample.key_expr), sample.payload.to_bytes()), time.time()))
+            self.hand_over("late", sample)
 
         return [
             self.session.declare_subscriber(keys.all_statuses(trial), status),
@@ -323,18 +395,73 @@ class Coordinator:
             self.session.liveliness().declare_token(keys.coordinator_key(trial)),
         ]
 
-    def drain(self, timeout: float = 0.0) -> None:
-        """Apply every event that arrived (waiting up to ``timeout`` for the first)."""
+    def hand_over(self, kind: str, sample: zenoh.Sample) -> None:
+        """The callback of a heartbeat (``status``) or a late result (``late``): queue it
+        for the loop, or drop it, its payload unread, when its robot is over its rate or the
+        queue is full (counted per robot either way)."""
+        t = time.time()
+        key = str(sample.key_expr)
+        chunks = key.split("/")  # swarmtree/<trial>/robots/<id>/<kind>: checked by _apply
+        robot = chunks[3] if len(chunks) > 3 else ""
+        if self.limiter is not None:
+            with self.hand_lock:
+                if not self.limiter.allow((robot, kind), t):
+                    return
+        # A late result's tree is not read: the loop only counts it.
+        data = (key, sample.payload.to_bytes()) if kind == "status" else (key,)
         try:
-            item = self.events.get(timeout=timeout) if timeout > 0 else self.events.get_nowait()
-        except queue.Empty:
+            self.events.put_nowait((kind, data, t))
+        except queue.Full:
+            with self.hand_lock:
+                self.overflow[robot] = self.overflow.get(robot, 0) + 1
             return
-        while True:
+        self.arrived.set()
+
+    def drain(self, timeout: float = 0.0) -> None:
+        """Apply the events that arrived (waiting up to ``timeout`` for the first), in the
+        order they arrived: only those queued when it looks, so that messages coming faster
+        than the loop applies them cannot hold it here."""
+        self.arrived.clear()  # before looking: what comes after sets it again
+        items = _take(self.tokens) + _take(self.events)
+        if not items and timeout > 0 and self.arrived.wait(timeout):
+            self.arrived.clear()
+            items = _take(self.tokens) + _take(self.events)
+        items.sort(key=lambda item: item[2])  # stable: each queue is in order already
+        for item in items:
             self._apply(*item)
-            try:
-                item = self.events.get_nowait()
-            except queue.Empty:
-                return
+        self._note_drops()
+
+    def _note_drops(self) -> None:
+        """Log the spells of rate limiting that began or ended, once each, and a full
+        queue once a round."""
+        limiter = self.limiter
+        with self.hand_lock:
+            started = limiter.take_started() if limiter is not None else []
+            ended = limiter.take_ended() if limiter is not None else []
+            full = bool(self.overflow)
+        for (robot, kind), t in started:
+            self.event("rate_limited", t, robot=robot, messages=kind, rate=self.conf.rate_limit)
+            self.say(
+                f"  robot {robot} rate-limited: its {kind} messages beyond "
+                f"{self.conf.rate_limit:g} a second are dropped"
+            )
+        for (robot, kind), t, dropped in ended:
+            self.event("rate_limit_over", t, robot=robot, messages=kind, dropped=dropped)
+        if full and not self.full_noted:
+            self.full_noted = True
+            self.event("queue_full", size=self.conf.queue_size)
+            self.say(f"  event queue full ({self.conf.queue_size}): messages dropped")
+
+    def take_dropped(self) -> dict[str, int]:
+        """The messages dropped per robot (over its rate or on a full queue) since the last
+        call: the round line's ``dropped``."""
+        with self.hand_lock:
+            limited = self.limiter.take_dropped() if self.limiter is not None else {}
+            dropped, self.overflow = self.overflow, {}
+        self.full_noted = False
+        for (robot, _kind), n in limited.items():
+            dropped[robot] = dropped.get(robot, 0) + n
+        return dict(sorted(dropped.items()))
 
     def _apply(self, kind: str, data: Any, t: float) -> None:
         key = data[0]
@@ -727,7 +854,11 @@ class Coordinator:
                     float(expertness(conf.expertness, np.array(snaps[p].expertness))[0])
                     for p in order
                 ]
-                shared = list(wss_tables(tables, e, weighting=conf.weighting, alpha=conf.alpha))
+                shared = list(
+                    wss_tables(
+                        tables, e, weighting=conf.weighting, alpha=conf.alpha, robust=conf.robust
+                    )
+                )
                 extra["expertness"] = dict(zip(order, e, strict=True))
             elif len(trees) == len(learners):
                 if not same_structure(trees):
@@ -737,11 +868,17 @@ class Coordinator:
                     )
                 shared = list(
                     wss_trees(
-                        trees, measure=conf.expertness, weighting=conf.weighting, alpha=conf.alpha
+                        trees,
+                        measure=conf.expertness,
+                        weighting=conf.weighting,
+                        alpha=conf.alpha,
+                        robust=conf.robust,
                     )
                 )
             else:
                 raise ConfigError("mode wss needs robots of one kind: all SARSA or all U-Tree")
+            if conf.robust:
+                extra["robust"] = conf.robust
         digests: dict[str, str] = {}
         commands: dict[str, wire.Command] = {}
         made: dict[int, tuple[dict[str, Any], str]] = {}
@@ -858,6 +995,7 @@ class Coordinator:
             missing=missing,
             stale_rejected=self.stale - stale_before,
             paused_s=self.paused_s,
+            dropped=self.take_dropped(),
         )
         if snaps:
             line["leaves_before"] = {p: s.state_size for p, s in snaps.items()}
@@ -887,6 +1025,17 @@ class Coordinator:
             for p in self.live()
         }
         self.push(r, commands)
+
+
+def _take(items: queue.Queue[_T]) -> list[_T]:
+    """What ``items`` holds now, in order (not what comes while it takes)."""
+    taken: list[_T] = []
+    for _ in range(items.qsize()):
+        try:
+            taken.append(items.get_nowait())
+        except queue.Empty:
+            break
+    return taken
 
 
 def _error_of(reply: zenoh.Reply) -> tuple[str, str]:
@@ -929,7 +1078,12 @@ def main(
         if conf.secure is not None:  # checked first: one line naming the problem
             identity = pki.load_identity(conf.secure, role="coordinator", id=conf.secure_id)
         session = open_client(
-            conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file, identity
+            conf.connect,
+            conf.lease_ms,
+            conf.max_message_size,
+            conf.config_file,
+            identity,
+            login=conf.login,
         )
     except ConfigError as error:
         print(f"swarmtree coordinator: error: {error}", file=stderr)

@@ -76,6 +76,7 @@ from broker.config import (
     open_client,
 )
 from broker.player import GameTask, make_driver, read_turn, reply_move
+from broker.usrpwd import Login
 from lab.checkpoints import load, run_state, save
 from lab.config import RunConfig, streams
 from swarmtree.errors import ConfigError, SwarmtreeError
@@ -128,6 +129,9 @@ class RobotConf:
     """A PKI directory (``broker.pki``) holding the CA's ``ca.pem`` and the robot's own
     ``robot-<robot>.key`` and ``.pem``: connect to a secure broker over mutual TLS, its
     ``connect`` endpoints all ``tls/``.  None: a plain broker, ``tcp/`` endpoints."""
+    login: Login | None = None
+    """The robot's user name (its id) and password file for a broker run with ``--users``
+    (``broker.usrpwd``); the password is read when the session opens, never stored here."""
     game: bool = False
     """Play a player of the game hosted for the trial (``broker.game``) instead of
     learning in an env of its own.  When the host's game is over the robot stays (its
@@ -656,7 +660,12 @@ def main(conf: RobotConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys
     if conf.game:  # the learner's shape comes from the game: ask its host first
         try:
             session = open_client(
-                conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file, identity
+                conf.connect,
+                conf.lease_ms,
+                conf.max_message_size,
+                conf.config_file,
+                identity,
+                login=conf.login,
             )
         except ConfigError as error:
             print(f"swarmtree agent {conf.robot}: error: {error}", file=stderr)
@@ -691,7 +700,12 @@ def main(conf: RobotConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys
     if session is None:
         try:
             session = open_client(
-                conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file, identity
+                conf.connect,
+                conf.lease_ms,
+                conf.max_message_size,
+                conf.config_file,
+                identity,
+                login=conf.login,
             )
         except ConfigError as error:
             print(f"swarmtree agent {conf.robot}: error: {error}", file=stderr)
@@ -717,7 +731,12 @@ def _drive(
     trial, rid = conf.trial, conf.robot
     try:
         session = open_client(
-            conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file, identity
+            conf.connect,
+            conf.lease_ms,
+            conf.max_message_size,
+            conf.config_file,
+            identity,
+            login=conf.login,
         )
     except ConfigError as error:
         print(f"swarmtree agent {rid}: error: {error}", file=stderr)

@@ -25,6 +25,16 @@ unless given ``insecure``, and then warns on stderr.  The check is made on the
 endpoints of the final configuration (a ``--config`` file's included), before
 the session, and so any socket, is opened.
 
+With ``users`` (``--users FILE --roster FILE``, a lab's alternative) the router
+accepts only clients proving a password of the users file (``broker.usrpwd``:
+a challenge/response, the password never crosses the link) and applies the
+roster's access control by user name.  It serves plain ``tcp/``: every message
+still crosses the link in the clear, so the loopback rule above holds for it
+too (``insecure`` to listen beyond, with a warning).  With
+``RUST_LOG=zenoh_transport::unicast::establishment::accept=debug`` it logs why
+it refused a client ("Invalid password.", "Invalid user.", "Expected
+extension." for no credentials).
+
 Zenoh's log goes to stdout when ``RUST_LOG`` is set: with
 ``RUST_LOG=zenoh::net::routing::interceptor::access_control=trace`` every
 message the access control denies is logged ("... CertCommonName(r1) ... is
@@ -54,12 +64,14 @@ from typing import Any, TextIO
 
 import zenoh
 
-from broker import acl, keys, pki, secure
+from broker import acl, keys, pki, secure, usrpwd
 from broker.config import (
     DEFAULT_LEASE_MS,
     DEFAULT_LISTEN,
     DEFAULT_MAX_MESSAGE_SIZE,
+    check_endpoint,
     endpoint_host,
+    merge,
     merge_file,
     router_settings,
     to_config,
@@ -93,16 +105,31 @@ class RouterConf:
     """The broker's id in ``secure`` (its files ``broker-<id>.key`` and ``.pem``)."""
     roster: Path | None = None
     """The roster file (TOML, ``broker.acl``) the access control is built from."""
+    users: Path | None = None
+    """A users file (``broker.usrpwd``, lines ``user:password``, mode 0600): accept only
+    clients proving one of its passwords, and apply the roster's access control by user
+    name; plain ``tcp/`` endpoints, so loopback only unless ``insecure`` (passwords are
+    challenge/response, the traffic is in the clear).  Excludes ``secure``."""
     insecure: bool = False
     """Without ``secure``, listen beyond loopback all the same (with a warning)."""
+    peers: tuple[str, ...] = ()
+    """Other hosts' brokers to connect to, router to router (``--peer``): the mesh of
+    a lab on several hosts (``peer_settings``); with ``secure`` TLS endpoints only."""
 
     def __post_init__(self) -> None:
         # Validate first: tuple() of a string would make a tuple of characters.
         router_settings(self.listen, self.lease_ms, self.max_message_size)
         object.__setattr__(self, "listen", tuple(self.listen))
-        for name in ("config_file", "secure", "roster"):
+        peer_settings(self.peers, secure=self.secure is not None)
+        object.__setattr__(self, "peers", tuple(self.peers))
+        for name in ("config_file", "secure", "roster", "users"):
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, Path(getattr(self, name)))
+        if self.secure is not None and self.users is not None:
+            raise ConfigError(
+                "--users contradicts --secure: give one of them (mutual TLS, or user/password"
+                " for a lab)"
+            )
         if self.secure is not None:
             if self.secure_id is None or self.roster is None:
                 raise ConfigError(
@@ -112,8 +139,70 @@ class RouterConf:
             keys.check_name(self.secure_id, "broker id")
             if self.insecure:
                 raise ConfigError("--insecure contradicts --secure: give one of them")
+        elif self.users is not None:
+            if self.roster is None or self.secure_id is not None:
+                raise ConfigError(
+                    "--users FILE needs --roster FILE (who may do what, by user name) and"
+                    " takes no --id (that names a certificate of --secure DIR)"
+                )
+            for endpoint in self.listen:
+                if endpoint.startswith("tls/"):
+                    raise ConfigError(
+                        f"--users serves tcp/ endpoints, not {endpoint}: for TLS use --secure"
+                        " DIR (mutual TLS)"
+                    )
         elif self.secure_id is not None or self.roster is not None:
             raise ConfigError("--id and --roster belong to --secure DIR: give it too")
+
+
+PEER_RETRY_MS = (250, 1_000)
+"""First and longest wait in ms between two attempts to reach a peer broker."""
+
+
+def peer_settings(peers: Sequence[str], *, secure: bool = False) -> dict[str, Any]:
+    """The ``connect`` settings that mesh a router with the brokers of other hosts.
+
+    A router connects to every peer as Zenoh routers do, router to router
+    (scouting is off, so it meets no broker it is not told of); its clients'
+    declarations and data are routed through the mesh.  It keeps trying in the
+    background (``timeout_ms: -1``, ``exit_on_failure: false``): a peer not up
+    yet, or whose link is cut, is reached once it answers (every 250 ms at
+    first, then every second), so a host that comes back rejoins the mesh.
+
+    Raises
+    ------
+    ConfigError
+        On a malformed endpoint, port 0, or (``secure``) one that is not TLS.
+
+    Examples
+    --------
+    >>> peer_settings([])
+    {}
+    >>> peer_settings(["tcp/10.77.0.2:7447"])["connect"]["endpoints"]
+    ['tcp/10.77.0.2:7447']
+    """
+    if isinstance(peers, str):
+        raise ConfigError(f"give a list of peer endpoints, not the string {peers!r}")
+    for endpoint in peers:
+        check_endpoint(endpoint, listen=False)
+        if secure != endpoint.startswith("tls/"):
+            need = "a tls/ endpoint with --secure" if secure else "tcp/ without --secure"
+            raise ConfigError(f"peer broker {endpoint!r}: give {need}")
+    if not peers:
+        return {}
+    first, longest = PEER_RETRY_MS
+    return {
+        "connect": {
+            "endpoints": list(peers),
+            "timeout_ms": -1,
+            "exit_on_failure": False,
+            "retry": {
+                "period_init_ms": first,
+                "period_max_ms": longest,
+                "period_increase_factor": 2,
+            },
+        }
+    }
 
 
 def settings_of(conf: RouterConf) -> dict[str, Any]:
@@ -121,16 +210,27 @@ def settings_of(conf: RouterConf) -> dict[str, Any]:
 
     With ``conf.secure`` they are ``broker.secure.router_settings`` of the
     broker's identity with the roster's ``access_control`` (``broker.acl``);
-    the identity and the roster are read and checked here.
+    the identity and the roster are read and checked here.  With
+    ``conf.users`` they are plain ones with user/password authentication
+    (``broker.usrpwd.router_settings``) and the roster's ``access_control`` by
+    user name; the users file and the roster are read and checked here.
 
     Raises
     ------
     ConfigError
         If the file cannot be read or Zenoh rejects it, or if it sets a mode
         other than router; with ``secure``, if the identity or the roster is
-        not valid, or an endpoint is not TLS.
+        not valid, or an endpoint is not TLS; with ``users``, if the users file
+        or the roster is not valid.
     """
-    if conf.secure is None or conf.secure_id is None or conf.roster is None:
+    if conf.users is not None and conf.roster is not None:
+        roster = acl.read_roster(conf.roster)
+        auth = merge(
+            usrpwd.router_settings(conf.users),
+            {"access_control": acl.access_control(roster, match="usernames")},
+        )
+        settings = router_settings(conf.listen, conf.lease_ms, conf.max_message_size, auth)
+    elif conf.secure is None or conf.secure_id is None or conf.roster is None:
         settings = router_settings(conf.listen, conf.lease_ms, conf.max_message_size)
     else:
         identity = pki.load_identity(conf.secure, role="broker", id=conf.secure_id)
@@ -138,6 +238,7 @@ def settings_of(conf: RouterConf) -> dict[str, Any]:
         settings = secure.router_settings(
             identity, conf.listen, conf.lease_ms, conf.max_message_size, access
         )
+    settings = merge(settings, peer_settings(conf.peers, secure=conf.secure is not None))
     if conf.config_file is not None:
         settings = merge_file(settings, conf.config_file)
         if settings.get("mode") != "router":
@@ -196,6 +297,13 @@ def check_exposure(conf: RouterConf, settings: dict[str, Any]) -> list[str]:
     if conf.secure is not None:
         return []
     exposed = [e for e in _listen_endpoints(settings) if is_exposed(e)]
+    if exposed and not conf.insecure and conf.users is not None:
+        raise ConfigError(
+            f"refusing to listen on {', '.join(exposed)} with --users alone: user/password"
+            " authenticates each client, but every message then crosses the network in the"
+            " clear (readable, and a session can be taken over); give --insecure to accept"
+            " that on a lab network, or --secure DIR --id ID --roster FILE for mutual TLS"
+        )
     if exposed and not conf.insecure:
         raise ConfigError(
             f"refusing to listen on {', '.join(exposed)} without --secure: in the clear the"
@@ -294,9 +402,14 @@ def main(conf: RouterConf, *, stdout: TextIO | None = None, stderr: TextIO | Non
         print(f"swarmtree broker: {error}", file=err, flush=True)
         return 1
     if exposed:
+        who = (
+            "clients must prove a password of --users, but anyone on the path reads every message"
+            if conf.users is not None
+            else "anyone who reaches it can read and write every key"
+        )
         print(
             f"swarmtree broker: warning: listening on {', '.join(exposed)} in the clear"
-            " (--insecure): anyone who reaches it can read and write every key",
+            f" (--insecure): {who}",
             file=err,
             flush=True,
         )
@@ -340,7 +453,13 @@ def _parse(argv: Sequence[str]) -> RouterConf:
     parser.add_argument("--id", metavar="ID", help="the broker's id in DIR (with --secure)")
     parser.add_argument("--roster", type=Path, metavar="FILE", help="roster TOML (with --secure)")
     parser.add_argument(
+        "--users", type=Path, metavar="FILE", help="user:password file (with --roster; tcp/)"
+    )
+    parser.add_argument(
         "--insecure", action="store_true", help="listen beyond loopback without --secure (warns)"
+    )
+    parser.add_argument(
+        "--peer", action="append", default=[], metavar="ENDPOINT", help="another host's broker"
     )
     args = parser.parse_args(argv)
     default = secure.DEFAULT_LISTEN if args.secure else DEFAULT_LISTEN
@@ -350,7 +469,9 @@ def _parse(argv: Sequence[str]) -> RouterConf:
         secure=args.secure,
         secure_id=args.id,
         roster=args.roster,
+        users=args.users,
         insecure=args.insecure,
+        peers=tuple(args.peer),
     )
 
 

@@ -44,6 +44,7 @@ from agents.utree.criteria import CRITERIA
 from broker import keys, pki
 from broker.config import check_security
 from broker.coordinator import DEFAULT_ID, MODES
+from broker.usrpwd import Login
 from lab.progress import Progress
 from swarmtree.errors import ConfigError
 
@@ -96,6 +97,9 @@ class TrialConf:
     secure: Path | None = None
     """A PKI directory: run over mutual TLS with access control (module docstring).
     None: plain TCP on loopback."""
+    login: Login | None = None
+    """With ``connect`` only: the coordinator's user name and password file for a broker
+    run with ``--users`` (``broker.usrpwd``)."""
 
     def __post_init__(self) -> None:
         keys.check_name(self.name, "trial name")
@@ -103,6 +107,12 @@ class TrialConf:
             object.__setattr__(self, "secure", Path(self.secure))
         if self.connect:
             check_security(self.connect, secure=self.secure is not None)
+        if self.login is not None and (not self.connect or self.secure is not None):
+            raise ConfigError(
+                "--user and --password-file log the coordinator in to a broker run with"
+                " --users: give --connect ENDPOINT and no --secure (a trial that starts its own"
+                " broker serves loopback, or mutual TLS with --secure DIR)"
+            )
         if self.mode not in MODES:
             raise ConfigError(f"unknown --mode {self.mode!r}; valid: {', '.join(MODES)}")
         if not 1 <= self.robots <= 64:
@@ -253,6 +263,11 @@ class Child:
         return self.popen.returncode
 
 
+def _login_record(login: Login) -> dict[str, str]:
+    """What the report records of a login: the user and the file, never the password."""
+    return {"user": login.user, "password_file": str(login.password_file)}
+
+
 def _cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "broker.cli", *args]
 
@@ -287,7 +302,8 @@ class Trial:
         report = trial_report.write(
             conf.out,
             asdict(conf)
-            | {"out": str(conf.out), "secure": None if conf.secure is None else str(conf.secure)},
+            | {"out": str(conf.out), "secure": None if conf.secure is None else str(conf.secure)}
+            | {"login": None if conf.login is None else _login_record(conf.login)},
             [a for a, _ in arms],
             greedy_episodes=conf.greedy_episodes,
             seconds=time.time() - started,
@@ -307,6 +323,10 @@ class Trial:
             f"of {conf.round_episodes} episodes against {conf.opponents}"
         )
         secure = [] if conf.secure is None else ["--secure", str(conf.secure)]
+        login = []
+        if conf.login is not None:  # absolute: the coordinator may run in another folder
+            login = ["--user", conf.login.user]
+            login += ["--password-file", str(conf.login.password_file.absolute())]
         try:
             if conf.connect:
                 endpoint = conf.connect[0]
@@ -394,6 +414,7 @@ class Trial:
                     "--weighting",
                     conf.weighting,
                     *secure,
+                    *login,
                 ),
                 folder / "logs" / "coordinator.log",
                 on_line,

@@ -65,6 +65,7 @@ from typing import Any
 import msgpack
 import numpy as np
 import zenoh
+from numpy.typing import NDArray
 
 from agents import codec
 from agents.checkpoint import require, rng_from_state
@@ -149,6 +150,16 @@ MAX_CAPACITY = 1 << 16
 reserves room for ``capacity`` samples per leaf."""
 MAX_MEMBERS = 64
 """Most trees an ensemble on the wire may have."""
+MAX_TREE_DEPTH = 1000
+"""Longest root-to-leaf path of a tree on the wire.  Every step of a robot walks one
+node per level (in Python), so a deep chain slows every robot that adopts it; a tree
+over football's 9 small-integer features cannot usefully be deeper than about 60
+(each split on a path narrows one feature's range), and 1,000 levels cost about
+0.1 ms a step."""
+MAX_VISITS = 1 << 48
+"""Largest visit count of one action at one node of a tree on the wire (2.8e14: a
+million steps an hour for 32 years); CLASS adds the counts of the trees it merges,
+which then stay exact in int64 and float64 for up to 1,024 trees."""
 MAX_NAME = 128
 """Longest feature or action name, or name of a heartbeat's figure, in characters."""
 MAX_REASON = 1000
@@ -425,6 +436,42 @@ def learner_shape(learner: Learner) -> tuple[int | None, int]:
     raise WireError(f"a learner of class {type(learner).__name__} is not one of the service's")
 
 
+def tree_depth(parent: NDArray[np.integer[Any]]) -> int:
+    """The longest root-to-leaf path of a valid tree (root 0) from its parent links.
+
+    By pointer doubling: each pass adds the distance to a node's current ancestor and
+    jumps to that ancestor's, so ``log2(depth) + 1`` passes over the nodes suffice
+    (``Tree.depth`` walks the nodes one by one).
+
+    Examples
+    --------
+    >>> tree_depth(np.array([-1])), tree_depth(np.array([-1, 0, 0, 1, 1, 3, 3]))
+    (0, 3)
+    """
+    up = np.asarray(parent, dtype=np.int64).copy()
+    dist = (up >= 0).astype(np.int64)
+    climbing = np.flatnonzero(up > 0)
+    while climbing.size:
+        above = up[climbing]
+        dist[climbing] += dist[above]
+        up[climbing] = up[above]
+        climbing = climbing[up[climbing] > 0]
+    return int(dist.max())
+
+
+def check_trees(trees: Sequence[Tree]) -> None:
+    """Refuse trees deeper than ``MAX_TREE_DEPTH`` or with a visit count over
+    ``MAX_VISITS`` (``WireError``): valid trees, but hostile ones."""
+    for tree in trees:
+        n = tree.n_nodes
+        most = int(tree.visits[:n].max(initial=0))
+        if most > MAX_VISITS:
+            raise WireError(f"a visit count of {most:,} is larger than {MAX_VISITS:,}")
+        depth = tree_depth(tree.parent[:n])
+        if depth > MAX_TREE_DEPTH:
+            raise WireError(f"a tree {depth:,} levels deep is deeper than {MAX_TREE_DEPTH:,}")
+
+
 def restore_state(state: Any, limits: Limits = Limits()) -> Learner:
     """The learner of a state received over the wire; ``WireError`` for anything invalid.
 
@@ -446,6 +493,7 @@ def restore_state(state: Any, limits: Limits = Limits()) -> Learner:
         raise WireError(f"a learner of {learner.size:,} {learner.size_name}, more than allowed")
     if samples_held(learner) > limits.samples:
         raise WireError(f"a learner holding more than {limits.samples:,} samples")
+    check_trees([member.tree for member in learner.members])
     return learner
 
 
@@ -782,6 +830,7 @@ def decode_tree(
     leaves = sum(t.n_leaves for t in trees)
     if leaves > max_leaves:
         raise WireError(f"a learner of {leaves:,} leaves, more than allowed")
+    check_trees(trees)
     criterion = "+".join(config.criterion for _, config, _ in members)
     _check_shape(criterion, (trees[0].n_features, trees[0].n_actions), snapshot)
     # Last, so that a state decode_snapshot refuses is refused here for the same reason
