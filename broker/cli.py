@@ -22,6 +22,8 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from agents.classtree.balance import FACTORS
+from agents.compact.export import TASKS as COMPACT_TASKS
+from agents.compact.learner import INITIAL_MODES
 from agents.learners import KINDS
 from agents.sarsa import DECAY_UNITS, SarsaConfig
 from agents.sharing import EXPERTNESS, ROBUST, WEIGHTINGS
@@ -91,6 +93,15 @@ dark and a bright shelter (Fig. 2.15), O4 robots preferring the bright shelter
 (Fig. 2.16, held out of every fit).  Writes OUT/report.md with both "choosing a
 shelter" rules and Wilson 95% intervals, summary.json, the figures, and one
 folder per condition (occupancy.npz: who is under which shelter every minute).
+"""
+
+CHAPTER3_HELP = """\
+Reproduce thesis ch. 3: Compact Q-learning on simulated Alice robots (env.alice,
+agents.compact), in simulated time: Fig. 3.4 (light-attraction), Figs 3.6 and 3.8
+(safe-wandering in the cross and H mazes), Fig. 3.9 (compact against float
+Q-learning, 20 min learning and 10 min test) and Fig. 3.10 (light-search).
+Writes OUT/report.md beside the thesis's numbers, results.json, one CSV per
+curve and the PNG figures.  The default scale takes several minutes on one core.
 """
 
 SOCIETY_HELP = """\
@@ -541,6 +552,25 @@ def _add_reproduce_flags(commands: Any) -> None:
     )
     ch2 = _sub(chapters, "chapter2", "Table 2.1, Figs 2.14-2.16 (mixed society)", CHAPTER2_HELP)
     _add_society_flags(ch2)
+    ch3 = _sub(chapters, "chapter3", "Figs 3.4-3.10 (Compact Q-learning, Alice)", CHAPTER3_HELP)
+    ch3.add_argument("--out", type=_path, required=True, help="output folder")
+    ch3.add_argument(
+        "--seeds", type=_positive_int, default=40, help="replicates per curve; default 40"
+    )
+    ch3.add_argument("--seed", type=int, default=0, help="base seed; default 0")
+    ch3.add_argument(
+        "--scale",
+        type=_positive_float,
+        default=1.0,
+        help="fraction of the default durations (thesis minutes); default 1",
+    )
+    ch3.add_argument(
+        "--figures",
+        type=_names,
+        default=None,
+        help="comma-separated figures; default all: 3.4,3.6,3.8,3.9,3.10",
+    )
+    ch3.add_argument("--no-progress", action="store_true", help="no progress lines")
     p5 = {f.name: f.default for f in dataclasses.fields(Chapter5Plan)}
     ch5 = _sub(chapters, "chapter5", "Tables 5.1-5.2 (ensembles and CLASS)", REPRODUCE_HELP)
     ch5.add_argument("--out", type=_path, required=True, help="output folder")
@@ -760,8 +790,35 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="print only this many levels (DOT always holds the whole tree)",
     )
+    exp = _sub(commands, "export", "write a learner as source code", EXPORT_HELP)
+    exp_sub = exp.add_subparsers(dest="export_language", metavar="LANGUAGE", required=True)
+    exc = _sub(exp_sub, "c", "the Compact Q-learner as C99 (thesis ch. 3)", EXPORT_HELP)
+    exc.add_argument("--task", choices=list(COMPACT_TASKS), required=True, help="the table size")
+    exc.add_argument("--out", type=_path, required=True, help="folder to write the files into")
+    exc.add_argument("--seed", type=_seed, default=0, help="the learner's seed; default 0")
+    exc.add_argument(
+        "--initial", choices=INITIAL_MODES, default="fixed", help="initial table; default fixed"
+    )
+    exc.add_argument(
+        "--init-value",
+        type=_number(int, 0, 240, "an integer in 0..240"),
+        default=0,
+        help="the fixed initial value, or the largest random one; default 0",
+    )
+    exc.add_argument("--force", action="store_true", help="overwrite existing files")
     _add_service_commands(commands, tree_sub)
     return parser
+
+
+EXPORT_HELP = """\
+Write the Compact Q-learner of thesis ch. 3 as C99 for a micro-controller:
+OUT/compact.h and OUT/compact.c (the 16-bit xorshift generator, roulette
+selection and the saturating update, integer additions only, with the initial
+table and the generator's state as data) and OUT/main.c, a host driver that
+reads "state reward next_state" lines from stdin and prints one action per
+line, then the final table in hex.  Build: cc -std=c99 -o learner OUT/*.c.
+Fed the same steps it selects what CompactQ(..., seed=SEED) selects.
+"""
 
 
 PKI_HELP = """\
@@ -1594,6 +1651,23 @@ def _society(args: argparse.Namespace, argv: Sequence[str], conditions: Any = No
     return 0
 
 
+def _export(args: argparse.Namespace) -> int:
+    from agents.compact.export import export_learner, task_size
+    from agents.compact.learner import CompactQ
+
+    n_states, n_actions = task_size(args.task)
+    learner = CompactQ(n_states, n_actions, args.seed, args.initial, args.init_value)
+    files = export_learner(learner)
+    existing = [name for name in files if (args.out / name).exists()]
+    if existing and not args.force:
+        raise FileExistsError(f"{args.out} already holds {', '.join(existing)}; use --force")
+    args.out.mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        (args.out / name).write_text(text)
+    print(f"{args.task} ({n_states} x {n_actions}) written to {args.out}: {', '.join(files)}")
+    return 0
+
+
 def _pki(args: argparse.Namespace) -> int:
     from broker import pki
 
@@ -1623,6 +1697,21 @@ def _users(args: argparse.Namespace) -> int:
 def _reproduce(args: argparse.Namespace, argv: Sequence[str] = ()) -> int:
     from lab import chapter4, chapter5, commands
     from lab.jobs import default_workers
+
+    if args.chapter == "chapter3":
+        from lab import chapter3
+
+        plan3 = chapter3.Chapter3Plan(
+            out=args.out,
+            seeds=args.seeds,
+            seed=args.seed,
+            scale=args.scale,
+            figures=args.figures or chapter3.FIGURES,
+            progress=not args.no_progress,
+        )
+        report3 = chapter3.run_chapter3(plan3, command=" ".join(["swarmtree", *argv]))
+        print(f"report written to {report3}")
+        return 0
 
     if args.chapter == "chapter2":
         from lab import chapter2
@@ -2002,6 +2091,8 @@ def _dispatch(args: argparse.Namespace, argv: Sequence[str]) -> int:
         return _pki(args)
     if args.command == "users":
         return _users(args)
+    if args.command == "export":
+        return _export(args)
     if args.command == "class":
         return commands.class_(
             args.first,

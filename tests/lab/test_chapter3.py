@@ -1,0 +1,154 @@
+"""The chapter-3 runner: learning happens (with a no-learning control), replicates are
+independent and reproducible, a tiny run through the CLI writes the report."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.compact.learner import CompactQ
+from env.alice.params import AliceParams, RobotParams
+from lab import chapter3
+from swarmtree.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+class Frozen(CompactQ):
+    """A compact learner that never updates: the control of a learning test."""
+
+    def update(self, state: int, action: int, reward: int, next_state: int) -> None:
+        return
+
+
+def _light_attraction(learners: list[CompactQ], seed: int = 3) -> np.ndarray:
+    run, _ = chapter3.simulate(
+        "light-attraction",
+        "rectangle",
+        900,
+        75,
+        list(learners),
+        AliceParams(),
+        np.random.default_rng(seed),
+    )
+    return run.rewards
+
+
+def test_light_attraction_is_learned_within_three_minutes_and_not_without_updates() -> None:
+    seeds = range(4)
+    learned = _light_attraction([CompactQ(4, 3, seed=s) for s in seeds])
+    frozen = _light_attraction([Frozen(4, 3, seed=s) for s in seeds])
+    # the second minute against the first 15 s, per 15 s (at most 75)
+    assert learned[:, -4:].mean() > 40 > learned[:, 0].mean()
+    assert frozen[:, -4:].mean() < 0  # uniform random: faced toward the lamp rarely
+
+
+def test_a_seed_reproduces_a_run_and_another_seed_does_not() -> None:
+    def once(seed: int) -> np.ndarray:
+        learners = chapter3.make_learners("compact", 15, [seed, seed + 1])
+        run, _ = chapter3.simulate(
+            "safe-wandering", "h", 600, 300, learners, AliceParams(), np.random.default_rng(seed)
+        )
+        return run.rewards
+
+    assert np.array_equal(once(1), once(1))
+    assert not np.array_equal(once(1), once(2))
+
+
+def test_replicates_stepped_together_do_not_interact() -> None:
+    """Without wheel noise (the only random stream replicates share, besides the
+    lamp's start) a replicate learns alone exactly as beside others; with it, not."""
+
+    def run(seeds: list[int], params: AliceParams) -> np.ndarray:
+        learners = chapter3.make_learners("float-0.2", 15, seeds)
+        r, _ = chapter3.simulate(
+            "safe-wandering", "h", 600, 300, learners, params, np.random.default_rng(0)
+        )
+        return r.rewards
+
+    quiet = AliceParams(robot=RobotParams(wheel_noise=0.0))
+    assert np.array_equal(run([5], quiet)[0], run([4, 5, 6], quiet)[1])
+    assert not np.array_equal(run([5], AliceParams())[0], run([4, 5, 6], AliceParams())[1])
+
+
+def test_curve_summary_and_settle_time() -> None:
+    rewards = np.array([[0.0, 50.0, 100.0, 100.0], [0.0, 30.0, 80.0, 100.0]])
+    s = chapter3.curve_summary(rewards, 60.0)
+    assert s["mean"] == [0.0, 40.0, 90.0, 100.0]
+    assert s["first"] == 0.0 and s["final"] == 100.0 and s["peak_min"] == 4.0
+    assert s["settle_min"] == 3.0  # 90 >= 0 + 0.9 * 100
+    assert chapter3.settle_time(np.array([5.0, 1.0, 0.0, 0.0]), 60.0) is None
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "needle"),
+    [
+        ({"seeds": 0}, "seeds must be an integer >= 1"),
+        ({"scale": 0.0}, "scale must be in (0, 10]"),
+        ({"figures": ("3.5",)}, "unknown figure(s) 3.5; valid: 3.4, 3.6"),
+    ],
+)
+def test_bad_plans_are_one_line_config_errors(kwargs: dict[str, object], needle: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        chapter3.Chapter3Plan(out=Path("x"), **kwargs)  # type: ignore[arg-type]
+    assert needle in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_tiny_run_through_the_cli_writes_the_report(tmp_path: Path) -> None:
+    out = tmp_path / "ch3"
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "broker.cli",
+            "reproduce",
+            "chapter3",
+            "--out",
+            str(out),
+            "--seeds",
+            "2",
+            "--scale",
+            "0.01",
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
+    assert done.returncode == 0, done.stderr
+    report = (out / "report.md").read_text()
+    for needle in ("-213", "160", "1,800", "Fig. 3.9", "seeds 0..1", "float-0.3"):
+        assert needle in report, needle
+    results = json.loads((out / "results.json").read_text())
+    assert set(results["figures"]) == set(chapter3.FIGURES)
+    for fig in ("3_4", "3_6", "3_8", "3_10", "3_9"):
+        assert (out / f"fig{fig}.png").read_bytes()[:4] == b"\x89PNG"
+        assert (out / f"fig{fig}.csv").exists()
+    assert (out / "fig3_7_h_trail.png").exists()
+    rows = (out / "fig3_8.csv").read_text().splitlines()
+    assert rows[0] == "time_min,mean,replicate_0,replicate_1" and len(rows) == 3  # 2 minutes
+    assert "bad" not in done.stdout
+    bad = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "broker.cli",
+            "reproduce",
+            "chapter3",
+            "--out",
+            str(out),
+            "--figures",
+            "3.5",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
+    assert bad.returncode != 0 and "unknown figure(s) 3.5" in bad.stderr
