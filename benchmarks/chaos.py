@@ -94,6 +94,11 @@ ROBOT_FLAGS = ("--checkpoint-every", "5", "--heartbeat", "0.2", "--wait-timeout"
 frequent checkpoints, so a restart loses few episodes; heartbeats every 0.2 s, so that
 each adopt shows in a heartbeat of its own before the next round's gather."""
 
+MODES = ("class", "wss")
+"""The soak's workloads (``ChaosConf.mode``)."""
+MODE_FLAGS = {"class": (), "wss": ("--learner", "sarsa")}
+"""The robots' flags of each mode, beside ``ROBOT_FLAGS``."""
+
 INVARIANTS = (
     "round ids strictly increase",
     "results tagged with their round",
@@ -147,6 +152,10 @@ class ChaosConf:
     chaos: bool = True
     """Carry out the schedule; False: the same trial with no robot hurt (the anchor of
     the resource figures)."""
+    mode: str = "class"
+    """``class``: U-Tree robots whose trees CLASS merges (the trees grow all trial, and
+    the coordinator's memory with them); ``wss``: flat SARSA robots sharing their tables
+    (a workload that levels off: the football table has at most 1,122 states)."""
 
     def __post_init__(self) -> None:
         if self.rounds < 2:
@@ -163,6 +172,8 @@ class ChaosConf:
             )
         if self.round_episodes < 1:
             raise ConfigError(f"round_episodes must be at least 1, got {self.round_episodes}")
+        if self.mode not in MODES:
+            raise ConfigError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
         if not 0 < self.min_gap <= self.max_gap:
             raise ConfigError(f"need 0 < min_gap <= max_gap, got {self.min_gap} and {self.max_gap}")
         if not 0 <= self.restart_share <= 1:
@@ -697,8 +708,9 @@ def run_soak(conf: ChaosConf, say: Any = print) -> Outcome:
     def start(robot: str) -> Process:
         k = ids.index(robot)
         args = agent_args(
-            endpoint, TRIAL, robot, out / "robots" / robot, "--seed", str(k), *ROBOT_FLAGS
-        )
+            endpoint, TRIAL, robot, out / "robots" / robot, "--seed", str(k), *ROBOT_FLAGS,
+            *MODE_FLAGS[conf.mode],
+        )  # fmt: skip
         proc = Process(args)
         outcome.started.add(proc.pid)
         robots[robot] = proc
@@ -739,6 +751,7 @@ def run_soak(conf: ChaosConf, say: Any = print) -> Outcome:
             "--rounds", str(conf.rounds), "--round-episodes", str(conf.round_episodes),
             "--quorum", str(conf.quorum), "--expect", str(conf.robots), "--deadline", "15",
             "--gather-timeout", "5", "--push-timeout", "5", "--stall-after", "3",
+            "--mode", conf.mode,
         )  # fmt: skip
         coord = Process(coordinator_args(endpoint, TRIAL, out / "coordinator", *flags))
         outcome.started.add(coord.pid)
@@ -1028,6 +1041,13 @@ def parse(argv: Sequence[str] | None = None) -> ChaosConf:
         action="store_true",
         help="hurt no robot: the same trial as an anchor for the resource figures",
     )
+    parser.add_argument(
+        "--mode",
+        choices=MODES,
+        default=defaults.mode,
+        help="class: U-Tree robots merged by CLASS (trees grow all trial); wss: SARSA "
+        "robots sharing tables (a workload that levels off); default class",
+    )
     parser.add_argument("--out", type=Path, required=True, help="a new folder for the logs")
     args = parser.parse_args(argv)
     seed = args.seed if args.seed is not None else int.from_bytes(os.urandom(4), "little")
@@ -1043,6 +1063,7 @@ def parse(argv: Sequence[str] | None = None) -> ChaosConf:
             max_gap=args.max_gap,
             warmup=args.warmup,
             chaos=not args.no_chaos,
+            mode=args.mode,
             tolerance=args.tolerance,
             timeout=args.timeout,
         )
