@@ -22,8 +22,9 @@ A TOML file naming the trial and its participants::
     ]
 
 Ids are unique and valid robot ids (``broker.keys.check_name``); roles are
-``robot``, ``coordinator`` or ``reader`` (a broker is the router itself and needs
-no place).  ``read_roster`` refuses anything else with a one-line ``ConfigError``.
+``robot``, ``coordinator``, ``reader`` or ``broker`` (the other brokers of a lab on
+several hosts, ``--peer``; a single broker needs no place).  ``read_roster``
+refuses anything else with a one-line ``ConfigError``.
 
 What each role may do (T the trial, r the robot's own id)
 ----------------------------------------------------------
@@ -47,6 +48,11 @@ coordinator
 reader
     as the coordinator, but only trees, statuses and the robots' tokens: no
     commands, no token, no late results.
+broker
+    another host's broker joined by ``--peer``: every message of the trial
+    (``swarmtree/T/**``) both ways, and no deny rule, since it forwards what its
+    own clients send in their names.  It is trusted as infrastructure: each
+    broker enforces the roster on the clients connected to it.
 
 Besides these allow rules every participant has an explicit deny rule on the
 keys of every *other* participant (their tokens, queryables and publications)
@@ -97,10 +103,10 @@ from typing import Any, Literal
 from broker import keys
 from swarmtree.errors import ConfigError
 
-Role = Literal["robot", "coordinator", "reader"]
-"""The roles a roster may give (``broker.pki.ROLES`` less the broker itself)."""
+Role = Literal["robot", "coordinator", "reader", "broker"]
+"""The roles a roster may give (``broker.pki.ROLES``)."""
 
-ROLES: tuple[Role, ...] = ("robot", "coordinator", "reader")
+ROLES: tuple[Role, ...] = ("robot", "coordinator", "reader", "broker")
 """Every role of a roster, in the order they are documented."""
 
 MESSAGES: tuple[str, ...] = (
@@ -140,10 +146,8 @@ class Participant:
     def __post_init__(self) -> None:
         keys.check_name(self.id, "participant id")
         if self.role not in ROLES:
-            broker = str(self.role) == "broker"
-            extra = " (the broker is the router itself: leave it out)" * broker
             raise ConfigError(
-                f"role {self.role!r} of {self.id!r} is not valid: use one of {_VALID_ROLES}{extra}"
+                f"role {self.role!r} of {self.id!r} is not valid: use one of {_VALID_ROLES}"
             )
 
 
@@ -191,7 +195,7 @@ def parse_roster(data: Mapping[str, Any], source: str = "the roster") -> Roster:
     Traceback (most recent call last):
     ...
     swarmtree.errors.ConfigError: the roster: participant 1: role 'king' of 'r1' is not \
-valid: use one of robot, coordinator, reader
+valid: use one of robot, coordinator, reader, broker
     """
     unknown = sorted(set(data) - {"trial", "participants"})
     if unknown:
@@ -338,6 +342,14 @@ def _robot_rules(trial: str, robot: str) -> list[dict[str, Any]]:
     ]
 
 
+def _broker_rules(trial: str, who: str) -> list[dict[str, Any]]:
+    everything = [f"{keys.ROOT}/{keys.check_name(trial, 'trial name')}/**"]
+    return [
+        _rule(f"{who}/forward-in", "allow", "ingress", list(MESSAGES), everything),
+        _rule(f"{who}/forward-out", "allow", "egress", list(MESSAGES), everything),
+    ]
+
+
 def _reader_rules(trial: str, who: str) -> list[dict[str, Any]]:
     return [
         _rule(f"{who}/ask-trees", "allow", "ingress", ["query"], [keys.all_trees(trial)]),
@@ -389,6 +401,8 @@ def rules_of(roster: Roster, participant: Participant) -> list[dict[str, Any]]:
     Every rule holds one flow and one permission; its id is ``<participant id>/<what>``.
     """
     trial = roster.trial
+    if participant.role == "broker":
+        return _broker_rules(trial, participant.id)
     if participant.role == "robot":
         rules = _robot_rules(trial, participant.id)
     elif participant.role == "coordinator":

@@ -133,9 +133,9 @@ def test_the_roster_may_use_an_array_of_tables(tmp_path: Path) -> None:
         ('trial = "t1"\nparticipants = [{id = 7, role = "robot"}]', "participant id 7"),
         (
             'trial = "t1"\nparticipants = [{id = "a", role = "robot"}, {id = "b", role = "king"}]',
-            "participant 2: role 'king' of 'b' is not valid: use one of robot, coordinator, reader",
+            "participant 2: role 'king' of 'b' is not valid: use one of robot, coordinator, reader,"
+            " broker",
         ),
-        ('trial = "t1"\nparticipants = [{id = "b1", role = "broker"}]', "leave it out"),
         (
             'trial = "t1"\nparticipants = [{id = "a", role = "robot"}, {id = "a", role = "x"}]',
             "role 'x' of 'a'",
