@@ -6,7 +6,6 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy import stats
 
 
 def mean_ci(values: Sequence[float], confidence: float = 0.95) -> tuple[float, float, float]:
@@ -25,5 +24,7 @@ def mean_ci(values: Sequence[float], confidence: float = 0.95) -> tuple[float, f
     mean = float(data.mean())
     if data.size == 1:
         return mean, mean, mean
+    from scipy import stats  # here: importing scipy.stats takes 0.7 s and 50 MiB
+
     half = float(stats.t.ppf(0.5 + confidence / 2, data.size - 1) * stats.sem(data))
     return mean, mean - half, mean + half
