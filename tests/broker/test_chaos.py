@@ -5,8 +5,8 @@ that breaks its invariant (a round id that goes back, a round adopted twice, a
 result tagged with another round, ...), beside passing on a sound one.  The
 zombie and leftover detectors read ``/proc``: they are shown finding a real
 zombie and a real leftover process started here.  The soak itself runs a real
-broker, four robots and a coordinator on loopback for 12 rounds with robots
-killed and restarted on a seeded schedule (about a minute), asserts every
+broker, four SARSA robots sharing by wss and a coordinator on loopback for 12
+rounds with robots killed and restarted on a seeded schedule (15 to 60 s), asserts every
 invariant, and then shows the checks failing on its own logs once one line is
 forged (a round logged twice, an adopt replayed by another process).
 """
@@ -219,11 +219,13 @@ def test_the_zombie_detector_finds_a_real_zombie_and_the_leftover_one_a_process(
 def test_a_short_chaos_soak_keeps_every_invariant(tmp_path: Path) -> None:
     out = tmp_path / "soak"
     out.mkdir()
-    # Gaps of 0.5 to 2 s rather than the soak's 2 to 8: on an idle machine 12 rounds of 40
-    # episodes take about 10 s, and the chaos must hit them.
+    # Gaps of 0.5 to 2 s rather than the soak's 2 to 8: on an idle machine 12 rounds of
+    # 400 episodes take about 20 s, and the chaos must hit them.  wss over SARSA tables:
+    # a workload that levels off, so the memory check measures the service (with CLASS
+    # the coordinator's memory follows the growing trees: docs/benchmarks.md).
     conf = ChaosConf(
-        out=out, seed=SEED, rounds=12, robots=4, warmup=3, timeout=240.0, round_episodes=40,
-        min_gap=0.5, max_gap=2.0,
+        out=out, seed=SEED, rounds=12, robots=4, warmup=3, timeout=240.0, round_episodes=400,
+        min_gap=0.5, max_gap=2.0, mode="wss",
     )  # fmt: skip
     print(f"chaos soak seed {SEED}")
     started = time.monotonic()
