@@ -46,7 +46,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.compact.learner import Q_MAX, CompactQ, FloatQ
+from agents.compact.learner import Q_MAX, CompactQ, FloatQ, saturate
 from env.alice import render
 from env.alice.mazes import MAZES, get_maze
 from env.alice.params import AliceParams
@@ -173,6 +173,24 @@ class Chapter3Plan:
 Learner = CompactQ | FloatQ
 
 
+class WithoutV(CompactQ):
+    """An ablation for the report: eq. 3.8 without v(y), ``Q(x, a) <- sat(Q(x, a) + r)``.
+
+    Examples
+    --------
+    >>> q = WithoutV(2, 3)
+    >>> q.table[1] = 200  # v(y) of state 1 would be 2
+    >>> q.update(0, 1, 1, 1)
+    >>> q.table[0].tolist()
+    [0, 1, 0]
+    """
+
+    def update(self, state: int, action: int, reward: int, next_state: int) -> None:
+        if self.greedy_mode:
+            return
+        self.table[state, action] = saturate(int(self.table[state, action]) + reward)
+
+
 def make_learners(kind: str, n_states: int, seeds: Sequence[int]) -> list[Learner]:
     """``compact`` or ``float-<alpha>`` learners, one per seed."""
     if kind == "compact":
@@ -285,11 +303,31 @@ def settle_time(mean: F64, bin_s: float) -> float | None:
     return float((int(reached[0]) + 1) * bin_s / 60.0)
 
 
+def _ablation_verdict(with_v_falls: bool, without_v_falls: bool) -> str:
+    """What the ablation of v(y) says about the fall of the curve."""
+    if not with_v_falls:
+        return "The curve with v(y) does not fall either."
+    if without_v_falls:
+        return (
+            "It falls as well, so the discount term v(y) alone does not explain the fall; "
+            "its cause is not isolated here."
+        )
+    return "It does not fall: the discount term v(y) is what makes the curve fall."
+
+
 def _falls(summary: dict[str, Any]) -> bool:
-    """Whether a curve's final quarter lies more than a quarter of its rise below its
-    peak."""
-    rise = summary["peak"] - summary["first"]
-    return bool(rise > 0 and summary["peak"] - summary["final"] > 0.25 * rise)
+    """Whether a curve's final quarter lies more than a quarter of the curve's range
+    (its highest mean point less its lowest) below its peak.
+
+    Examples
+    --------
+    >>> _falls({"mean": [0.0, 10.0, 10.0, 9.0], "peak": 10.0, "final": 9.0})
+    False
+    >>> _falls({"mean": [110.0, 100.0, 90.0, 81.0], "peak": 110.0, "final": 81.0})
+    True
+    """
+    spread = max(summary["mean"]) - min(summary["mean"])
+    return bool(spread > 0 and summary["peak"] - summary["final"] > 0.25 * spread)
 
 
 def saturation(learners: Sequence[Learner]) -> float | None:
@@ -339,6 +377,8 @@ def run_chapter3(plan: Chapter3Plan, command: str = "") -> Path:
             total += (learn + test) * (1 + len(ALPHAS))
         else:
             total += _cycles(CURVES[fig].minutes, plan.scale, CURVES[fig].bin_s)[0]
+    if "3.6" in plan.figures:  # the ablation of v(y)
+        total += _cycles(CURVES["3.6"].minutes, plan.scale, CURVES["3.6"].bin_s)[0]
     started = time.monotonic()
     with Progress(total, "chapter3", "cycles", enabled=plan.progress) as bar:
         for fig in plan.figures:
@@ -376,6 +416,18 @@ def run_chapter3(plan: Chapter3Plan, command: str = "") -> Path:
             if fig in ("3.6", "3.8"):
                 name = "fig3_5_cross_trail.png" if fig == "3.6" else "fig3_7_h_trail.png"
                 _draw_trail(out / name, c.maze, run.trail, plan.params)
+            if fig == "3.6":
+                # The same run (seeds, noise generator) with v(y) taken out of eq. 3.8.
+                ablated: list[Learner] = [
+                    WithoutV(get_task(c.task).n_states, N_ACTIONS, seed=s) for s in seeds
+                ]
+                again = np.random.default_rng([plan.seed, int(fig.replace(".", ""))])
+                run0, _ = simulate(
+                    c.task, c.maze, cycles, bin_cycles, ablated, plan.params, again, tick=tick
+                )
+                without = curve_summary(run0.rewards, c.bin_s)
+                without["saturated_cells"] = saturation(run0.learners)
+                results["ablation_without_v"] = {"figure": fig, **without}
     results["wall_s"] = round(time.monotonic() - started, 1)
     (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
     report = out / "report.md"
@@ -567,11 +619,20 @@ def render_report(results: dict[str, Any]) -> str:
         lines += [
             "",
             "Falling after the peak (the final quarter's mean more than a quarter of the "
-            "rise below the peak): " + "; ".join(fallen) + ".  The thesis's curves do not "
-            "fall.  A likely cause, not isolated here: eq. 3.8 adds r + v(y), and v(y) is "
-            "2 once V(y) >= 64, so a cell whose reward is 0 or -1 still grows by 2 or 1 "
-            "a step; the cells of actions that earn nothing (turning on the spot) climb "
-            "towards those of the rewarded ones, and the roulette spreads its choices.",
+            "curve's range below its peak): " + "; ".join(fallen) + ".  The thesis's curves do not "
+            "fall.",
+        ]
+    ablation = results.get("ablation_without_v")
+    if ablation is not None:
+        falls = _falls(ablation)
+        lines += [
+            "",
+            f"Ablation: Fig. {ablation['figure']}'s run again, the same seeds and noise "
+            "generator, with v(y) taken out of eq. 3.8 (Q <- sat(Q + r)): first point "
+            f"{ablation['first']:.0f}, peak {ablation['peak']:.0f} (minute "
+            f"{ablation['peak_min']:g}), final {ablation['final']:.0f}, "
+            f"{_fmt(100 * ablation['saturated_cells'], 0)}% of cells at 240.  "
+            + _ablation_verdict(_falls(figs[ablation["figure"]]), falls),
         ]
     if "3.9" in figs:
         c = figs["3.9"]

@@ -123,9 +123,10 @@ def test_a_tiny_run_through_the_cli_writes_the_report(tmp_path: Path) -> None:
     )
     assert done.returncode == 0, done.stderr
     report = (out / "report.md").read_text()
-    for needle in ("-213", "160", "1,800", "Fig. 3.9", "seeds 0..1", "float-0.3"):
+    for needle in ("-213", "160", "1,800", "Fig. 3.9", "seeds 0..1", "float-0.3", "Ablation:"):
         assert needle in report, needle
     results = json.loads((out / "results.json").read_text())
+    assert results["ablation_without_v"]["figure"] == "3.6"
     assert set(results["figures"]) == set(chapter3.FIGURES)
     for fig in ("3_4", "3_6", "3_8", "3_10", "3_9"):
         assert (out / f"fig{fig}.png").read_bytes()[:4] == b"\x89PNG"
@@ -152,3 +153,19 @@ def test_a_tiny_run_through_the_cli_writes_the_report(tmp_path: Path) -> None:
         cwd=ROOT,
     )
     assert bad.returncode != 0 and "unknown figure(s) 3.5" in bad.stderr
+
+
+def test_the_ablation_verdict_follows_both_curves() -> None:
+    assert "does not fall either" in chapter3._ablation_verdict(False, True)
+    assert "alone does not explain" in chapter3._ablation_verdict(True, True)
+    assert "is what makes the curve fall" in chapter3._ablation_verdict(True, False)
+
+
+def test_without_v_adds_the_reward_only() -> None:
+    """The ablated learner differs from CompactQ exactly by v(y)."""
+    plain, ablated = CompactQ(2, 3, seed=4), chapter3.WithoutV(2, 3, seed=4)
+    for q in (plain, ablated):
+        q.table[1] = 100  # v(y) = 2
+        q.update(0, 2, 1, 1)
+    assert plain.table[0].tolist() == [0, 0, 3]
+    assert ablated.table[0].tolist() == [0, 0, 1]
