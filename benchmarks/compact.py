@@ -22,14 +22,18 @@ import os
 import re
 import shutil
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
 from agents.compact.export import AVR_MEMORY_MAIN, TASKS, avr_main, export_c, export_learner
 from agents.compact.learner import CompactQ, FloatQ
+from tests.agents.compact.test_avr import F_CPU, PIC_RAM, avr_build, avr_size, simulate
 
 BENCH_MAIN = """\
 /* Host benchmark: binary (state, reward, next_state) steps on stdin, timed in memory. */
@@ -71,10 +75,6 @@ int main(int argc, char **argv)
     return 0;
 }
 """
-
-F_CPU = 16_000_000
-AVR_GCC = ("avr-gcc", "-mmcu=atmega328p", "-Os", "-std=gnu99", f"-DF_CPU={F_CPU}UL")
-PIC_RAM = 368
 
 
 def draw_steps(steps: int, seed: int = 0) -> list[tuple[int, int, int]]:
@@ -120,21 +120,7 @@ def avr_figures(where: Path) -> None:
     def build(files: dict[str, str], sub: str) -> Path:
         folder = where / sub
         folder.mkdir()
-        for name, text in files.items():
-            (folder / name).write_text(text)
-        elf = folder / "prog.elf"
-        sources = [str(folder / n) for n in files if n.endswith(".c")]
-        subprocess.run(
-            [*AVR_GCC, "-o", str(elf), *sources],
-            check=True,
-            timeout=120,
-        )
-        return elf
-
-    def size(elf: Path) -> tuple[int, int, int]:
-        out = subprocess.run(["avr-size", str(elf)], capture_output=True, text=True, check=True)
-        text, data, bss = (int(v) for v in out.stdout.splitlines()[1].split()[:3])
-        return text, data, bss
+        return avr_build(files, folder)
 
     print("\nATmega328P (avr-gcc -Os), the learner with the smallest program around it\n")
     print("| task | table | flash bytes (text + data) | RAM bytes (data + bss) | of 368 (PIC) |")
@@ -142,10 +128,10 @@ def avr_figures(where: Path) -> None:
     for task, (n_states, n_actions) in TASKS.items():
         files = {**export_c(np.zeros((n_states, n_actions), dtype=np.uint8))}
         files["main.c"] = AVR_MEMORY_MAIN
-        text, data, bss = size(build(files, f"mem-{task}"))
-        ram = data + bss
+        size = avr_size(build(files, f"mem-{task}"))
+        ram = size["ram"]
         print(
-            f"| {task} | {n_states} x {n_actions} | {text + data} | {ram} "
+            f"| {task} | {n_states} x {n_actions} | {size['flash']} | {ram} "
             f"| {100 * ram / PIC_RAM:.0f}% |"
         )
     elf = build(
@@ -164,14 +150,7 @@ def avr_figures(where: Path) -> None:
     files = export_learner(CompactQ(60, 3, seed=3))
     files["main.c"] = avr_main(steps, F_CPU)
     elf = build(files, "replay")
-    done = subprocess.run(
-        ["simavr", "-m", "atmega328p", "-f", str(F_CPU), str(elf)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    chunks = re.findall(r"\x1b\[32m(.*?)\n\x1b\[0m", done.stderr, flags=re.S)
-    cycles = next(line for line in "".join(chunks).split(".") if line.startswith("cycles "))
+    cycles = next(line for line in simulate(elf) if line.startswith("cycles "))
     low, high, total_cycles, count = (int(v) for v in cycles.split()[1:])
     mean = total_cycles / count
     print(f"\nOne learning step (select + update), light-search, {count:,} steps in simavr\n")

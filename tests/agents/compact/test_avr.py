@@ -38,7 +38,13 @@ pytestmark = pytest.mark.skipif(bool(MISSING), reason=f"not found: {', '.join(MI
 AVR_STEPS = 10_000
 """Steps replayed on the AVR: 30,000 bytes of flash beside the ~1.4 KB program."""
 F_CPU = 16_000_000
-AVR_GCC = ("avr-gcc", "-mmcu=atmega328p", "-Os", "-std=gnu99", f"-DF_CPU={F_CPU}UL")
+AVR_GCC: tuple[str, ...] = (
+    "avr-gcc",
+    "-mmcu=atmega328p",
+    "-Os",
+    "-std=gnu99",
+    f"-DF_CPU={F_CPU}UL",
+)
 AVR_GCC += ("-Wall", "-Wextra", "-Werror")
 PIC_RAM = 368
 """Data memory of the thesis's PIC16F877 (bytes, thesis sec. 3.4)."""
