@@ -101,6 +101,11 @@ from swarmtree.errors import ConfigError, SwarmtreeError
 
 _T = TypeVar("_T")
 
+LINK_SETTLE_S = 0.2
+"""How long a robot's vanished token waits for the router link to change before the robot
+is declared lost (``Coordinator._gone``): a killed robot is lost 0.2 s later, a killed
+router is not taken for the loss of every robot."""
+
 MODES = ("class", "wss", "none")
 """What a round does with the trees it gathers."""
 
@@ -505,7 +510,13 @@ class Coordinator:
         replies = list(self.session.liveliness().get(key, timeout=1.0))
         if any(reply.ok is not None for reply in replies):
             return False
+        # A dying router's deletions, and its empty answer, can come before the session
+        # sees the link close (50 ms once under load): give the link that long to change.
+        settle = time.monotonic() + LINK_SETTLE_S
         now = self.link()
+        while now == link and time.monotonic() < settle:
+            time.sleep(0.01)
+            now = self.link()
         if now and now != link:
             self.resync_due = True
             return False
