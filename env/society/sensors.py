@@ -73,12 +73,19 @@ def wall_curve(d: F) -> F:
 
 def cockroach_curve(d: F) -> F:
     """A bottom sensor's reading of a cockroach ``d`` mm from its body (top: x 0.3)."""
-    return 0.9 * np.clip(1.0 - d / 25.0, 0.0, 1.0) ** 1.5
+    return 0.9 * _pow15(np.clip(1.0 - d / 25.0, 0.0, 1.0))
 
 
 def robot_curve(d: F) -> F:
     """Any sensor's reading of another robot ``d`` mm from its body."""
-    return 0.9 * np.clip(1.0 - d / 30.0, 0.0, 1.0) ** 1.5
+    return 0.9 * _pow15(np.clip(1.0 - d / 30.0, 0.0, 1.0))
+
+
+def _pow15(c: F) -> F:
+    """``c ** 1.5`` as ``c * sqrt(c)``: both correctly rounded, so the same bits on every
+    machine and in the compiled kernels (numpy's vectorised ``power`` differs from the C
+    library's in the last bit for about 5% of inputs, by CPU)."""
+    return c * np.sqrt(c)
 
 
 COCKROACH_TOP_FACTOR = 0.3

@@ -16,6 +16,7 @@ thesis 2.5.2).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -177,85 +178,31 @@ class Society:
         self.rxy = _keep_inside(self.rxy, self.params.arena.radius - rp.body_radius)
 
     def _move_cockroaches(self, z: NDArray[np.int64], dt: float) -> None:
-        # Whole-array arithmetic with masks: fancy indexing of subsets and trigonometric
-        # functions dominated the cost of a first version (issue 12, speed).
-        c = self.params.cockroach
-        rng = self.rng
-        b, n = self.b, self.nc
-        mode = self.cmode
-        disc = self.disc_of_xy(self.cx, self.cy)
-        u = rng.random((b, n))
-        p = z.shape[1]
-        # per-individual counts at its shelter (resting) or at the disc it is in
-        shelter = self.cshelter
-        at = np.where(mode == REST, shelter, disc)
-        z_here = np.zeros((b, n), dtype=np.float64)
-        for i in range(p):
-            z_here = np.where(at == i, z[:, i : i + 1], z_here)
-        theta = self.theta[np.maximum(shelter, 0)]
-        others = np.maximum(z_here - 1.0, 0.0) / c.capacity
-        leave_rate = theta / (1.0 + c.lam * others**c.f)
-        join_rate = c.join_rate * np.clip(1.0 - z_here / c.capacity, 0.0, None)
-        walking = mode == WALK
-        rest = mode == REST
-        go = rest & (u < -np.expm1(-leave_rate * dt))
-        stop = walking & (disc >= 0) & (self.crefr != disc) & (u < -np.expm1(-join_rate * dt))
-        pause = walking & (disc < 0) & (u < -np.expm1(-c.pause_rate * dt))
-        unpause = (mode == PAUSE) & (u < -np.expm1(-c.pause_end_rate * dt))
-        new_mode = np.where(stop, REST, np.where(pause, PAUSE, mode))
-        new_mode = np.where(go | unpause, WALK, new_mode).astype(np.int8)
-        self.crefr = np.where(go, shelter, np.where(self.crefr == disc, self.crefr, -1)).astype(
-            np.int8
-        )
-        self.cshelter = np.where(stop, disc, np.where(go, -1, shelter)).astype(np.int8)
-        self.cmode = new_mode
-        self._walk(new_mode == WALK, dt)
+        """Eqs 2.1-2.4, then a walking step; compiled (``env.society.reference``'s
+        ``move_cockroaches`` is the numpy statement, with the same draws in the same order).
 
-    def _walk(self, moving: NDArray[np.bool_], dt: float) -> None:
-        """Move the walking individuals one step.
-
-        Headings are unit vectors turned by small rotations, so that a step needs no
-        trigonometric function.
+        Walking is a correlated random walk: headings are unit vectors turned by small
+        normal rotations; on the wall a cockroach follows it and leaves it now and then,
+        turning 30-90 degrees inwards from the tangent.
         """
         c = self.params.cockroach
         rng = self.rng
-        limit = self.params.arena.radius - c.radius
-        hx, hy, wall = self.chx, self.chy, self.cwall
-        # off the wall: a correlated random walk (rotation by a small normal angle)
-        sd = np.sqrt(2 * c.rotational_diffusion * dt)
-        eps = rng.standard_normal(hx.shape) * sd * (moving & ~wall)
-        cos_e = 1.0 - eps * eps / 2
-        hx, hy = hx * cos_e - hy * eps, hx * eps + hy * cos_e
-        norm = np.sqrt(hx * hx + hy * hy)
-        hx, hy = hx / norm, hy / norm
-        x, y = self.cx, self.cy
-        # on the wall: leave it now and then, turning 30-90 degrees inwards from the tangent
-        off = np.flatnonzero(
-            (wall & moving).ravel() & (rng.random(hx.size) < -np.expm1(-c.wall_leave_rate * dt))
-        )
-        if off.size:
-            px, py = x.ravel()[off], y.ravel()[off]
-            r = np.maximum(np.sqrt(px * px + py * py), 1e-9)
-            turn = rng.uniform(np.pi / 6, np.pi / 2, off.size)
-            ct, st = np.cos(turn), np.sin(turn)
-            fx, fy = hx.ravel(), hy.ravel()
-            fx[off], fy[off] = fx[off] * ct - px / r * st, fy[off] * ct - py / r * st
-            wall = wall.copy()
-            wall.ravel()[off] = False
-        step = np.where(moving, c.speed * dt, 0.0)
-        x, y = x + step * hx, y + step * hy
-        r2 = x * x + y * y
-        out = r2 > limit * limit
-        scale = np.where(out, limit / np.sqrt(np.maximum(r2, 1e-18)), 1.0)
-        x, y = x * scale, y * scale
-        # follow the wall: the tangent on the side the individual was heading
-        follow = (out | wall) & moving
-        tx, ty = -y / limit, x / limit
-        side = np.where(hx * tx + hy * ty >= 0, 1.0, -1.0)
-        self.chx = np.where(follow, side * tx, hx)
-        self.chy = np.where(follow, side * ty, hy)
-        self.cwall = wall | out
-        self.cx, self.cy = x, y
+        b, n = self.b, self.nc
+        u = rng.random((b, n))
+        _kernels().cockroach_modes_kernel(
+            self.cx, self.cy, self.cmode, self.cshelter, self.crefr,
+            np.ascontiguousarray(z), u, self.theta, self.shelter_xy, self.shelter_r,
+            float(c.lam), float(c.f), float(c.capacity), float(c.join_rate),
+            float(c.pause_rate), float(c.pause_end_rate), float(dt),
+        )  # fmt: skip
+        moving = self.cmode == WALK
+        eps = rng.standard_normal((b, n)) * np.sqrt(2 * c.rotational_diffusion * dt)
+        off = self.cwall & moving & (rng.random((b, n)) < -np.expm1(-c.wall_leave_rate * dt))
+        turn = rng.uniform(np.pi / 6, np.pi / 2, int(off.sum()))
+        _kernels().cockroach_walk_kernel(
+            self.cx, self.cy, self.chx, self.chy, self.cwall, self.cmode, eps, off, turn,
+            float(c.speed * dt), float(self.params.arena.radius - c.radius),
+        )  # fmt: skip
 
     def _track_bouts(self) -> None:
         now = self.time
@@ -316,84 +263,76 @@ class Society:
         if not nr:
             return out
         out[..., :12] = self.ir(mask)
-        photo = sensors.to_world(self.rxy, self.rphi, np.array([[0.0, 10.0], [0.0, -10.0]]))
-        arena = self.params.arena
-        out[..., 12:14] = sensors.light_at(
-            photo,
-            self.shelter_xy,
-            self.shelter_r,
-            self.light_centre,
-            arena.light_border,
-            arena.light_open,
-        )
+        out[..., 12:14] = self.light()
         out[..., 14:] = self._heard()
         return out
 
     def ir(self, mask: NDArray[np.bool_] | None = None) -> F:
-        """The 12 IR readings of every robot (B, n_robots, 12).
+        """The 12 IR readings of every robot (B, n_robots, 12); ``mask`` as in ``observe``.
 
-        Only robots near the wall or near another body are evaluated, and only the
-        robot-object pairs close enough to register (a robot sees nothing of a cockroach
-        beyond 2.5 cm of its body, nor of the wall beyond 7 cm).
+        Compiled (``env.society.kernels.ir_kernel``); ``env.society.reference.ir`` is the
+        numpy statement, equal to the last bit.
         """
-        b, nr, nc = self.b, self.nr, self.nc
         rp, cp = self.params.robot, self.params.cockroach
-        rx, ry = self.rxy[..., 0], self.rxy[..., 1]
-        ox = np.concatenate([self.cx, rx], axis=1)  # (B, M)
-        oy = np.concatenate([self.cy, ry], axis=1)
-        m = nc + nr
-        radii = np.concatenate([np.full(nc, cp.radius), np.full(nr, rp.body_radius)])
-        half_diag = float(np.hypot(rp.length, rp.width)) / 2
-        reach = half_diag + radii + np.where(np.arange(m) < nc, 25.0, 30.0)
-        dx = ox[:, None, :] - rx[..., None]  # (B, R, M)
-        dy = oy[:, None, :] - ry[..., None]
-        near = dx * dx + dy * dy < reach * reach
-        near[:, np.arange(nr), nc + np.arange(nr)] = False
-        wall_reach = self.params.arena.radius - half_diag - 70.0
-        near_wall = rx * rx + ry * ry > max(wall_reach, 0.0) ** 2
-        if mask is not None:
-            near &= mask[..., None]
-            near_wall &= mask
-        busy = near_wall | near.any(axis=-1)
-        out = np.zeros((b * nr, 12))
-        rows = np.flatnonzero(busy.ravel())
-        if not rows.size:
-            return out.reshape(b, nr, 12)
-        phi = self.rphi.ravel()[rows]
-        xy = self.rxy.reshape(-1, 2)[rows]
-        pos = sensors.to_world(xy, phi, self.ir_pos)  # (K, 12, 2)
-        dirs = sensors.rotate(phi, self.ir_dir)
-        wall_rows = np.flatnonzero(near_wall.ravel()[rows])
-        if wall_rows.size:
-            out[rows[wall_rows]] = sensors.wall_readings(
-                pos[wall_rows], dirs[wall_rows], self.params.arena.radius
-            )
-        bi, ri, mi = np.nonzero(near)
-        if bi.size:
-            flat = bi * nr + ri
-            slot = np.searchsorted(rows, flat)  # rows is sorted and holds every flat
-            centres = np.stack([ox[bi, mi], oy[bi, mi]], axis=-1)[:, None, :]  # (K, 1, 2)
-            seen = sensors.pair_readings(pos[slot], dirs[slot], centres, radii[mi], mi < nc)
-            # pairs come in row-major order, so each robot's pairs are one run: a
-            # reduceat per run is much faster than np.maximum.at
-            starts = np.flatnonzero(np.r_[True, flat[1:] != flat[:-1]])
-            rows_hit = flat[starts]
-            out[rows_hit] = np.maximum(out[rows_hit], np.maximum.reduceat(seen, starts, axis=0))
-        return out.reshape(b, nr, 12)
+        out = np.zeros((self.b, self.nr, 12))
+        keep = np.ones((self.b, self.nr), dtype=np.bool_) if mask is None else mask
+        _kernels().ir_kernel(
+            np.ascontiguousarray(self.cx),
+            np.ascontiguousarray(self.cy),
+            np.ascontiguousarray(self.rxy),
+            np.ascontiguousarray(self.rphi),
+            np.ascontiguousarray(keep),
+            self.ir_pos,
+            self.ir_dir,
+            float(cp.radius),
+            float(rp.body_radius),
+            float(np.hypot(rp.length, rp.width)) / 2,
+            float(self.params.arena.radius),
+            out,
+        )
+        return out
+
+    def light(self) -> F:
+        """The two photodiodes' readings of every robot (B, n_robots, 2); compiled."""
+        arena = self.params.arena
+        out = np.empty((self.b, self.nr, 2))
+        _kernels().light_kernel(
+            np.ascontiguousarray(self.rxy),
+            np.ascontiguousarray(self.rphi),
+            self.shelter_xy,
+            self.shelter_r,
+            self.light_centre.astype(np.float64),
+            float(arena.light_border),
+            float(arena.light_open),
+            out,
+        )
+        return out
 
     def _heard(self) -> F:
-        """Robot j's message heard by robot i this cycle: the side (0-3) or -1."""
+        """Robot j's message heard by robot i this cycle: the side (0-3) or -1; compiled."""
         rp = self.params.robot
-        d = self.rxy[:, None, :, :] - self.rxy[:, :, None, :]  # (B, i, j, 2) world
-        c, s = np.cos(self.rphi)[..., None], np.sin(self.rphi)[..., None]
-        rel = np.stack([d[..., 0] * s - d[..., 1] * c, d[..., 0] * c + d[..., 1] * s], axis=-1)
-        p = sensors.link_probability(
-            rel, self.params.dt, rp.link_rate, rp.link_range_side, rp.link_range_front
-        )
         nr = self.nr
-        p[:, np.arange(nr), np.arange(nr)] = 0.0
-        got = self.rng.random(p.shape) < p
-        return np.where(got, sensors.side_of(rel), -1).astype(np.float64)
+        u = self.rng.random((self.b, nr, nr))
+        out = np.empty((self.b, nr, nr))
+        _kernels().heard_kernel(
+            np.ascontiguousarray(self.rxy),
+            np.ascontiguousarray(self.rphi),
+            u,
+            float(self.params.dt),
+            float(rp.link_rate),
+            float(rp.link_range_side),
+            float(rp.link_range_front),
+            out,
+        )
+        return out
+
+
+def _kernels() -> ModuleType:
+    """``env.society.kernels``, imported on first use: numba costs every process that
+    imports ``env`` (every robot of the service) about 60 MB and 0.4 s otherwise."""
+    from env.society import kernels
+
+    return kernels
 
 
 def _wrap(a: F) -> F:
