@@ -106,6 +106,9 @@ class InsBotModel:
     part of a dark shelter reads it as bright and uses the bright entries)."""
     turn_rate: float = 0.25
     """Per second, a moving robot in the centre starts a turn (chosen)."""
+    crowd: float = 4.0
+    """How many neighbours the table's class "4 or more" stands for in eqs 2.3-2.4
+    (``agents.insbot.table.derive_table``)."""
 
 
 def derive_robot_table(
@@ -124,6 +127,7 @@ def derive_robot_table(
         theta_open=c.pause_end_rate,
         wall_leave_rate=c.wall_leave_rate,
         turn_rate=model.turn_rate,
+        crowd=model.crowd,
     )
 
 
@@ -661,6 +665,79 @@ def calibrate_cockroaches(
     return rows
 
 
+CROWD_TARGET = {"o2-mixed-one": 0.85, "o3-mixed-dark": 0.60, "o3-mixed-bright": 0.25}
+"""What the crowd fit aims at: the thesis's mixed groups (Fig. 2.14: one shelter in more
+than 85% of the trials; Fig. 2.15: dark 60%, bright 25%, none 15%)."""
+
+
+def crowd_loss(o2_one: float, o3_dark: float, o3_bright: float) -> float:
+    """The crowd fit's loss: O2's shortfall below 85% plus O3's mean absolute error.
+
+    Examples
+    --------
+    >>> crowd_loss(0.85, 0.60, 0.25)
+    0.0
+    >>> round(crowd_loss(0.75, 0.70, 0.10), 6)  # 0.10 + (0.10 + 0.15 + 0.05) / 3
+    0.2
+    """
+    o3_none = 1.0 - o3_dark - o3_bright
+    o3 = abs(o3_dark - 0.60) + abs(o3_bright - 0.25) + abs(o3_none - 0.15)
+    return max(0.0, CROWD_TARGET["o2-mixed-one"] - o2_one) + o3 / 3
+
+
+def _crowd_task(args: tuple[float, str, int, float, int]) -> tuple[float, str, dict[str, float]]:
+    crowd, name, trials, duration_s, seed = args
+    from lab import society_stats
+
+    params = dataclasses.replace(SocietyParams(), dt=0.1)
+    out = simulate(
+        CONDITIONS[name], trials, seed, params, duration_s, model=InsBotModel(crowd=crowd)
+    )
+    group = CONDITIONS[name].n_cockroaches + CONDITIONS[name].n_robots
+    won = society_stats.rule_half(society_stats.final_counts(out.cockroaches, out.robots), group)
+    result = {"one": float(np.mean(won >= 0)), "shelter0": float(np.mean(won == 0))}
+    result["shelter1"] = float(np.mean(won == 1))
+    result["robots_sheltered"] = float(out.robots[:, -30:].sum(axis=2).mean() / 4)
+    return crowd, name, result
+
+
+def fit_crowd(
+    candidates: Sequence[float],
+    trials: int = 200,
+    duration_s: float = 10800.0,
+    seed: int = 0,
+    workers: int = 2,
+) -> list[dict[str, float]]:
+    """Score values of ``InsBotModel.crowd`` on the mixed groups of O2 and O3.
+
+    Every candidate runs the same seeds (common random numbers); the rule is "more than
+    half of the group under one shelter".  O4 is never run: it stays held out.  Returns
+    one row per candidate with ``crowd_loss``; the smallest loss is the fit.
+    """
+    tasks = [(c, name, trials, duration_s, seed) for c in candidates for name in
+             ("o2-mixed", "o3-mixed")]  # fmt: skip
+    with multiprocessing.get_context("spawn").Pool(workers) as pool:
+        done = pool.map(_crowd_task, tasks)
+    by = {(c, name): r for c, name, r in done}
+    rows = []
+    kinds = [s.kind for s in make_params("dark-bright", 0.1).arena.shelters]
+    dark, bright = kinds.index("dark"), kinds.index("bright")
+    for c in candidates:
+        o2, o3 = by[(c, "o2-mixed")], by[(c, "o3-mixed")]
+        row = {
+            "crowd": c,
+            "o2_mixed_one": o2["one"],
+            "o3_mixed_dark": o3[f"shelter{dark}"],
+            "o3_mixed_bright": o3[f"shelter{bright}"],
+            "o3_mixed_none": 1.0 - o3["one"],
+            "o2_robots_sheltered": o2["robots_sheltered"],
+            "o3_robots_sheltered": o3["robots_sheltered"],
+        }
+        row["loss"] = crowd_loss(o2["one"], row["o3_mixed_dark"], row["o3_mixed_bright"])
+        rows.append(row)
+    return rows
+
+
 def _main(argv: Sequence[str] | None = None) -> int:
     import argparse
 
@@ -677,12 +754,23 @@ def _main(argv: Sequence[str] | None = None) -> int:
     cal.add_argument("--candidates", required=True, help="JSON list of CockroachParams kwargs")
     cal.add_argument("--trials", type=int, default=200)
     cal.add_argument("--out", type=Path, required=True, help="CSV to write")
+    crowd = sub.add_parser(
+        "fit-crowd", help='score the robot table\'s "4 or more" neighbours on mixed O2-O3'
+    )
+    crowd.add_argument("--candidates", default="4,6,8,11,15", help="comma-separated values")
+    crowd.add_argument("--trials", type=int, default=200)
+    crowd.add_argument("--hours", type=float, default=3.0)
+    crowd.add_argument("--workers", type=int, default=2)
+    crowd.add_argument("--out", type=Path, required=True, help="CSV to write")
     args = parser.parse_args(argv)
     params = dataclasses.replace(SocietyParams(), dt=0.1)
     if args.what == "fit-insbot":
         rows: list[dict[str, Any]] = list(
             fit_insbot(params, args.trials, args.hours * 3600.0, args.iterations)
         )
+    elif args.what == "fit-crowd":
+        values = [float(v) for v in args.candidates.split(",")]
+        rows = list(fit_crowd(values, args.trials, args.hours * 3600.0, workers=args.workers))
     else:
         rows = calibrate_cockroaches(json.loads(args.candidates), args.trials)
     with open(args.out, "w", newline="") as fh:

@@ -239,11 +239,13 @@ def derive_table(
     turn_rate: float = 0.25,
     wall_leave_rate: float = 0.1,
     decision_s: float = 0.5,
+    crowd: float = 4.0,
 ) -> ProbabilityTable:
     """The probability table of the cockroach aggregation model's rates.
 
     A rate ``r`` per second becomes the per-decision probability ``1 - exp(-r *
-    decision_s)``.  For neighbour class ``n`` (``>= 4`` taken as 4):
+    decision_s)``.  For neighbour class ``n`` (the class "4 or more" taken as ``crowd``
+    neighbours):
 
     * stop under a shelter: ``join_rate * (1 - n / capacity)`` (eq. 2.3); in
       the open centre and at the periphery: ``stop_rate_open``;
@@ -272,6 +274,10 @@ def derive_table(
         the periphery.
     decision_s
         The arbiter's decision period (thesis: 500 ms).
+    crowd
+        How many neighbours the class "4 or more" stands for in eqs 2.3-2.4 (at least
+        4).  The thesis indexes its table by 0 to 4 or more and says no more; a robot
+        under a big group sees at most 4 and would leave it as if it held 5.
 
     Raises
     ------
@@ -294,12 +300,15 @@ def derive_table(
         "turn_rate": turn_rate,
         "wall_leave_rate": wall_leave_rate,
         "decision_s": decision_s,
+        "crowd": crowd,
     }
     for name, value in params.items():
         if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
             raise TableError(f"derive_table: {name} must be a finite number >= 0, got {value!r}")
     if capacity <= 0 or decision_s <= 0:
         raise TableError("derive_table: capacity and decision_s must be > 0")
+    if crowd < NEIGHBOUR_CLASSES - 1:
+        raise TableError(f"derive_table: crowd must be >= {NEIGHBOUR_CLASSES - 1}, got {crowd!r}")
 
     def p(rate: float) -> float:
         return 1.0 - math.exp(-rate * decision_s)
@@ -309,21 +318,22 @@ def derive_table(
             raise TableError(f"derive_table: stop {stop:.6g} + turn {turn:.6g} exceed 1 in {where}")
         return [max(0.0, 1.0 - stop - turn), turn, stop]
 
-    def stay(theta: float, n: int) -> float:
+    def stay(theta: float, n: float) -> float:
         return math.exp(-leaving_rate(theta, n, lam, f, capacity) * decision_s)
 
     classes = range(NEIGHBOUR_CLASSES)
+    counts = [float(n) for n in classes[:-1]] + [crowd]
     periphery = [cell(p(stop_rate_open), p(wall_leave_rate), "the periphery") for _ in classes]
-    periphery_stay = [stay(theta_open, n) for n in classes]
+    periphery_stay = [stay(theta_open, counts[n]) for n in classes]
     thetas = (theta_open, theta_bright, theta_dark)
     centre = []
     for s, name in enumerate(SHELTER_NAMES):
         stops = [
-            p(stop_rate_open) if s == 0 else p(joining_rate(join_rate, n, capacity))
+            p(stop_rate_open) if s == 0 else p(joining_rate(join_rate, counts[n], capacity))
             for n in classes
         ]
         centre.append([cell(stops[n], p(turn_rate), f"the centre ({name})") for n in classes])
-    centre_stay = [[stay(theta, n) for n in classes] for theta in thetas]
+    centre_stay = [[stay(theta, counts[n]) for n in classes] for theta in thetas]
     return ProbabilityTable(
         periphery=np.array(periphery),
         periphery_stay=np.array(periphery_stay),

@@ -183,3 +183,14 @@ def heard(sim: Society) -> F:
     p[:, np.arange(nr), np.arange(nr)] = 0.0
     got = sim.rng.random(p.shape) < p
     return np.where(got, sensors.side_of(rel), -1).astype(np.float64)
+
+
+def use_numpy(sim: Society) -> None:
+    """Make ``sim`` sense and move its cockroaches with these functions instead of the
+    compiled kernels (the tests' reference and the benchmark's anchor)."""
+    import functools
+
+    sim.ir = functools.partial(ir, sim)  # type: ignore[method-assign]
+    sim.light = functools.partial(light, sim)  # type: ignore[method-assign]
+    sim._heard = functools.partial(heard, sim)  # type: ignore[method-assign]
+    sim._move_cockroaches = functools.partial(move_cockroaches, sim)  # type: ignore[method-assign]

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import functools
 
 import numpy as np
 import pytest
@@ -73,16 +72,6 @@ def test_heard_equals_the_numpy_reference_with_the_same_draws() -> None:
     np.testing.assert_array_equal(got, ref)
 
 
-def use_reference(sim: Society) -> None:
-    """Make ``sim`` sense and move with the numpy reference instead of the kernels."""
-    sim.ir = functools.partial(reference.ir, sim)  # type: ignore[method-assign]
-    sim.light = functools.partial(reference.light, sim)  # type: ignore[method-assign]
-    sim._heard = functools.partial(reference.heard, sim)  # type: ignore[method-assign]
-    sim._move_cockroaches = functools.partial(  # type: ignore[method-assign]
-        reference.move_cockroaches, sim
-    )
-
-
 def state(sim: Society) -> list[np.ndarray]:
     return [sim.cx, sim.cy, sim.chx, sim.chy, sim.cmode, sim.cshelter, sim.crefr, sim.cwall,
             sim.rxy, sim.rphi]  # fmt: skip
@@ -96,7 +85,7 @@ def test_cockroaches_move_as_with_the_reference(nc: int, nr: int) -> None:
         params = make_params("identical", 0.1, dataclasses.replace(SocietyParams(), dt=0.1))
         sim = Society(params, nc, nr, 40, np.random.default_rng(5))
         if numpy_only:
-            use_reference(sim)
+            reference.use_numpy(sim)
         wheels = np.zeros((40, nr, 2))
         rests = walls = 0
         for k in range(3000):
@@ -123,7 +112,7 @@ def test_a_trial_with_the_kernels_acts_as_with_the_reference() -> None:
         rng = np.random.default_rng(3)
         sim = Society(params, 12, 4, 50, rng)
         if numpy_only:
-            use_reference(sim)
+            reference.use_numpy(sim)
         ctl = make_controller(params, 200, "dark", rng)
         wheels = []
         for _ in range(500):

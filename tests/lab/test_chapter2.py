@@ -39,6 +39,51 @@ def test_the_robot_table_follows_the_cockroach_model() -> None:
     assert table.parameters["capacity"] == c.capacity
 
 
+def test_the_robot_table_takes_the_models_crowd() -> None:
+    four = chapter2.derive_robot_table(PARAMS)
+    crowd = chapter2.derive_robot_table(PARAMS, chapter2.InsBotModel(crowd=11.0))
+    assert crowd.parameters["crowd"] == 11.0
+    assert np.all(crowd.centre_stay[1:, 4] > four.centre_stay[1:, 4])  # stays longer
+    np.testing.assert_array_equal(crowd.centre_stay[:, :4], four.centre_stay[:, :4])
+
+
+def test_the_crowd_fit_scores_mixed_o2_and_o3_only(monkeypatch: pytest.MonkeyPatch) -> None:
+    ran = []
+    simulate = chapter2.simulate
+
+    def spy(condition: chapter2.Condition, *args: object, **kw: object) -> chapter2.Outcome:
+        ran.append((condition.name, kw["model"]))
+        return simulate(condition, *args, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(chapter2, "simulate", spy)
+    monkeypatch.setattr(chapter2.multiprocessing, "get_context", lambda _: _Serial)
+    rows = chapter2.fit_crowd([4.0, 9.0], trials=3, duration_s=60.0, workers=1)
+    assert sorted(name for name, _ in ran) == ["o2-mixed"] * 2 + ["o3-mixed"] * 2  # no O4
+    assert {m.crowd for _, m in ran} == {4.0, 9.0}
+    assert [r["crowd"] for r in rows] == [4.0, 9.0]
+    for r in rows:
+        assert r["loss"] == pytest.approx(
+            chapter2.crowd_loss(r["o2_mixed_one"], r["o3_mixed_dark"], r["o3_mixed_bright"])
+        )
+
+
+class _Serial:
+    """A stand-in for a process pool that maps in this process (so a spy sees the calls)."""
+
+    @staticmethod
+    def Pool(_: int) -> _Serial:  # the multiprocessing context's name
+        return _Serial()
+
+    def __enter__(self) -> _Serial:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        return None
+
+    def map(self, fn, items):  # type: ignore[no-untyped-def]
+        return [fn(i) for i in items]
+
+
 def run_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "broker.cli", *args],

@@ -212,6 +212,21 @@ def test_derived_cells_by_hand() -> None:
     assert t.centre[0, 2, 2] == pytest.approx(1 - math.exp(-0.01 * 0.5))
 
 
+def test_crowd_sets_only_the_four_or_more_class_by_hand() -> None:
+    """The class "4 or more" read as 11 neighbours: eqs 2.3-2.4 at n = 11, others unchanged."""
+    kw = {"theta_dark": 0.006, "lam": 2.0, "f": 2.0, "capacity": 16.0, "join_rate": 0.08}
+    four, crowd = derive_table(**kw), derive_table(**kw, crowd=11.0)
+    # O = 0.006 / (1 + 2 * (11/16)**2) = 0.0031...; K(1 - 11/16) = 0.025
+    assert crowd.centre_stay[2, 4] == pytest.approx(math.exp(-0.006 / (1 + 2 * (11 / 16) ** 2) / 2))
+    assert crowd.centre[2, 4, 2] == pytest.approx(1 - math.exp(-0.025 * 0.5))
+    assert crowd.centre_stay[2, 4] > four.centre_stay[2, 4]
+    np.testing.assert_array_equal(crowd.centre_stay[:, :4], four.centre_stay[:, :4])
+    np.testing.assert_array_equal(crowd.centre[:, :4], four.centre[:, :4])
+    assert tables_equal(derive_table(**kw, crowd=4.0), four)
+    with pytest.raises(TableError, match="crowd must be >= 4"):
+        derive_table(crowd=3.0)
+
+
 def test_derive_table_full_shelter_never_joins() -> None:
     t = derive_table(capacity=2.0)
     assert np.all(t.centre[1:, 2:, 2] == 0.0)
