@@ -712,7 +712,9 @@ def fit_crowd(
 
     Every candidate runs the same seeds (common random numbers); the rule is "more than
     half of the group under one shelter".  O4 is never run: it stays held out.  Returns
-    one row per candidate with ``crowd_loss``; the smallest loss is the fit.
+    one row per candidate with ``crowd_loss``; the smallest loss is the fit if it stands
+    out of the trials' noise (in ``docs/results/chapter2/crowd_fit.csv`` it did not, and
+    the default stayed 4).
     """
     tasks = [(c, name, trials, duration_s, seed) for c in candidates for name in
              ("o2-mixed", "o3-mixed")]  # fmt: skip
@@ -736,6 +738,56 @@ def fit_crowd(
         row["loss"] = crowd_loss(o2["one"], row["o3_mixed_dark"], row["o3_mixed_bright"])
         rows.append(row)
     return rows
+
+
+def perception_census(
+    condition: str = "o2-mixed",
+    trials: int = 100,
+    warm_s: float = 3600.0,
+    census_s: float = 600.0,
+    seed: int = 1,
+) -> dict[str, Any]:
+    """What stopped robots under a shelter perceive, against who is really there.
+
+    After ``warm_s`` simulated seconds (groups formed), every second for ``census_s``:
+    for each robot stopped inside a shelter's disc, the sheltered individuals at that
+    shelter (eqs 2.3-2.4's count, itself included) and the neighbour class (0 to 4 or
+    more) and shelter type (none, bright, dark) its controller perceived.  Returns
+    ``counts[z][n]`` (robot-seconds) and ``shelter_seen`` shares.
+    """
+    cond = CONDITIONS[condition]
+    nr = cond.n_robots
+    p = make_params(cond.shelters, 0.1, dataclasses.replace(SocietyParams(), dt=0.1))
+    rng = np.random.default_rng(seed)
+    sim = Society(p, cond.n_cockroaches, nr, trials, rng)
+    ctl = make_controller(p, trials * nr, cond.prefer or "dark", rng)
+    group = cond.n_cockroaches + nr
+    counts = np.zeros((group + 1, 5), dtype=np.int64)
+    seen = np.zeros(3, dtype=np.int64)
+    warm, every = round(warm_s / p.dt), round(1.0 / p.dt)
+    for k in range(warm + round(census_s / p.dt)):
+        obs = sim.observe(ctl.needs_ir().reshape(trials, nr)).reshape(trials * nr, -1)
+        sim.step(ctl.act(obs).reshape(trials, nr, 2))
+        if k < warm or k % every:
+            continue
+        disc = sim.disc_of(sim.rxy)
+        here = (disc >= 0) & sim.robot_stopped()
+        b, _ = np.nonzero(here)
+        z = sim.sheltered()[b, disc[here]]
+        perceived = np.asarray(ctl.neighbours, dtype=np.int64).reshape(trials, nr)[here]
+        np.add.at(counts, (z, perceived), 1)
+        seen += np.bincount(
+            np.asarray(ctl.shelter, dtype=np.int64).reshape(trials, nr)[here], minlength=3
+        )
+    return {
+        "condition": condition,
+        "trials": trials,
+        "counts": counts.tolist(),
+        "shelter_seen": {
+            name: float(share)
+            for name, share in zip(("none", "bright", "dark"), seen / seen.sum(), strict=True)
+        },
+    }
 
 
 def _main(argv: Sequence[str] | None = None) -> int:
@@ -762,7 +814,20 @@ def _main(argv: Sequence[str] | None = None) -> int:
     crowd.add_argument("--hours", type=float, default=3.0)
     crowd.add_argument("--workers", type=int, default=2)
     crowd.add_argument("--out", type=Path, required=True, help="CSV to write")
+    census = sub.add_parser(
+        "perception", help="what stopped robots under a shelter perceive (o2-mixed)"
+    )
+    census.add_argument("--trials", type=int, default=100)
+    census.add_argument("--out", type=Path, required=True, help="JSON to write")
     args = parser.parse_args(argv)
+    if args.what == "perception":
+        found = perception_census(trials=args.trials)
+        args.out.write_text(json.dumps(found, indent=1) + "\n")
+        print(json.dumps(found["shelter_seen"]))
+        for z, row in enumerate(found["counts"]):
+            if sum(row):
+                print(z, row)
+        return 0
     params = dataclasses.replace(SocietyParams(), dt=0.1)
     if args.what == "fit-insbot":
         rows: list[dict[str, Any]] = list(

@@ -67,6 +67,14 @@ def test_the_crowd_fit_scores_mixed_o2_and_o3_only(monkeypatch: pytest.MonkeyPat
         )
 
 
+def test_the_perception_census_counts_each_stopped_robot_among_its_shelters_residents() -> None:
+    found = chapter2.perception_census(trials=20, warm_s=900.0, census_s=120.0)
+    counts = np.array(found["counts"])
+    assert counts.shape == (17, 5) and counts.sum() > 0
+    assert counts[0].sum() == 0  # a stopped robot in a disc is itself sheltered
+    assert sum(found["shelter_seen"].values()) == pytest.approx(1.0)
+
+
 class _Serial:
     """A stand-in for a process pool that maps in this process (so a spy sees the calls)."""
 
