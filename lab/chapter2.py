@@ -675,7 +675,7 @@ def crowd_loss(o2_one: float, o3_dark: float, o3_bright: float) -> float:
 
     Examples
     --------
-    >>> crowd_loss(0.85, 0.60, 0.25)
+    >>> round(crowd_loss(0.85, 0.60, 0.25), 12)
     0.0
     >>> round(crowd_loss(0.75, 0.70, 0.10), 6)  # 0.10 + (0.10 + 0.15 + 0.05) / 3
     0.2
