@@ -97,6 +97,7 @@ def run_job(job: Job, interrupts: Interrupts | None = None) -> dict[str, Any]:
         give_up=job.give_up,
         resume=resume,
         interrupts=interrupts,
+        continue_interrupted=job.class_inputs is None,
     )
     if stages:
         summary["class"] = stages
@@ -166,7 +167,7 @@ def run_jobs(jobs: Sequence[Job], workers: int, label: str) -> list[tuple[Job, d
     (say, for memory) is recorded as failed and the others go on.  With one
     worker, jobs run in this process and errors propagate.  On SIGINT or
     SIGTERM the running jobs are asked to stop after their current episode
-    (they are saved as interrupted and rerun next time) and ``JobsInterrupted``
+    (they are saved as interrupted, and continue from there next time) and ``JobsInterrupted``
     is raised.
     """
     results: dict[int, dict[str, Any]] = {}

@@ -47,7 +47,7 @@ from lab.checkpoints import CHECKPOINT, Resumed, run_state, save
 from lab.config import RunConfig, streams
 from lab.progress import Progress
 from lab.stats import mean_ci
-from swarmtree.errors import ConfigError
+from swarmtree.errors import CheckpointError, ConfigError
 
 RUN_FILES = ("config.json", "episodes.csv", "summary.json", "learning_curve.png", CHECKPOINT)
 """What a run writes into its folder (beside ``tree*.dot`` from ``tree show``)."""
@@ -74,15 +74,19 @@ def episode_columns(size_name: str) -> tuple[str, ...]:
 class EpisodeLog:
     """Per-episode records, kept in memory and streamed to ``episodes.csv``."""
 
-    def __init__(self, stream: IO[str], size_name: str, first: int = 1) -> None:
+    def __init__(
+        self, stream: IO[str], size_name: str, first: int = 1, prior: Prior | None = None
+    ) -> None:
         self.stream = stream
         self.first = first
         self.writer = csv.writer(stream, lineterminator="\n")
-        self.writer.writerow(episode_columns(size_name))
-        self.actions: list[int] = []
-        self.rewards: list[float] = []
-        self.outcomes: list[str] = []
-        self.sizes: list[int] = []
+        if prior is None:
+            self.writer.writerow(episode_columns(size_name))
+        # the episodes of an interrupted part this run continues (already in the file)
+        self.actions: list[int] = [] if prior is None else list(prior.actions)
+        self.rewards: list[float] = [] if prior is None else list(prior.rewards)
+        self.outcomes: list[str] = [] if prior is None else list(prior.outcomes)
+        self.sizes: list[int] = [] if prior is None else list(prior.sizes)
 
     def add(self, episode: Episode, size: int, epsilon: float) -> None:
         """Record one episode."""
@@ -104,6 +108,61 @@ class EpisodeLog:
         )
         if n % 1000 == 0:
             self.stream.flush()
+
+
+@dataclass(frozen=True)
+class Prior:
+    """The interrupted part of a run that ``train(..., continue_interrupted=True)`` goes on
+    from: its learner and task generator at the interrupt, and its episodes."""
+
+    resumed: Resumed
+    actions: list[int]
+    rewards: list[float]
+    outcomes: list[str]
+    sizes: list[int]
+    seconds: float
+
+
+def interrupted_part(config: RunConfig, out: Path) -> Prior | None:
+    """The interrupted run of ``config`` in ``out``, if it can be continued exactly.
+
+    That needs the same configuration, a summary marked interrupted, a checkpoint
+    holding the episode log (written on every interrupt), and ``episodes.csv`` with one
+    row per episode of it.  Anything else returns ``None`` (the run starts over).
+    """
+    from lab.checkpoints import load_run
+
+    try:
+        meta = json.loads((out / "config.json").read_text())
+        summary = json.loads((out / "summary.json").read_text())
+        same = RunConfig.from_dict(meta["config"]) == config
+    except (OSError, ValueError, KeyError, TypeError, ConfigError):
+        return None
+    if not same or summary.get("interrupted") is not True or meta.get("resumed_from"):
+        return None
+    try:
+        resumed = load_run(out)
+    except (OSError, CheckpointError):
+        return None
+    log = resumed.extra.get("log")
+    n = resumed.episodes
+    if resumed.config != config or not isinstance(log, dict) or not 0 < n < config.episodes:
+        return None
+    try:
+        with (out / "episodes.csv").open(newline="") as f:
+            rows = sum(1 for _ in f) - 1
+        prior = Prior(
+            resumed,
+            [int(a) for a in log["actions"]],
+            [float(r) for r in log["rewards"]],
+            [str(o) for o in log["outcomes"]],
+            [int(z) for z in log["sizes"]],
+            float(log["seconds"]),
+        )
+    except (OSError, KeyError, TypeError, ValueError):
+        return None
+    lengths = {len(prior.actions), len(prior.rewards), len(prior.outcomes), len(prior.sizes)}
+    return prior if lengths == {n} and rows == n else None
 
 
 @dataclass(frozen=True)
@@ -245,8 +304,14 @@ def train(
     checkpoint: bool = True,
     give_up: GiveUp | None = None,
     interrupts: Interrupts | None = None,
+    continue_interrupted: bool = False,
 ) -> dict[str, Any]:
     """Run ``config``, write the run folder ``out``, return the summary.
+
+    With ``continue_interrupted``, a run of the same configuration that was interrupted
+    in ``out`` goes on from its checkpoint to ``config.episodes`` in all, as if it had
+    never stopped (the same episodes, learner and summary; ``interrupted_part``);
+    without such a run it starts from scratch.
 
     With ``resume``, the saved learner and task generator continue for
     ``config.episodes`` more episodes (numbered on from the checkpoint's).
@@ -257,17 +322,29 @@ def train(
     that never learn or explode); the summary is then marked ``stopped_early``
     with the reason, and has no greedy evaluation.
     """
-    prepare_out_dir(out, force)
+    prior = interrupted_part(config, out) if continue_interrupted and resume is None else None
+    continued: list[dict[str, Any]] = []
+    if prior is None:
+        prepare_out_dir(out, force)
+    else:
+        continued = json.loads((out / "config.json").read_text()).get("continued", [])
+        (out / "summary.json").unlink()
     seeds = streams(config.seed)
     task = config.make_task(seeds["task"])
     done_before = 0
-    if resume is None:
+    if prior is not None:
+        learner = prior.resumed.learner
+        task.np_random = prior.resumed.task_rng
+    elif resume is None:
         learner = config.make_learner(task, np.random.default_rng(seeds["learner"]))
     else:
         learner, done_before = resume.learner, resume.episodes
         task.np_random = resume.task_rng
     started = datetime.now(UTC).isoformat(timespec="seconds")
-    meta = {
+    already = 0 if prior is None else len(prior.actions)
+    if prior is not None:
+        continued.append({"after_episode": already, "at": started})
+    meta: dict[str, Any] = {
         "config": asdict(config),
         "resumed_from": None if resume is None else str(resume.path),
         "first_episode": done_before + 1,
@@ -277,6 +354,8 @@ def train(
         "started": started,
         "feature_names": list(task.feature_names),
     }
+    if continued:
+        meta["continued"] = continued
     (out / "config.json").write_text(json.dumps(meta, indent=2) + "\n")
 
     stops = interrupts or Interrupts()
@@ -284,12 +363,12 @@ def train(
     stop_reason = ""
     t0 = time.perf_counter()
     with (
-        (out / "episodes.csv").open("w", newline="") as stream,
+        (out / "episodes.csv").open("w" if prior is None else "a", newline="") as stream,
         Progress(config.episodes, config.name, "ep", enabled=progress) as bar,
         stops.deferred(),
     ):
-        log = EpisodeLog(stream, learner.size_name, first=done_before + 1)
-        for i in range(config.episodes):
+        log = EpisodeLog(stream, learner.size_name, first=done_before + 1, prior=prior)
+        for i in range(already, config.episodes):
             episode = run_episode(learner, task)
             log.add(episode, learner.size, learner.epsilon)
             if give_up is not None:
@@ -300,22 +379,31 @@ def train(
             bar.update(i + 1, actions=f"{_recent_mean(log.actions):.1f}", size=learner.size)
             if stops.requested:
                 break
-    train_seconds = time.perf_counter() - t0
+    train_seconds = time.perf_counter() - t0 + (0.0 if prior is None else prior.seconds)
     interrupted = stops.requested
 
     done = len(log.actions)
-    if checkpoint:
-        save(
-            out / CHECKPOINT,
-            run_state(
-                config,
-                learner,
-                done_before + done,
-                task.feature_names,
-                task.action_names,
-                task.np_random,
-            ),
+    if checkpoint or interrupted:
+        # an interrupted run always keeps what continuing it needs
+        state = run_state(
+            config,
+            learner,
+            done_before + done,
+            task.feature_names,
+            task.action_names,
+            task.np_random,
         )
+        if interrupted and resume is None:
+            state["log"] = {
+                "actions": np.array(log.actions, dtype=np.int64),
+                "rewards": np.array(log.rewards, dtype=np.float64),
+                "outcomes": list(log.outcomes),
+                "sizes": np.array(log.sizes, dtype=np.int64),
+                "seconds": train_seconds,
+            }
+        save(out / CHECKPOINT, state)
+    else:
+        (out / CHECKPOINT).unlink(missing_ok=True)  # an interrupted part's, now stale
     test_n = max(1, round(done * config.test_fraction)) if done else 0
     summary: dict[str, Any] = {
         "name": config.name,
