@@ -11,7 +11,8 @@ runs, each run with every seed.
 
 Every run is an ordinary run folder under ``OUT/runs`` (``lab.jobs``); a run
 whose folder already holds a summary of the same configuration is not
-repeated, so an interrupted reproduction continues where it stopped.  The report is written
+repeated, and an interrupted run continues from its checkpoint, so an interrupted
+reproduction continues where it stopped.  The report is written
 by ``lab.report4``.
 """
 

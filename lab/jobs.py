@@ -2,7 +2,8 @@
 
 A ``Job`` is one run folder to fill; ``run_jobs`` runs jobs longest first,
 each in a process of its own, and skips those whose folder already holds a
-finished run of the same configuration, so an interrupted reproduction
+finished run of the same configuration; an interrupted run continues from its
+checkpoint (``lab.runner.interrupted_part``), so an interrupted reproduction
 continues where it stopped.
 """
 
