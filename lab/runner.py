@@ -126,19 +126,19 @@ class Prior:
 def interrupted_part(config: RunConfig, out: Path) -> Prior | None:
     """The interrupted run of ``config`` in ``out``, if it can be continued exactly.
 
-    That needs the same configuration, a summary marked interrupted, a checkpoint
-    holding the episode log (written on every interrupt), and ``episodes.csv`` with one
-    row per episode of it.  Anything else returns ``None`` (the run starts over).
+    That needs the same configuration, a checkpoint holding the episode log (written on
+    every interrupt, before the interrupted run's evaluation, which a job runner may cut
+    short), and ``episodes.csv`` with one row per episode of it.  Anything else returns
+    ``None`` (the run starts over).
     """
     from lab.checkpoints import load_run
 
     try:
         meta = json.loads((out / "config.json").read_text())
-        summary = json.loads((out / "summary.json").read_text())
         same = RunConfig.from_dict(meta["config"]) == config
     except (OSError, ValueError, KeyError, TypeError, ConfigError):
         return None
-    if not same or summary.get("interrupted") is not True or meta.get("resumed_from"):
+    if not same or meta.get("resumed_from"):
         return None
     try:
         resumed = load_run(out)
@@ -328,7 +328,7 @@ def train(
         prepare_out_dir(out, force)
     else:
         continued = json.loads((out / "config.json").read_text()).get("continued", [])
-        (out / "summary.json").unlink()
+        (out / "summary.json").unlink(missing_ok=True)
     seeds = streams(config.seed)
     task = config.make_task(seeds["task"])
     done_before = 0
@@ -362,10 +362,13 @@ def train(
     stopped_early = False
     stop_reason = ""
     t0 = time.perf_counter()
+    # Signals stay deferred until the checkpoint is saved: a SIGTERM right after the
+    # last episode (a job runner stopping its workers) must not lose the run so far.
+    deferred = stops.deferred()
+    deferred.__enter__()
     with (
         (out / "episodes.csv").open("w" if prior is None else "a", newline="") as stream,
         Progress(config.episodes, config.name, "ep", enabled=progress) as bar,
-        stops.deferred(),
     ):
         log = EpisodeLog(stream, learner.size_name, first=done_before + 1, prior=prior)
         for i in range(already, config.episodes):
@@ -401,8 +404,12 @@ def train(
                 "sizes": np.array(log.sizes, dtype=np.int64),
                 "seconds": train_seconds,
             }
-        save(out / CHECKPOINT, state)
+        try:
+            save(out / CHECKPOINT, state)
+        finally:
+            deferred.__exit__(None, None, None)
     else:
+        deferred.__exit__(None, None, None)
         (out / CHECKPOINT).unlink(missing_ok=True)  # an interrupted part's, now stale
     test_n = max(1, round(done * config.test_fraction)) if done else 0
     summary: dict[str, Any] = {

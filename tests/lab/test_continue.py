@@ -67,6 +67,21 @@ def test_an_interrupted_run_continues_to_the_uninterrupted_result(
     assert [c["after_episode"] for c in meta["continued"]] == [150]
 
 
+def test_a_part_killed_during_its_evaluation_still_continues(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A job runner's SIGTERM may kill an interrupted run in its greedy evaluation, after
+    the checkpoint and before the summary: the run still continues from the checkpoint."""
+    cfg = config("sarsa")
+    stops = Interrupts()
+    counting(monkeypatch, stops, 100)
+    train(cfg, tmp_path, progress=False, checkpoint=False, interrupts=stops)
+    (tmp_path / "summary.json").unlink()
+    calls = counting(monkeypatch, None, 0)
+    done = train(cfg, tmp_path, progress=False, checkpoint=False, continue_interrupted=True)
+    assert calls["n"] == 300 and done["episodes"] == 400
+
+
 def test_without_a_usable_checkpoint_the_run_starts_over(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
