@@ -364,53 +364,48 @@ def train(
     t0 = time.perf_counter()
     # Signals stay deferred until the checkpoint is saved: a SIGTERM right after the
     # last episode (a job runner stopping its workers) must not lose the run so far.
-    deferred = stops.deferred()
-    deferred.__enter__()
-    with (
-        (out / "episodes.csv").open("w" if prior is None else "a", newline="") as stream,
-        Progress(config.episodes, config.name, "ep", enabled=progress) as bar,
-    ):
-        log = EpisodeLog(stream, learner.size_name, first=done_before + 1, prior=prior)
-        for i in range(already, config.episodes):
-            episode = run_episode(learner, task)
-            log.add(episode, learner.size, learner.epsilon)
-            if give_up is not None:
-                stop_reason = give_up.check(i + 1, config.episodes, log.actions, learner.size)
-                if stop_reason:
-                    stopped_early = True
+    with stops.deferred():
+        with (
+            (out / "episodes.csv").open("w" if prior is None else "a", newline="") as stream,
+            Progress(config.episodes, config.name, "ep", enabled=progress) as bar,
+        ):
+            log = EpisodeLog(stream, learner.size_name, first=done_before + 1, prior=prior)
+            for i in range(already, config.episodes):
+                episode = run_episode(learner, task)
+                log.add(episode, learner.size, learner.epsilon)
+                if give_up is not None:
+                    stop_reason = give_up.check(i + 1, config.episodes, log.actions, learner.size)
+                    if stop_reason:
+                        stopped_early = True
+                        break
+                bar.update(i + 1, actions=f"{_recent_mean(log.actions):.1f}", size=learner.size)
+                if stops.requested:
                     break
-            bar.update(i + 1, actions=f"{_recent_mean(log.actions):.1f}", size=learner.size)
-            if stops.requested:
-                break
-    train_seconds = time.perf_counter() - t0 + (0.0 if prior is None else prior.seconds)
-    interrupted = stops.requested
+        train_seconds = time.perf_counter() - t0 + (0.0 if prior is None else prior.seconds)
+        interrupted = stops.requested
 
-    done = len(log.actions)
-    if checkpoint or interrupted:
-        # an interrupted run always keeps what continuing it needs
-        state = run_state(
-            config,
-            learner,
-            done_before + done,
-            task.feature_names,
-            task.action_names,
-            task.np_random,
-        )
-        if interrupted and resume is None:
-            state["log"] = {
-                "actions": np.array(log.actions, dtype=np.int64),
-                "rewards": np.array(log.rewards, dtype=np.float64),
-                "outcomes": list(log.outcomes),
-                "sizes": np.array(log.sizes, dtype=np.int64),
-                "seconds": train_seconds,
-            }
-        try:
+        done = len(log.actions)
+        if checkpoint or interrupted:
+            # an interrupted run always keeps what continuing it needs
+            state = run_state(
+                config,
+                learner,
+                done_before + done,
+                task.feature_names,
+                task.action_names,
+                task.np_random,
+            )
+            if interrupted and resume is None:
+                state["log"] = {
+                    "actions": np.array(log.actions, dtype=np.int64),
+                    "rewards": np.array(log.rewards, dtype=np.float64),
+                    "outcomes": list(log.outcomes),
+                    "sizes": np.array(log.sizes, dtype=np.int64),
+                    "seconds": train_seconds,
+                }
             save(out / CHECKPOINT, state)
-        finally:
-            deferred.__exit__(None, None, None)
-    else:
-        deferred.__exit__(None, None, None)
-        (out / CHECKPOINT).unlink(missing_ok=True)  # an interrupted part's, now stale
+        else:
+            (out / CHECKPOINT).unlink(missing_ok=True)  # an interrupted part's, now stale
     test_n = max(1, round(done * config.test_fraction)) if done else 0
     summary: dict[str, Any] = {
         "name": config.name,

@@ -20,14 +20,16 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from env.society.sensors import COCKROACH_TOP_FACTOR, CONE_COS
+
 # The sensor models of env.society.sensors, restated for the compiled loop; the
 # reference functions there are the documentation and the tests compare against them.
 _WALL_RANGE = 70.0
 _COCKROACH_RANGE = 25.0
 _ROBOT_RANGE = 30.0
 _PEAK = 0.9
-_CONE_COS = 0.5
-_TOP_FACTOR = 0.3
+_CONE_COS = CONE_COS
+_TOP_FACTOR = COCKROACH_TOP_FACTOR
 _COCKROACH_REACH = 25.0
 _ROBOT_REACH = 30.0
 _WALL_REACH = 70.0

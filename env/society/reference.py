@@ -9,18 +9,13 @@ takes a ``Society`` and draws from its ``rng`` in the same order as the kernels'
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 from numpy.typing import NDArray
 
 from env.society import sensors
-
-if TYPE_CHECKING:
-    from env.society.sim import Society
+from env.society.sim import PAUSE, REST, WALK, Society
 
 F = NDArray[np.float64]
-WALK, PAUSE, REST = 0, 1, 2
 
 
 def move_cockroaches(sim: Society, z: NDArray[np.int64], dt: float) -> None:
