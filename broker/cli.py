@@ -503,6 +503,14 @@ def _add_reproduce_flags(commands: Any) -> None:
         help="take thresholds from an earlier thresholds.json and skip the sweep",
     )
     ch4.add_argument(
+        "--compare-with",
+        type=_path,
+        default=None,
+        metavar="CSV",
+        help="an earlier reproduction's runs.csv: the report puts the same runs of both side by "
+        "side (section 'Before and after')",
+    )
+    ch4.add_argument(
         "--keep-checkpoints", action="store_true", help="keep learner.ckpt in every main run folder"
     )
     ch4.add_argument(
@@ -1746,9 +1754,14 @@ def _reproduce(args: argparse.Namespace, argv: Sequence[str] = ()) -> int:
         if args.thresholds_from is not None:
             plan5 = chapter5.with_presets(plan5, args.thresholds_from)
         return commands.reproduce("chapter5", plan5)
+    if args.compare_with is not None:
+        from lab import compare4
+
+        compare4.load(args.compare_with)  # a bad file is refused before any run starts
     plan = Chapter4Plan(
         out=args.out,
         workers=workers,
+        compare_with=args.compare_with,
         keep_checkpoints=args.keep_checkpoints,
         report_only=args.report_only,
         **scale,

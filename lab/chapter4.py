@@ -100,6 +100,9 @@ class Chapter4Plan:
     examine: str = "all"
     """The leaves a processing phase examines (``UTreeConfig.examine``): ``all``
     (thesis) or ``changed`` (only leaves that gained samples, the code before issue 9)."""
+    compare_with: Path | None = None
+    """An earlier reproduction's ``runs.csv``: the report adds its runs beside these
+    (section *Before and after*)."""
     sweep_metric: str = "actions"
     """What the sweep minimises: test-phase ``actions`` per episode (chapter 4,
     where every episode ends with the learner's score or the step limit) or

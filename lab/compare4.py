@@ -28,11 +28,15 @@ def load(path: Path) -> dict[Key, dict[str, str]]:
     threshold and seed."""
     try:
         with path.open(newline="") as f:
-            rows = list(csv.DictReader(f))
+            reader = csv.DictReader(f)
+            rows = list(reader)
+            header = reader.fieldnames or []
     except OSError as error:
         raise ConfigError(f"cannot read {path}: {error.strerror}") from None
+    except (UnicodeDecodeError, csv.Error):
+        raise ConfigError(f"{path} is not a chapter-4 runs.csv (not CSV text)") from None
     missing = [c for c in ("stage", "opponent", "method", "threshold", "seed", *COLUMNS)
-               if rows and c not in rows[0]]  # fmt: skip
+               if c not in header]  # fmt: skip
     if missing:
         raise ConfigError(f"{path} is not a chapter-4 runs.csv (no column {missing[0]!r})")
     return {
@@ -78,6 +82,40 @@ def table(old: dict[Key, dict[str, str]], new: dict[Key, dict[str, str]]) -> str
             f"| {lb:,.0f} | {la:,.0f} | {mb:.1f} | {ma:.1f} |"
         )
     return "\n".join(lines)
+
+
+def section(old_path: Path, new_path: Path) -> list[str]:
+    """The report's *Before and after* section: ``new_path``'s main runs beside the same
+    runs in ``old_path``, and a count of which moved which way (test-phase actions
+    within 1% of each other count as unchanged).
+    """
+    old, new = load(old_path), load(new_path)
+    both = [k for k in new if k in old]
+    lines = [
+        "## Before and after\n",
+        f"The main runs beside the same runs (opponent, method, threshold, seed) of an "
+        f"earlier reproduction, `{old_path}`: {len(both)} of this report's {len(new)} runs "
+        f"are in both. That reproduction's report says which rules produced it.\n",
+    ]
+    if not both:
+        return [*lines, "No run is in both.\n"]
+    better = worse = same = 0
+    for key in both:
+        before = _number(old[key]["test_actions_mean"])
+        after = _number(new[key]["test_actions_mean"])
+        if abs(after - before) <= 0.01 * before:
+            same += 1
+        elif after < before:
+            better += 1
+        else:
+            worse += 1
+    lines.append(
+        f"Test-phase actions per episode: fewer in {better}, more in {worse}, within 1% in "
+        f"{same}.\n"
+    )
+    lines.append(table(old, new))
+    lines.append("")
+    return lines
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -60,9 +60,20 @@ def test_tiny_chapter4(tmp_path: Path) -> None:
     before = summary.stat().st_mtime_ns
     reproduce.run_chapter4(plan)
     assert summary.stat().st_mtime_ns == before
-    # --report-only: an unfinished run is reported as not run, and not started.
+    # --report-only: an unfinished run is reported as not run, and not started; with
+    # compare_with, the runs both hold are set beside an earlier reproduction's.
+    earlier = tmp_path / "earlier.csv"
+    changed = [dict(r) for r in rows[1:]]  # the earlier one lacks rows[0]
+    changed[0]["test_actions_mean"] = str(float(changed[0]["test_actions_mean"]) * 2)
+    with earlier.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(changed)
     summary.unlink()
-    text = reproduce.run_chapter4(replace(plan, report_only=True)).read_text()
+    text = reproduce.run_chapter4(replace(plan, report_only=True, compare_with=earlier)).read_text()
+    assert "## Before and after" in text
+    assert "9 of this report's 10 runs are in both" in text  # rows[0] is neither here nor there
+    assert "fewer in 1, more in 0, within 1% in 8." in text  # the doubled row, the rest equal
     assert "**9 of the 10 planned main runs finished**" in text
     assert "not run (report written with --report-only)" in text
     assert not summary.exists()
