@@ -157,6 +157,54 @@ def no_result(reason: str, not_run: bool = False) -> dict[str, Any]:
     }
 
 
+def episodes_done(folder: Path) -> int:
+    """How many episodes a run in ``folder`` has written so far: the number on the last
+    complete line of its ``episodes.csv`` (0 before the first).
+
+    The runner flushes the file every 1,000 episodes, so a running job's count may lag
+    by up to that many.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> episodes_done(folder)
+    0
+    >>> _ = (folder / "episodes.csv").write_text("episode,actions\\n1,12\\n2,40\\n3,1")
+    >>> episodes_done(folder)  # the last line is still being written
+    2
+    """
+    try:
+        with (folder / "episodes.csv").open("rb") as f:
+            size = f.seek(0, os.SEEK_END)
+            f.seek(max(0, size - 4096))
+            lines = f.read().split(b"\n")[:-1]  # the text after the last newline is partial
+    except OSError:
+        return 0
+    for line in reversed(lines):
+        number = line.split(b",", 1)[0]
+        if number.isdigit():
+            return int(number)
+    return 0
+
+
+def running_note(jobs: Sequence[Job]) -> str:
+    """The runs in progress and how far each has got, for the progress line.
+
+    Examples
+    --------
+    >>> from lab.config import RunConfig
+    >>> job = Job("main", "ks", "offender", 0.199, 0, RunConfig(episodes=100_000),
+    ...           Path("/nonexistent"))
+    >>> running_note([job])
+    'offender ks s0 0/100,000'
+    """
+    return "; ".join(
+        f"{j.opponent} {j.method} s{j.seed} {episodes_done(j.out):,}/{j.config.episodes:,}"
+        for j in jobs
+    )
+
+
 class JobsInterrupted(Exception):
     """The reproduction was interrupted; finished runs are kept, a rerun continues."""
 
@@ -181,7 +229,9 @@ def run_jobs(jobs: Sequence[Job], workers: int, label: str) -> list[tuple[Job, d
             pending.append(i)
     pending.sort(key=lambda i: -jobs[i].cost)
     stops = Interrupts()
-    with Progress(len(jobs), label, "runs", initial=len(results)) as bar, stops.deferred():
+    # A log gets a line a minute (runs take minutes to hours); a terminal's bar moves each second.
+    progress = Progress(len(jobs), label, "runs", initial=len(results), log_interval=60.0)
+    with progress as bar, stops.deferred():
         bar.update(len(results))
         if workers == 1:
             for i in pending:
@@ -199,6 +249,7 @@ def run_jobs(jobs: Sequence[Job], workers: int, label: str) -> list[tuple[Job, d
                     started.start()
                     running[i] = started
                 wait([p.sentinel for p in running.values()], timeout=1.0)
+                bar.update(len(results), running=running_note([jobs[i] for i in running]) or None)
                 if stops.requested:
                     for process in running.values():
                         if process.pid is not None and process.exitcode is None:
@@ -219,7 +270,10 @@ def run_jobs(jobs: Sequence[Job], workers: int, label: str) -> list[tuple[Job, d
                     del running[i]
                     done = _completed(jobs[i])
                     results[i] = done if done is not None else _failure(jobs[i], process.exitcode)
-                    bar.update(len(results))
+                    bar.update(
+                        len(results), running=running_note([jobs[i] for i in running]) or None
+                    )
+            bar.update(len(results), running=None)
     return [(job, results[i]) for i, job in enumerate(jobs)]
 
 

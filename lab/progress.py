@@ -77,10 +77,11 @@ class Progress:
         self.close()
 
     def update(self, done: int, **postfix: Any) -> None:
-        """``done`` units finished so far; ``postfix`` figures shown beside the count."""
+        """``done`` units finished so far; ``postfix`` figures shown beside the count
+        (they replace the earlier ones; a figure given as None is left out)."""
         self.done = done
         if postfix:
-            self.postfix = postfix
+            self.postfix = {k: v for k, v in postfix.items() if v is not None}
         if not self.enabled:
             return
         now = time.monotonic()

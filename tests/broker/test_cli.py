@@ -635,6 +635,13 @@ def test_progress_in_a_log_is_plain_lines(tmp_path: Path) -> None:
     text = log.read_text()
     assert "\r" not in text and len(text.splitlines()) >= 10
     assert text.splitlines()[-1].startswith("run: 901/1,000 ep (90%), actions 12.0")
+    # A figure given as None leaves the line (the job runner's "running" note at the end).
+    assert "running" not in Progress(3, "runs", "runs", enabled=False).line()
+    p = Progress(3, "runs", "runs", enabled=False)
+    p.update(1, running="static ks s0 10/100")
+    assert p.line().startswith("runs: 1/3 runs (33%), running static ks s0 10/100, ")
+    p.update(3, running=None)
+    assert p.line().startswith("runs: 3/3 runs (100%), ") and "running" not in p.line()
 
 
 @pytest.mark.slow

@@ -105,6 +105,8 @@ def test_the_job_runner_continues_an_interrupted_job(
     stops = Interrupts()
     counting(monkeypatch, stops, 120)
     assert jobs.run_job(job, stops)["interrupted"]
+    assert jobs.running_note([job]) == "offender sarsa s0 120/400"  # the progress line's count
     calls = counting(monkeypatch, None, 0)
     summary = jobs.run_job(job)
     assert calls["n"] == 280 and summary["episodes"] == 400 and not summary["interrupted"]
+    assert jobs.episodes_done(job.out) == 400
