@@ -393,17 +393,15 @@ class UTree:
         examined = self.dirty | self.affected() if self.config.examine == "all" else self.dirty
         leaves = sorted(examined)
         self.dirty = set()
-        blocks = [block_of[leaf] for leaf in leaves]
+        blocks = np.array([block_of[leaf] for leaf in leaves], dtype=np.int64)
         store.added[blocks] = 0
         sizes = store.fill[blocks].sum(axis=1)
-        eligible = [
-            leaf for leaf, n in zip(leaves, sizes, strict=True) if n >= 2 * self.config.min_side
-        ]
+        keep = sizes >= 2 * self.config.min_side
+        eligible = [leaf for leaf, k in zip(leaves, keep.tolist(), strict=True) if k]
         if not eligible:
             return 0
-        parts = [store.rows(block_of[leaf]) for leaf in eligible]
-        rows = np.concatenate(parts)
-        segments = np.repeat(np.arange(len(eligible)), [len(p) for p in parts])
+        rows = store.rows_of(blocks[keep])  # every eligible leaf's rows, leaf by leaf
+        segments = np.repeat(np.arange(len(eligible)), sizes[keep])
         found = self.config.spec.score(
             store.obs[rows],
             store.action[rows],
