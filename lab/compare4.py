@@ -46,6 +46,15 @@ def load(path: Path) -> dict[Key, dict[str, str]]:
     }
 
 
+def _finished(row: dict[str, str]) -> bool:
+    """The run has a test-phase figure (a run not run or failed has none)."""
+    return math.isfinite(_number(row["test_actions_mean"]))
+
+
+def _cell(value: float, spec: str) -> str:
+    return format(value, spec) if math.isfinite(value) else "-"
+
+
 def _number(text: str) -> float:
     try:
         return float(text)
@@ -77,10 +86,10 @@ def table(old: dict[Key, dict[str, str]], new: dict[Key, dict[str, str]]) -> str
         gb, ga = _number(before["greedy_actions_mean"]), _number(after["greedy_actions_mean"])
         lb, la = _number(before["size"]), _number(after["size"])
         mb, ma = _number(before["train_seconds"]) / 60, _number(after["train_seconds"]) / 60
-        lines.append(
-            f"| {' | '.join(key)} | {tb:.2f} | {ta:.2f} | {ta - tb:+.2f} | {gb:.2f} | {ga:.2f} "
-            f"| {lb:,.0f} | {la:,.0f} | {mb:.1f} | {ma:.1f} |"
-        )
+        cells = [_cell(tb, ".2f"), _cell(ta, ".2f"), _cell(ta - tb, "+.2f"), _cell(gb, ".2f"),
+                 _cell(ga, ".2f"), _cell(lb, ",.0f"), _cell(la, ",.0f"), _cell(mb, ".1f"),
+                 _cell(ma, ".1f")]  # fmt: skip
+        lines.append(f"| {' | '.join(key)} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -89,13 +98,17 @@ def section(old_path: Path, new_path: Path) -> list[str]:
     runs in ``old_path``, and a count of which moved which way (test-phase actions
     within 1% of each other count as unchanged).
     """
-    old, new = load(old_path), load(new_path)
+    old, everything = load(old_path), load(new_path)
+    new = {k: r for k, r in everything.items() if _finished(r)}
     both = [k for k in new if k in old]
+    unfinished = len(everything) - len(new)
     lines = [
         "## Before and after\n",
         f"The main runs beside the same runs (opponent, method, threshold, seed) of an "
-        f"earlier reproduction, `{old_path}`: {len(both)} of this report's {len(new)} runs "
-        f"are in both. That reproduction's report says which rules produced it.\n",
+        f"earlier reproduction, `{old_path}`: {len(both)} of this report's {len(new)} "
+        f"finished runs are in both"
+        + (f" ({unfinished} not finished, left out)" if unfinished else "")
+        + ". That reproduction's report says which rules produced it.\n",
     ]
     if not both:
         return [*lines, "No run is in both.\n"]
@@ -113,7 +126,7 @@ def section(old_path: Path, new_path: Path) -> list[str]:
         f"Test-phase actions per episode: fewer in {better}, more in {worse}, within 1% in "
         f"{same}.\n"
     )
-    lines.append(table(old, new))
+    lines.append(table(old, {k: new[k] for k in both}))
     lines.append("")
     return lines
 

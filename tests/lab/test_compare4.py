@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
 import pytest
@@ -35,11 +36,13 @@ def test_section_pairs_the_main_runs_both_hold_and_counts_the_moves(tmp_path: Pa
     ])  # fmt: skip
     new = write(tmp_path / "new.csv", [
         ("main", "sands", "0", 11.0), ("main", "smgr", "0", 12.05), ("main", "var", "0", 13.0),
-        ("main", "uks", "0", 20.0), ("sweep", "igr", "0", 10.0),
+        ("main", "uks", "0", 20.0), ("sweep", "igr", "0", 10.0), ("main", "ks", "0", math.nan),
     ])  # fmt: skip
     text = "\n".join(compare4.section(old, new))
-    assert "3 of this report's 4 runs are in both" in text  # uks is new; sweeps never count
+    # uks is new, ks did not finish here, sweeps never count
+    assert "3 of this report's 4 finished runs are in both (1 not finished, left out)" in text
     assert "fewer in 1, more in 1, within 1% in 1." in text
+    assert "| ks |" not in text
     rows = [line for line in text.splitlines() if line.startswith("| static")]
     assert [r.split(" | ")[1] for r in rows] == ["sands", "smgr", "var"]
     assert "| 12.00 | 11.00 | -1.00 |" in rows[0]

@@ -72,7 +72,8 @@ def test_tiny_chapter4(tmp_path: Path) -> None:
     summary.unlink()
     text = reproduce.run_chapter4(replace(plan, report_only=True, compare_with=earlier)).read_text()
     assert "## Before and after" in text
-    assert "9 of this report's 10 runs are in both" in text  # rows[0] is neither here nor there
+    # rows[0] is not in the earlier one, and not finished here
+    assert "9 of this report's 9 finished runs are in both (1 not finished, left out)" in text
     assert "fewer in 1, more in 0, within 1% in 8." in text  # the doubled row, the rest equal
     assert "**9 of the 10 planned main runs finished**" in text
     assert "not run (report written with --report-only)" in text
