@@ -710,7 +710,7 @@ class CriterionSpec:
     """Confidence threshold used when none is given (see ``CRITERIA``)."""
 
 
-# Default thresholds come from the chapter-4 sweep (docs/results/chapter4/sweep.csv:
+# Default thresholds come from the chapter-4 sweep (docs/results/chapter4/before-issue9/sweep.csv:
 # 50,000 football episodes, seed 1000, ch4 rewards): for each criterion the sweep
 # point that learned best over the three opponents together.  KS, UKS, IGR and UIGR
 # learn only against static opponents at any threshold the sweep tried (against
