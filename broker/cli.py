@@ -502,14 +502,7 @@ def _add_reproduce_flags(commands: Any) -> None:
         metavar="JSON",
         help="take thresholds from an earlier thresholds.json and skip the sweep",
     )
-    ch4.add_argument(
-        "--compare-with",
-        type=_path,
-        default=None,
-        metavar="CSV",
-        help="an earlier reproduction's runs.csv: the report puts the same runs of both side by "
-        "side (section 'Before and after')",
-    )
+    _compare_flag(ch4)
     ch4.add_argument(
         "--keep-checkpoints", action="store_true", help="keep learner.ckpt in every main run folder"
     )
@@ -633,11 +626,23 @@ def _add_reproduce_flags(commands: Any) -> None:
         metavar="JSON",
         help="take two thresholds per criterion from an earlier thresholds.json",
     )
+    _compare_flag(ch5)
     ch5.add_argument(
         "--report-only",
         action="store_true",
         help="write the report from the runs finished so far; start no run (the scale comes "
         "from OUT/plan.json, or from the flags for a folder that has none)",
+    )
+
+
+def _compare_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--compare-with",
+        type=_path,
+        default=None,
+        metavar="CSV",
+        help="an earlier reproduction's runs.csv: the report puts the same runs of both side by "
+        "side (section 'Before and after')",
     )
 
 
@@ -1749,15 +1754,22 @@ def _reproduce(args: argparse.Namespace, argv: Sequence[str] = ()) -> int:
     defaults = {f.name: f.default for f in dataclasses.fields(cls) if f.name in names}
     scale = chapter4.resolve_scale(args.out, given, args.report_only, defaults)
     scale = {k: tuple(v) if isinstance(v, list) else v for k, v in scale.items()}
+    if args.compare_with is not None:
+        from lab import compare
+
+        # A bad file is refused before any run starts.
+        compare.load(args.compare_with, compare.LAYOUTS[args.chapter])
     if chapter5_:
-        plan5 = Chapter5Plan(out=args.out, workers=workers, report_only=args.report_only, **scale)
+        plan5 = Chapter5Plan(
+            out=args.out,
+            workers=workers,
+            report_only=args.report_only,
+            compare_with=args.compare_with,
+            **scale,
+        )
         if args.thresholds_from is not None:
             plan5 = chapter5.with_presets(plan5, args.thresholds_from)
         return commands.reproduce("chapter5", plan5)
-    if args.compare_with is not None:
-        from lab import compare4
-
-        compare4.load(args.compare_with)  # a bad file is refused before any run starts
     plan = Chapter4Plan(
         out=args.out,
         workers=workers,

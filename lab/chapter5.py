@@ -78,6 +78,9 @@ class Chapter5Plan:
     report_only: bool = False
     """Write the report from the runs finished so far; start no individual,
     ensemble or CLASS run (the sweep must be complete)."""
+    compare_with: Path | None = None
+    """An earlier reproduction's ``runs.csv``: the report adds its runs beside these
+    (section *Before and after*)."""
 
     def __post_init__(self) -> None:
         bad = [c for c in self.criteria if c not in CRITERIA5]

@@ -15,7 +15,7 @@ import numpy as np
 
 from env.football import optimum, rules
 from env.football.game import FootballConfig, FootballGame
-from lab import compare4, thesis
+from lab import compare, thesis
 from lab import optima as cached_optima
 from lab.plots import legend_or_note
 from lab.runner import versions
@@ -600,7 +600,7 @@ def write(
             add(f"- {j.opponent} {NAMES[j.method]} threshold {j.threshold} seed {j.seed}: {why}")
         add("")
     if plan.compare_with is not None:
-        lines += compare4.section(plan.compare_with, out / "runs.csv")
+        lines += compare.section(plan.compare_with, out / "runs.csv", compare.CHAPTER4)
     add("## Figures\n")
     for name in figures:
         add(f"![{name}](figures/{name})\n")

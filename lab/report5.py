@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lab import thesis
+from lab import compare, thesis
 from lab.plots import legend_or_note
 from lab.runner import versions
 from lab.stats import mean_ci
@@ -352,6 +352,9 @@ def write(
         add("\n## Runs left out\n")
         for j, s in bad:
             add(f"- {j.stage} {j.method} seed {j.seed}: {s.get('error') or s.get('stop_reason')}")
+    if plan.compare_with is not None:
+        add("")
+        lines += compare.section(plan.compare_with, out / "runs.csv", compare.CHAPTER5)
     report = out / "report.md"
     report.write_text("\n".join(lines) + "\n")
     (out / "summary.json").write_text(

@@ -201,10 +201,23 @@ def test_tiny_chapter5(tmp_path: Path) -> None:
     # as an ensemble and as CLASS
     assert stages == ["class"] * 3 + ["ensemble"] * 3 + ["main"] * 4
     assert all(r["merged"] for r in rows if r["stage"] == "class")
-    # --report-only: an unfinished run is reported as not run, and not started.
+    # --report-only: an unfinished run is reported as not run, and not started; with
+    # compare_with, the runs both hold are set beside an earlier reproduction's.
+    earlier = tmp_path / "earlier.csv"
+    changed = [dict(r) for r in rows]
+    lowered = next(r for r in changed if r["stage"] == "ensemble")
+    lowered["test_reward"] = str(float(lowered["test_reward"]) - 0.5)
+    with earlier.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(changed)
     summary = Path(next(r["folder"] for r in rows if r["stage"] == "class")) / "summary.json"
     summary.unlink()
-    text = reproduce5.run_chapter5(replace(plan, report_only=True)).read_text()
+    again = replace(plan, report_only=True, compare_with=earlier)
+    text = reproduce5.run_chapter5(again).read_text()
+    assert "## Before and after" in text
+    assert "9 of this report's 9 finished runs are in both (1 not finished, left out)" in text
+    assert "higher in 1, lower in 0, within 1% in 8." in text  # the lowered row, the rest equal
     assert "**9 of the 10 planned runs finished**" in text
     assert "not run (report written with --report-only)" in text
     assert not summary.exists()
