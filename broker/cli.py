@@ -442,7 +442,8 @@ def _add_reproduce_flags(commands: Any) -> None:
         "--seeds",
         type=_positive_int,
         default=None,
-        help=f"seeds per method, opponent and threshold; default {p4['seeds']} (thesis 30)",
+        help=f"seeds per method, opponent and threshold; default {p4['seeds']} (thesis 30); "
+        "more seeds than OUT holds adds the new seeds' runs to it",
     )
     ch4.add_argument(
         "--episodes",
@@ -1752,7 +1753,8 @@ def _reproduce(args: argparse.Namespace, argv: Sequence[str] = ()) -> int:
     names = chapter5.SCALE5 if chapter5_ else chapter4.SCALE
     given = {k: getattr(args, k) for k in names if getattr(args, k, None) is not None}
     defaults = {f.name: f.default for f in dataclasses.fields(cls) if f.name in names}
-    scale = chapter4.resolve_scale(args.out, given, args.report_only, defaults)
+    growable = () if chapter5_ else ("seeds",)  # chapter 5's pairs depend on every seed
+    scale = chapter4.resolve_scale(args.out, given, args.report_only, defaults, growable=growable)
     scale = {k: tuple(v) if isinstance(v, list) else v for k, v in scale.items()}
     if args.compare_with is not None:
         from lab import compare

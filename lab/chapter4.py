@@ -402,6 +402,7 @@ def resolve_scale(
     report_only: bool,
     defaults: dict[str, Any],
     required: Sequence[str] = REQUIRED_SCALE,
+    growable: Sequence[str] = (),
 ) -> dict[str, Any]:
     """The scale to use: ``given`` flags over ``defaults``, checked against ``out``'s plan.
 
@@ -410,7 +411,9 @@ def resolve_scale(
     in ``out``: from ``plan.json``, or, for a folder written before plan.json
     existed, from the flags, of which ``required`` must be given.  Flags that
     contradict ``plan.json`` are refused either way (a rerun at another scale
-    would overwrite the runs).
+    would overwrite the runs), except that a run (not ``--report-only``) may
+    raise a ``growable`` count: chapter 4's ``seeds``, whose runs are one
+    folder per seed that more seeds leave as they are.
     """
 
     def flag(name: str) -> str:
@@ -420,7 +423,19 @@ def resolve_scale(
         raise ConfigError(f"--report-only: {out} is not a reproduction folder")
     saved = read_scale(out)
     if saved is not None:
-        clash = [k for k, v in given.items() if k in saved and norm_json(v) != saved[k]]
+        grown = {
+            k: given[k]
+            for k in growable
+            if not report_only
+            and isinstance(given.get(k), int)
+            and isinstance(saved.get(k), int)
+            and given[k] > saved[k]
+        }
+        clash = [
+            k
+            for k, v in given.items()
+            if k in saved and k not in grown and norm_json(v) != saved[k]
+        ]
         if clash:
             details = ", ".join(
                 f"{flag(k)} {saved[k]} there, {norm_json(given[k])} here" for k in clash
@@ -429,7 +444,7 @@ def resolve_scale(
                 f"{out} holds a reproduction at another scale ({details}); "
                 "choose another --out or repeat its flags"
             )
-        return {**defaults, **{k: saved[k] for k in defaults if k in saved}}
+        return {**defaults, **{k: saved[k] for k in defaults if k in saved}, **grown}
     if report_only:
         missing = [k for k in required if k not in given]
         if missing:

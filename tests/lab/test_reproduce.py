@@ -129,6 +129,34 @@ def test_flat_sarsa_main_runs_never_give_up(tmp_path: Path) -> None:
     assert {j.method: j.give_up for j in jobs} == {"sarsa": None, "var": reproduce.MAIN_GIVE_UP}
 
 
+def test_more_seeds_add_runs_and_leave_the_others_as_they_are(tmp_path: Path) -> None:
+    """A chapter-4 folder at 1 seed continues at 3: the scale grows, seed 0's runs keep
+    their folders and configurations; fewer seeds, --report-only and the fields that
+    are not counts of independent runs are still refused."""
+    defaults = {"episodes": 100, "seeds": 3, "thresholds": 1}
+    reproduce.write_scale(tmp_path, {"episodes": 100, "seeds": 1, "thresholds": 1})
+    grow = ("seeds",)
+    assert reproduce.resolve_scale(tmp_path, {"seeds": 3}, False, defaults, growable=grow) == {
+        "episodes": 100, "seeds": 3, "thresholds": 1
+    }  # fmt: skip
+    for given, report_only, growable in [
+        ({"seeds": 3}, False, ()),  # chapter 5: its pairs depend on every seed
+        ({"seeds": 3}, True, grow),  # --report-only starts nothing
+        ({"thresholds": 2}, False, grow),  # other thresholds, not more of the same
+    ]:
+        with pytest.raises(ConfigError, match="another scale"):
+            reproduce.resolve_scale(tmp_path, given, report_only, defaults, growable=growable)
+    reproduce.write_scale(tmp_path, {"episodes": 100, "seeds": 3, "thresholds": 1})
+    with pytest.raises(ConfigError, match="--seeds 3 there, 1 here"):
+        reproduce.resolve_scale(tmp_path, {"seeds": 1}, False, defaults, growable=grow)
+    plan = Chapter4Plan(out=tmp_path, episodes=100, seeds=1, opponents=("static",),
+                        methods=("sarsa", "sands"))  # fmt: skip
+    thresholds = {"static": {"sands": [0.003]}}
+    one = {(j.out, j.config) for j in reproduce.main_jobs(plan, thresholds)}
+    three = {(j.out, j.config) for j in reproduce.main_jobs(replace(plan, seeds=3), thresholds)}
+    assert one < three and len(three) == 3 * len(one)
+
+
 def test_presets_are_validated(tmp_path: Path) -> None:
     plan = Chapter4Plan(out=tmp_path)
     bad = tmp_path / "t.json"
