@@ -98,9 +98,11 @@ CHAPTER5 = Layout(
         Figure("test_actions", "test actions", ".2f"),
         Figure("test_score_ratio", "score ratio", ".3f"),
         Figure("leaves_per_tree", "leaves", ",.0f"),
+        Figure("pruned", "CLASS pruned", ",.0f"),
     ),
 )
-"""Test-phase reward per episode (higher is better), actions, score ratio, leaves."""
+"""Test-phase reward per episode (higher is better), actions, score ratio, leaves per
+tree at the end of the run, and a CLASS tree's leaves after balance and prune."""
 
 LAYOUTS = {"chapter4": CHAPTER4, "chapter5": CHAPTER5}
 

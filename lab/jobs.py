@@ -14,7 +14,7 @@ import math
 import multiprocessing
 import os
 import signal
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import wait
 from pathlib import Path
@@ -158,8 +158,9 @@ def no_result(reason: str, not_run: bool = False) -> dict[str, Any]:
 
 
 def episodes_done(folder: Path) -> int:
-    """How many episodes a run in ``folder`` has written so far: the number on the last
-    complete line of its ``episodes.csv`` (0 before the first).
+    """How many episodes a run in ``folder`` has written so far: the numbers on the first
+    and last complete lines of its ``episodes.csv`` (0 before the first).  A CLASS run
+    numbers its episodes on from its inputs' (20,001 after two 20,000-episode runs).
 
     The runner flushes the file every 1,000 episodes, so a running job's count may lag
     by up to that many.
@@ -173,19 +174,29 @@ def episodes_done(folder: Path) -> int:
     >>> _ = (folder / "episodes.csv").write_text("episode,actions\\n1,12\\n2,40\\n3,1")
     >>> episodes_done(folder)  # the last line is still being written
     2
+    >>> _ = (folder / "episodes.csv").write_text("episode,actions\\n20001,12\\n20002,40\\n")
+    >>> episodes_done(folder)
+    2
     """
     try:
         with (folder / "episodes.csv").open("rb") as f:
+            head = f.read(4096).split(b"\n")[:-1]
             size = f.seek(0, os.SEEK_END)
             f.seek(max(0, size - 4096))
             lines = f.read().split(b"\n")[:-1]  # the text after the last newline is partial
     except OSError:
         return 0
-    for line in reversed(lines):
+    first = next((int(n) for n in _numbers(head)), 1)
+    last = next((int(n) for n in _numbers(reversed(lines))), 0)
+    return max(0, last - first + 1)
+
+
+def _numbers(lines: Iterable[bytes]) -> Iterator[bytes]:
+    """The episode numbers that start ``lines`` (the header and partial lines have none)."""
+    for line in lines:
         number = line.split(b",", 1)[0]
         if number.isdigit():
-            return int(number)
-    return 0
+            yield number
 
 
 def running_note(jobs: Sequence[Job]) -> str:

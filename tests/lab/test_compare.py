@@ -102,7 +102,8 @@ def write5(path: Path, rows: list[tuple[str, str, str, str, float]]) -> Path:
             writer.writerow({
                 "stage": stage, "method": method, "threshold": threshold, "seed": seed,
                 "test_reward": reward, "test_actions": 35.0, "test_score_ratio": 5.0,
-                "leaves_per_tree": 1200, "failed": False, "folder": "x",
+                "leaves_per_tree": 1200, "pruned": 600 if stage == "class" else "",
+                "failed": False, "folder": "x",
             })  # fmt: skip
     return path
 
@@ -128,6 +129,8 @@ def test_chapter5_pairs_every_stage_and_counts_higher_reward_as_better(tmp_path:
     assert [r.split(" | ")[1] for r in rows] == ["sands", "sands", "sands-var", "sands-var"]
     assert rows[0].startswith("| main | sands | 0.0002 | 0 | 0.800 | 0.850 | +0.050 | 35.00 |")
     assert rows[2].startswith("| ensemble | sands-var |  | 0 |")
+    assert rows[2].endswith("| 1,200 | 1,200 | - | - |")  # pruned: CLASS rows only
+    assert rows[3].endswith("| 1,200 | 1,200 | 600 | 600 |")
     # The same file read as chapter 4 is refused: it has no opponent column.
     with pytest.raises(ConfigError, match=r"not a chapter-4 runs.csv \(no column 'opponent'"):
         compare.load(new, compare.CHAPTER4)
