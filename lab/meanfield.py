@@ -32,11 +32,13 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import optimize
 from scipy.integrate import solve_ivp
 
+from swarmtree.errors import SwarmtreeError
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 
-class MeanFieldError(ValueError):
+class MeanFieldError(SwarmtreeError):
     """Parameters or arguments the model cannot use."""
 
 

@@ -23,6 +23,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import stats
 
+from swarmtree.errors import SwarmtreeError
+
 IntArray = NDArray[np.int64]
 FloatArray = NDArray[np.float64]
 Rule = Callable[[ArrayLike], IntArray]
@@ -33,7 +35,7 @@ DEFAULT_WINDOW = 30
 SHARE_BINS = ("0-19", "20-39", "40-59", "60-79", "80-100")
 
 
-class SocietyDataError(ValueError):
+class SocietyDataError(SwarmtreeError):
     """Count tables of the wrong shape or with impossible values."""
 
 

@@ -10,6 +10,10 @@ input is.  Messages say what was wrong and what is valid.
     └── CodecError        bytes that do not decode to a valid document
         ├── CheckpointError   ... a learner or run checkpoint
         └── WireError         ... a message of the service, received or about to be sent
+
+Modules derive their own from these (``OptimumError``, ``MeanFieldError``,
+``SocietyDataError``, ``TableError``, ``CertificateError``, ``BrokerUnreachable``);
+``tests/test_errors.py`` checks that every error class in the code base does.
 """
 
 from __future__ import annotations

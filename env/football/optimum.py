@@ -32,11 +32,12 @@ from numpy.typing import NDArray
 
 from env.football import rules
 from env.football.rules import State
+from swarmtree.errors import SwarmtreeError
 
 PASSIVE_KINDS = ("static", "offender", "midfielder")
 
 
-class OptimumError(ValueError):
+class OptimumError(SwarmtreeError):
     """The optimum is not defined (or not computable) for these opponents."""
 
 
