@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -211,6 +212,42 @@ def section(old_path: Path, new_path: Path, layout: Layout = CHAPTER4) -> list[s
     lines.append(table(old, {k: new[k] for k in both}, layout))
     lines.append("")
     return lines
+
+
+def better_note(old_summary: Path, better: Mapping[str, float]) -> str | None:
+    """A chapter-5 sentence naming the criteria whose better threshold (the one a
+    heterogeneous pair takes) differs from the earlier reproduction's, read from its
+    ``summary.json``; None when they agree or it cannot be read.
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> old = Path(tempfile.mkdtemp()) / "summary.json"
+    >>> _ = old.write_text(json.dumps({"better": {"sands": 0.000388, "var": 0.000722}}))
+    >>> print(better_note(old, {"sands": 0.000217, "var": 0.000722}))
+    The better threshold of SANDS (0.000388 there, 0.000217 here) is not the earlier \
+reproduction's: the heterogeneous pairs with it are built from another of its runs, so \
+their rows differ in an input as well as in what changed.
+    >>> better_note(old, {"sands": 0.000388, "var": 0.000722}) is None
+    True
+    """
+    try:
+        earlier = json.loads(old_summary.read_text())["better"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if not isinstance(earlier, dict):
+        return None
+    moved = [(c, earlier[c], t) for c, t in better.items() if c in earlier and earlier[c] != t]
+    if not moved:
+        return None
+    names = "; ".join(f"{c.upper()} ({a:g} there, {b:g} here)" for c, a, b in moved)
+    plural = "s" if len(moved) > 1 else ""
+    return (
+        f"The better threshold{plural} of {names} {'are' if plural else 'is'} not the earlier "
+        f"reproduction's: the heterogeneous pairs with {'them' if plural else 'it'} are built "
+        f"from another of {'their' if plural else 'its'} runs, so their rows differ in an "
+        "input as well as in what changed."
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:

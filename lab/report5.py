@@ -355,6 +355,9 @@ def write(
     if plan.compare_with is not None:
         add("")
         lines += compare.section(plan.compare_with, out / "runs.csv", compare.CHAPTER5)
+        note = compare.better_note(plan.compare_with.parent / "summary.json", better)
+        if note:
+            add(note)
     report = out / "report.md"
     report.write_text("\n".join(lines) + "\n")
     (out / "summary.json").write_text(

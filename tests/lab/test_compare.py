@@ -150,3 +150,16 @@ def test_chapter5_refuses_a_bad_compare_file_before_it_starts(
     assert "not a chapter-5 runs.csv (no column 'test_reward')" in err
     assert len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_the_chapter5_note_names_every_moved_better_threshold(tmp_path: Path) -> None:
+    old = tmp_path / "summary.json"
+    old.write_text('{"better": {"sands": 0.000388, "smgr": 0.0277, "var": 0.00139}}')
+    note = compare.better_note(old, {"sands": 0.000217, "smgr": 0.0277, "var": 0.000722})
+    assert note is not None
+    assert "thresholds of SANDS (0.000388 there, 0.000217 here); VAR (0.00139 there" in note
+    assert "SMGR" not in note
+    # An earlier folder without a readable summary says nothing rather than guess.
+    assert compare.better_note(tmp_path / "missing.json", {"sands": 0.1}) is None
+    old.write_text("[1, 2]")
+    assert compare.better_note(old, {"sands": 0.1}) is None
