@@ -19,11 +19,13 @@ A TOML file naming the trial and its participants::
       { id = "r2", role = "robot" },
       { id = "c1", role = "coordinator" },
       { id = "op", role = "reader" },           # an operator's 'agents' and 'tree get'
+      { id = "host", role = "host" },           # a hosted game's host ('swarmtree game')
     ]
 
 Ids are unique and valid robot ids (``broker.keys.check_name``); roles are
-``robot``, ``coordinator``, ``reader`` or ``broker`` (the other brokers of a lab on
-several hosts, ``--peer``; a single broker needs no place).  ``read_roster``
+``robot``, ``coordinator``, ``reader``, ``host`` or ``broker`` (the other brokers of
+a lab on several hosts, ``--peer``; a single broker needs no place).  A game's two
+team coordinators (``--team``) share one coordinator identity.  ``read_roster``
 refuses anything else with a one-line ``ConfigError``.
 
 What each role may do (T the trial, r the robot's own id)
@@ -48,6 +50,13 @@ coordinator
 reader
     as the coordinator, but only trees, statuses and the robots' tokens: no
     commands, no token, no late results.
+host
+    a hosted game's (``swarmtree game``): send its turns to every player
+    (queries of ``all_plays(T)``, and of one robot's ``play_key``), serve the
+    game's description (``game_info_key``) and declare its token
+    (``game_key``); receive the players' moves and the queries for the
+    description.  A robot may, besides the above, ask for the description and
+    whether the host is alive, and receives the host's turns and token.
 broker
     another host's broker joined by ``--peer``: every message of the trial
     (``swarmtree/T/**``) both ways, and no deny rule, since it forwards what its
@@ -62,9 +71,7 @@ by mistake cannot let one robot pose as another.  Zenoh checks deny rules
 before allow rules whatever their order in the file (``policy_decision_point``
 in zenoh's ``authorization.rs``; ``tests/broker/test_acl.py`` runs both orders).
 
-Not covered yet: a hosted game's host (no role; it queries ``all_plays(T)`` and
-serves ``game_info_key``), so hosted games need a plain broker for now; and a
-reader listing the robots of every trial (``swarmtree agents`` without
+Not covered yet: a reader listing the robots of every trial (``swarmtree agents`` without
 ``--trial`` asks ``all_trials_robots()``, which this trial's roster does not grant).
 
 The Zenoh 1.x schema (``access_control`` of its ``DEFAULT_CONFIG.json5``)
@@ -103,10 +110,10 @@ from typing import Any, Literal
 from broker import keys
 from swarmtree.errors import ConfigError
 
-Role = Literal["robot", "coordinator", "reader", "broker"]
+Role = Literal["robot", "coordinator", "reader", "host", "broker"]
 """The roles a roster may give (``broker.pki.ROLES``)."""
 
-ROLES: tuple[Role, ...] = ("robot", "coordinator", "reader", "broker")
+ROLES: tuple[Role, ...] = ("robot", "coordinator", "reader", "host", "broker")
 """Every role of a roster, in the order they are documented."""
 
 MESSAGES: tuple[str, ...] = (
@@ -195,7 +202,7 @@ def parse_roster(data: Mapping[str, Any], source: str = "the roster") -> Roster:
     Traceback (most recent call last):
     ...
     swarmtree.errors.ConfigError: the roster: participant 1: role 'king' of 'r1' is not \
-valid: use one of robot, coordinator, reader, broker
+valid: use one of robot, coordinator, reader, host, broker
     """
     unknown = sorted(set(data) - {"trial", "participants"})
     if unknown:
@@ -284,6 +291,8 @@ def owned_keys(roster: Roster, participant: Participant) -> list[str]:
         return [key(trial, participant.id) for key in _ROBOT_KEYS]
     if participant.role == "coordinator":
         return [keys.coordinator_key(trial), keys.coordinator_status_key(trial)]
+    if participant.role == "host":
+        return [keys.game_key(trial), keys.game_info_key(trial)]
     return []
 
 
@@ -311,21 +320,23 @@ def _robot_rules(trial: str, robot: str) -> list[dict[str, Any]]:
             "allow",
             "ingress",
             ["liveliness_query"],
-            [keys.coordinator_key(trial)],
+            [keys.coordinator_key(trial), keys.game_key(trial)],
         ),
+        _rule(f"{robot}/ask-game", "allow", "ingress", ["query"], [keys.game_info_key(trial)]),
+        _rule(f"{robot}/game", "allow", "egress", ["reply"], [keys.game_info_key(trial)]),
         _rule(
             f"{robot}/queries-to-it",
             "allow",
             "egress",
             ["query"],
-            [keys.all_trees(trial), *own_queryables],
+            [keys.all_trees(trial), keys.all_plays(trial), *own_queryables],
         ),
         _rule(
             f"{robot}/coordinator-token",
             "allow",
             "egress",
             ["liveliness_token"],
-            [keys.coordinator_key(trial)],
+            [keys.coordinator_key(trial), keys.game_key(trial)],
         ),
         _rule(
             f"{robot}/its-subscribers",
@@ -339,6 +350,22 @@ def _robot_rules(trial: str, robot: str) -> list[dict[str, Any]]:
                 keys.result_key(trial, robot),
             ],
         ),
+    ]
+
+
+def _host_rules(trial: str, who: str) -> list[dict[str, Any]]:
+    return [
+        _rule(f"{who}/turns", "allow", "ingress", ["query"], [keys.all_plays(trial)]),
+        _rule(f"{who}/moves", "allow", "egress", ["reply"], [keys.all_plays(trial)]),
+        _rule(
+            f"{who}/serve",
+            "allow",
+            "ingress",
+            ["declare_queryable", "reply"],
+            [keys.game_info_key(trial)],
+        ),
+        _rule(f"{who}/asked", "allow", "egress", ["query"], [keys.game_info_key(trial)]),
+        _rule(f"{who}/token", "allow", "ingress", ["liveliness_token"], [keys.game_key(trial)]),
     ]
 
 
@@ -407,6 +434,8 @@ def rules_of(roster: Roster, participant: Participant) -> list[dict[str, Any]]:
         rules = _robot_rules(trial, participant.id)
     elif participant.role == "coordinator":
         rules = _coordinator_rules(trial, participant.id, roster.ids("robot"))
+    elif participant.role == "host":
+        rules = _host_rules(trial, participant.id)
     else:
         rules = _reader_rules(trial, participant.id)
     others = [

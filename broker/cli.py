@@ -732,8 +732,12 @@ def build_parser() -> argparse.ArgumentParser:
     init.add_argument("--force", action="store_true", help="replace an existing CA")
     iss = _sub(pki_commands, "issue", "issue a key and certificate", PKI_HELP)
     iss.add_argument("dir", type=_path, help="the folder of the CA")
-    iss.add_argument("--role", choices=("robot", "coordinator", "reader", "broker"), required=True)
-    iss.add_argument("--id", required=True, help="the robot's, coordinator's or operator's id")
+    from broker.acl import ROLES
+
+    iss.add_argument("--role", choices=ROLES, required=True, help="what it is to the service")
+    iss.add_argument(
+        "--id", required=True, help="the robot's, coordinator's, operator's or game host's id"
+    )
     iss.add_argument("--days", type=_positive_int, default=365, help="validity; default 365")
     iss.add_argument(
         "--san",
@@ -838,10 +842,11 @@ Fed the same steps it selects what CompactQ(..., seed=SEED) selects.
 PKI_HELP = """\
 Certificates for the secure service (mutual TLS): 'pki init DIR' creates a
 certificate authority in DIR (ca.key, readable by you only, and ca.pem);
-'pki issue DIR --role robot|coordinator|reader|broker --id ID' issues a key
-and a certificate signed by it (DIR/ROLE-ID.key and .pem; CN = the id, the
+'pki issue DIR --role robot|coordinator|reader|host|broker --id ID' issues a
+key and a certificate signed by it (DIR/ROLE-ID.key and .pem; CN = the id, the
 role in the certificate's OU).  Keys are never printed.  Give every robot,
-the coordinator, each operator (reader) and each broker its own identity.
+the coordinator, each operator (reader), a hosted game's host and each broker
+its own identity.
 """
 
 USERS_HELP = """\
@@ -1410,6 +1415,13 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
         help="folder of game.json and episodes.csv (society: snapshots.csv)",
     )
     _connect_flag(game)
+    _secure_flag(game, "game host", "its key and certificate host-ID.key and .pem")
+    game.add_argument(
+        "--id",
+        default=None,
+        metavar="ID",
+        help=f"with --secure: the host's id in DIR; default {gc['secure_id']}",
+    )
 
     agents = _sub(commands, "agents", "list the live robots", AGENTS_HELP)
     agents.add_argument("--trial", default=None, help="one trial (default: every trial)")
@@ -1547,7 +1559,8 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
         metavar="DIR",
         help="run everything over mutual TLS with access control: the trial makes in DIR"
         " what is missing of a CA and the identities of its broker, coordinator and robots"
-        " (with --connect: DIR holds the coordinator's identity coordinator-coordinator.*)",
+        " (and with --game its host); with --connect DIR holds the coordinator's identity"
+        " coordinator-coordinator.*",
     )
     _login_flags(trial, "coordinator")  # with --connect only (TrialConf)
     trial.add_argument("--out", type=_path, default=None, help="default trials/<name>-<time>")
@@ -1878,6 +1891,10 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
     if args.command == "game":
         from broker import game
 
+        if args.id is not None and args.secure is None:
+            raise ConfigError(
+                "--id names the host's certificate in --secure DIR: give --secure too"
+            )
         return game.main(
             game.GameConf(
                 trial=args.trial,
@@ -1897,6 +1914,8 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 out=args.out,
                 connect=_connect(args),
                 config_file=args.config,
+                secure=args.secure,
+                secure_id=args.id or "host",
                 cockroaches=args.cockroaches,
                 robots=args.robots,
                 shelters=args.shelters,
@@ -1981,10 +2000,10 @@ def _game_trial(args: argparse.Namespace) -> int:
     from broker import game_trial
     from broker.game import parse_pair, parse_team_size
 
-    if args.secure is not None or args.user is not None or args.password_file is not None:
+    if args.user is not None or args.password_file is not None or args.connect:
         raise ConfigError(
-            "--secure and --user are not for --game yet: a hosted game's host has no role in"
-            " a broker's roster (broker/acl.py); run hosted games on a plain loopback broker"
+            "--user and --connect are not for --game: a game trial starts a broker of its own"
+            " for each arm (use --secure DIR for mutual TLS and access control)"
         )
     name = args.name if args.name != "trial" else "game"
     out = args.out or Path("trials") / f"{name}-{datetime.now():%Y%m%d-%H%M%S}"
@@ -2010,6 +2029,7 @@ def _game_trial(args: argparse.Namespace) -> int:
             arms=tuple(arms),
             robot_args=tuple(shlex.split(args.robot_args)),
             progress=not args.no_progress,
+            secure=args.secure,
         )
     )
 

@@ -73,8 +73,13 @@ from typing import IO, Any
 import numpy as np
 import zenoh
 
-from broker import keys, wire
-from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, open_client
+from broker import keys, pki, wire
+from broker.config import (
+    DEFAULT_LEASE_MS,
+    DEFAULT_MAX_MESSAGE_SIZE,
+    check_security,
+    open_client,
+)
 from broker.robot import undeclare
 from lab.checkpoints import write_atomic
 from swarmtree.errors import ConfigError, SwarmtreeError
@@ -167,6 +172,11 @@ class GameConf:
     lease_ms: int = DEFAULT_LEASE_MS
     max_message_size: int = DEFAULT_MAX_MESSAGE_SIZE
     config_file: Path | None = None
+    secure: Path | None = None
+    """A PKI directory (``broker.pki``) holding ``ca.pem`` and the host's
+    ``host-<secure_id>.key`` and ``.pem``: connect to a secure broker over mutual TLS,
+    as the roster's ``host`` (``broker.acl``)."""
+    secure_id: str = "host"
     cockroaches: int = 12
     """Society: cockroaches, simulated by the env."""
     robots: int = 4
@@ -182,6 +192,12 @@ class GameConf:
 
     def __post_init__(self) -> None:
         keys.check_name(self.trial, "trial name")
+        object.__setattr__(
+            self, "connect", tuple(check_security(self.connect, secure=self.secure is not None))
+        )
+        keys.check_name(self.secure_id, "host id")
+        if self.secure is not None:
+            object.__setattr__(self, "secure", Path(self.secure))
         if self.env not in ENVS:
             raise ConfigError(f"unknown --env {self.env!r}; valid: {', '.join(ENVS)}")
         if not 1 <= self.robots <= wire.MAX_PLAYERS or not 0 <= self.cockroaches <= 10_000:
@@ -855,7 +871,14 @@ def main(conf: GameConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys.
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, stop)
     try:
-        session = open_client(conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file)
+        identity = (
+            None
+            if conf.secure is None
+            else pki.load_identity(conf.secure, role="host", id=conf.secure_id)
+        )
+        session = open_client(
+            conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file, identity
+        )
     except ConfigError as error:
         print(f"swarmtree game: error: {error}", file=stderr)
         return 1

@@ -41,11 +41,13 @@ from typing import IO, Any
 from agents.utree.criteria import CRITERIA
 from broker import keys
 from broker.coordinator import MODES
-from broker.trial import LISTENING, Child, _cli
+from broker.trial import BROKER_ID, LISTENING, Child, _cli, prepare_pki, write_roster
 from env.football.rules import SCRIPTED_KINDS
 from lab.progress import Progress
 from swarmtree.errors import ConfigError
 
+HOST_ID = "host"
+"""The id of the game host's identity in a secure trial (its ``GameConf.secure_id``)."""
 ARMS = ("coop", "solo", "scripted")
 """The arms of a game trial, in the order they run."""
 TEAMS = ("blue", "red")
@@ -86,6 +88,11 @@ class GameTrialConf:
     robot_args: tuple[str, ...] = ()
     """Further flags for every robot."""
     progress: bool = True
+    secure: Path | None = None
+    """A PKI directory: every arm runs over mutual TLS with its broker's access control
+    (``broker.acl``: a roster of the arm's robots, the coordinator identity its team
+    coordinators share, and the host); what is missing of a CA and the identities of
+    broker, coordinator, host and robots is made there first (``prepare_pki``)."""
 
     def __post_init__(self) -> None:
         keys.check_name(self.name, "trial name")
@@ -194,6 +201,10 @@ class GameTrial:
 
         conf = self.conf
         conf.out.mkdir(parents=True, exist_ok=True)
+        if conf.secure is not None:
+            robots = sorted({f"{p}-{m}" for arm in conf.arms for p, m in conf.learning(arm)})
+            prepare_pki(conf.secure, robots, host=HOST_ID)
+            self.say(f"secure: mutual TLS and access control, identities in {conf.secure}")
         started = time.time()
         for arm in conf.arms:
             self.arm(arm)
@@ -233,12 +244,15 @@ class GameTrial:
                 conf.seed,
             )
             return
+        secure = [] if conf.secure is None else ["--secure", str(conf.secure)]
+        listen = ["--listen", "tcp/127.0.0.1:0"]
+        if secure:
+            rids = [f"{p}-{m}" for p, m in learning]
+            roster = write_roster(folder / "roster.toml", trial, rids, host=HOST_ID)
+            listen = ["--listen", "tls/127.0.0.1:0", *secure, "--id", BROKER_ID]
+            listen += ["--roster", str(roster)]
         try:
-            router = self._start(
-                "broker",
-                _cli("broker", "--listen", "tcp/127.0.0.1:0"),
-                folder / "logs" / "broker.log",
-            )
+            router = self._start("broker", _cli("broker", *listen), folder / "logs" / "broker.log")
             endpoint = router.wait_for(LISTENING, 30).group(1)
             bar = Progress(conf.episodes, arm, "episodes", enabled=conf.progress, stream=sys.stderr)
 
@@ -275,6 +289,7 @@ class GameTrial:
                     str(folder / "game"),
                     "--connect",
                     endpoint,
+                    *secure,
                 ),
                 folder / "logs" / "host.log",
                 on_host_line,
@@ -306,6 +321,7 @@ class GameTrial:
                         "--reward-preset",
                         conf.reward_preset,
                         *_learner_flags(member),
+                        *secure,
                         *conf.robot_args,
                     ),
                     folder / "logs" / f"{rid}.log",
@@ -340,6 +356,7 @@ class GameTrial:
                             endpoint,
                             "--out",
                             str(folder / f"coordinator-{team}"),
+                            *secure,
                         ),
                         folder / "logs" / f"coordinator-{team}.log",
                         lambda line, t=team: self._round_line(arm, t, line),

@@ -20,7 +20,8 @@ common name (CN)
     (``broker.keys.check_name``): the router's access control matches it
     (``cert_common_names``), so ids are unique across roles in a directory.
 organizational unit (OU)
-    Its role: ``robot``, ``coordinator``, ``reader`` or ``broker``.  One OU,
+    Its role: ``robot``, ``coordinator``, ``reader``, ``host`` (a hosted game's)
+    or ``broker``.  One OU,
     read back by ``read_identity``.
 subject alternative names
     The DNS names and IP addresses in ``sans`` (loopback by default), which
@@ -65,10 +66,10 @@ from cryptography.x509.verification import PolicyBuilder, Store, VerificationErr
 from broker.keys import check_name
 from swarmtree.errors import ConfigError
 
-Role = Literal["robot", "coordinator", "reader", "broker"]
+Role = Literal["robot", "coordinator", "reader", "host", "broker"]
 """What a participant is to the service; the broker's access control grants by role."""
 
-ROLES: tuple[Role, ...] = ("robot", "coordinator", "reader", "broker")
+ROLES: tuple[Role, ...] = ("robot", "coordinator", "reader", "host", "broker")
 """Every role a certificate may carry, in the order they are documented."""
 
 CA_KEY = "ca.key"
@@ -148,7 +149,7 @@ def check_role(role: str) -> Role:
     Traceback (most recent call last):
     ...
     swarmtree.errors.ConfigError: role 'admin' is not valid: use one of robot, coordinator, \
-reader, broker
+reader, host, broker
     """
     if role not in ROLES:
         raise ConfigError(f"role {role!r} is not valid: use one of {', '.join(ROLES)}")

@@ -167,9 +167,10 @@ def _threshold_ok(text: str) -> bool:
         return False
 
 
-def prepare_pki(directory: Path, robots: Sequence[str]) -> None:
+def prepare_pki(directory: Path, robots: Sequence[str], host: str | None = None) -> None:
     """Make in ``directory`` what a secure trial lacks: a CA, the identities of the
-    broker, the coordinator and ``robots``; check and keep those already there.
+    broker, the coordinator and ``robots`` (and of a game's ``host``); check and keep
+    those already there.
 
     Raises
     ------
@@ -179,7 +180,9 @@ def prepare_pki(directory: Path, robots: Sequence[str]) -> None:
     """
     if not (directory / pki.CA_CERTIFICATE).exists():
         pki.init_ca(directory)
-    wanted = [("broker", BROKER_ID), ("coordinator", DEFAULT_ID)]
+    wanted: list[tuple[pki.Role, str]] = [("broker", BROKER_ID), ("coordinator", DEFAULT_ID)]
+    if host is not None:
+        wanted.append(("host", host))
     for role, ident in [*wanted, *(("robot", robot) for robot in robots)]:
         if (directory / f"{role}-{ident}.pem").exists():
             pki.load_identity(directory, role=role, id=ident)
@@ -187,11 +190,15 @@ def prepare_pki(directory: Path, robots: Sequence[str]) -> None:
             pki.issue(directory, role=role, id=ident)
 
 
-def write_roster(path: Path, trial: str, robots: Sequence[str]) -> Path:
-    """A roster (``broker.acl``) of ``trial``: ``robots`` and the coordinator."""
+def write_roster(path: Path, trial: str, robots: Sequence[str], host: str | None = None) -> Path:
+    """A roster (``broker.acl``) of ``trial``: ``robots``, the coordinator (a game's
+    team coordinators share its identity) and a game's ``host``."""
     lines = [f'trial = "{trial}"', "participants = ["]
     lines += [f'  {{ id = "{robot}", role = "robot" }},' for robot in robots]
-    lines += [f'  {{ id = "{DEFAULT_ID}", role = "coordinator" }},', "]"]
+    lines += [f'  {{ id = "{DEFAULT_ID}", role = "coordinator" }},']
+    if host is not None:
+        lines += [f'  {{ id = "{host}", role = "host" }},']
+    lines += ["]"]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n")
     return path

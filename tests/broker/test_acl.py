@@ -134,7 +134,7 @@ def test_the_roster_may_use_an_array_of_tables(tmp_path: Path) -> None:
         (
             'trial = "t1"\nparticipants = [{id = "a", role = "robot"}, {id = "b", role = "king"}]',
             "participant 2: role 'king' of 'b' is not valid: use one of robot, coordinator, reader,"
-            " broker",
+            " host, broker",
         ),
         (
             'trial = "t1"\nparticipants = [{id = "a", role = "robot"}, {id = "a", role = "x"}]',
@@ -232,6 +232,9 @@ def test_a_robot_may_speak_only_under_its_own_keys(roster: acl.Roster) -> None:
         },
         ("liveliness_token", keys.robot_key(TRIAL, "a")),
         ("liveliness_query", keys.coordinator_key(TRIAL)),
+        # a player of a hosted game: is its host alive, and what is the game
+        ("liveliness_query", keys.game_key(TRIAL)),
+        ("query", keys.game_info_key(TRIAL)),
     }
     received = {(m, k) for flow, m, k in _granted(access, "a") if flow == "egress"}
     assert ("query", keys.all_trees(TRIAL)) in received  # as the coordinator asks

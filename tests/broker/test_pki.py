@@ -177,7 +177,7 @@ def test_no_key_material_in_an_identity_or_an_error(ca: Path) -> None:
 def test_issue_rejects_a_bad_role_naming_the_valid_ones(ca: Path) -> None:
     with pytest.raises(
         ConfigError,
-        match="role 'admin' is not valid: use one of robot, coordinator, reader, broker",
+        match="role 'admin' is not valid: use one of robot, coordinator, reader, host, broker",
     ):
         pki.issue(ca, role="admin", id="r1")
     assert sorted(p.name for p in ca.iterdir()) == ["ca.key", "ca.pem"]
