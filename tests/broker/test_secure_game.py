@@ -14,8 +14,6 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
-import time
 from pathlib import Path
 
 import pytest
@@ -24,7 +22,6 @@ from broker import acl, keys, pki
 from tests.broker.service import (
     LISTENING,
     READY_TIMEOUT_S,
-    REPO,
     cli_args,
     free_port,
     pid_exists,
@@ -32,7 +29,7 @@ from tests.broker.service import (
     read_episodes,
     read_jsonl,
 )
-from tests.broker.test_service_cli import _descendants, _stop_tree
+from tests.broker.test_service_cli import run_trial
 
 pytestmark = pytest.mark.integration
 
@@ -139,17 +136,8 @@ def test_a_tiny_secure_game_trial_finishes_and_leaves_no_process(tmp_path: Path)
         "--rounds", "2", "--round-episodes", "10", "--max-cycles", "60", "--arms", "coop",
         "--no-progress", "--out", str(out), "--secure", str(directory),
     )  # fmt: skip
-    children: set[int] = set()
-    with subprocess.Popen(
-        args, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    ) as trial:
-        deadline = time.monotonic() + 240
-        while trial.poll() is None and time.monotonic() < deadline:
-            children |= _descendants(trial.pid)
-            time.sleep(0.05)
-        _stop_tree(trial, children)
-        stdout, stderr = trial.communicate(timeout=30)
-    assert trial.returncode == 0, (stdout, stderr)
+    code, stdout, stderr, children = run_trial(args, 240)
+    assert code == 0, (stdout, stderr)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["arms"]["coop"]["episodes"] == 20
     rounds = read_jsonl(out / "coop" / "coordinator-blue" / "rounds.jsonl")

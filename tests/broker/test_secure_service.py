@@ -19,8 +19,6 @@ import datetime as dt
 import json
 import re
 import shutil
-import subprocess
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,7 +29,6 @@ from broker import acl, pki
 from tests.broker.service import (
     LISTENING,
     READY_TIMEOUT_S,
-    REPO,
     agent_args,
     agent_ready,
     cli_args,
@@ -40,7 +37,7 @@ from tests.broker.service import (
     process,
     read_jsonl,
 )
-from tests.broker.test_service_cli import _descendants, _stop_tree, one_error_line, swarmtree
+from tests.broker.test_service_cli import one_error_line, run_trial, swarmtree
 
 pytestmark = pytest.mark.integration
 
@@ -218,17 +215,8 @@ def test_a_tiny_secure_trial_finishes_and_leaves_no_process(tmp_path: Path) -> N
         "--greedy-episodes", "20", "--no-control", "--no-progress", "--out", str(out),
         "--secure", str(directory),
     )  # fmt: skip
-    children: set[int] = set()
-    with subprocess.Popen(
-        args, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    ) as trial:
-        deadline = time.monotonic() + 240
-        while trial.poll() is None and time.monotonic() < deadline:
-            children |= _descendants(trial.pid)
-            time.sleep(0.05)
-        _stop_tree(trial, children)
-        stdout, stderr = trial.communicate(timeout=30)
-    assert trial.returncode == 0, (stdout, stderr)
+    code, stdout, stderr, children = run_trial(args, 240)
+    assert code == 0, (stdout, stderr)
     assert (out / "report.md").exists()
     # Every round gathered both trees and pushed the result, through the access control.
     rounds = read_jsonl(out / "coop" / "rounds.jsonl")

@@ -164,17 +164,8 @@ def test_a_tiny_trial_finishes_reports_and_leaves_no_process(tmp_path: Path) -> 
         "trial", "--robots", "2", "--rounds", "2", "--round-episodes", "30",
         "--greedy-episodes", "20", "--no-progress", "--out", str(out),
     )  # fmt: skip
-    children: set[int] = set()
-    with subprocess.Popen(
-        args, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    ) as trial:
-        deadline = time.monotonic() + 240
-        while trial.poll() is None and time.monotonic() < deadline:
-            children |= _descendants(trial.pid)
-            time.sleep(0.05)
-        _stop_tree(trial, children)
-        stdout, stderr = trial.communicate(timeout=30)
-    assert trial.returncode == 0, (stdout, stderr)
+    code, stdout, stderr, children = run_trial(args, 240)
+    assert code == 0, (stdout, stderr)
     assert (out / "report.md").exists() and (out / "summary.json").exists()
     assert list(out.rglob("*.png")) or list(out.rglob("*.svg")), sorted(out.rglob("*"))
     # Its children: per arm a broker, two robots and a coordinator (and their threads'
@@ -192,6 +183,22 @@ def test_a_tiny_trial_finishes_reports_and_leaves_no_process(tmp_path: Path) -> 
         if str(out).encode() in _cmdline(pid)
     ]
     assert not mine, mine
+
+
+def run_trial(args: list[str], timeout: float) -> tuple[int, str, str, set[int]]:
+    """Run a ``swarmtree trial`` process to its end (or stop it and all it started at
+    ``timeout``); its exit code, output and every descendant seen while it ran."""
+    children: set[int] = set()
+    with subprocess.Popen(
+        args, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    ) as trial:
+        deadline = time.monotonic() + timeout
+        while trial.poll() is None and time.monotonic() < deadline:
+            children |= _descendants(trial.pid)
+            time.sleep(0.05)
+        _stop_tree(trial, children)
+        stdout, stderr = trial.communicate(timeout=30)
+    return trial.returncode, stdout, stderr, children
 
 
 def _stop_tree(trial: subprocess.Popen[str], children: set[int]) -> None:
@@ -222,17 +229,8 @@ def test_a_tiny_game_trial_reports_three_arms_and_leaves_no_process(tmp_path: Pa
         "--rounds", "2", "--round-episodes", "10", "--max-cycles", "60",
         "--no-progress", "--out", str(out),
     )  # fmt: skip
-    children: set[int] = set()
-    with subprocess.Popen(
-        args, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    ) as trial:
-        deadline = time.monotonic() + 300
-        while trial.poll() is None and time.monotonic() < deadline:
-            children |= _descendants(trial.pid)
-            time.sleep(0.05)
-        _stop_tree(trial, children)
-        stdout, stderr = trial.communicate(timeout=30)
-    assert trial.returncode == 0, (stdout, stderr)
+    code, stdout, stderr, children = run_trial(args, 300)
+    assert code == 0, (stdout, stderr)
     summary = json.loads((out / "summary.json").read_text())
     arms = summary["arms"]
     assert sorted(arms) == ["coop", "scripted", "solo"]
