@@ -1766,7 +1766,7 @@ def _reproduce(args: argparse.Namespace, argv: Sequence[str] = ()) -> int:
     names = chapter5.SCALE5 if chapter5_ else chapter4.SCALE
     given = {k: getattr(args, k) for k in names if getattr(args, k, None) is not None}
     defaults = {f.name: f.default for f in dataclasses.fields(cls) if f.name in names}
-    growable = () if chapter5_ else ("seeds",)  # chapter 5's pairs depend on every seed
+    growable = () if chapter5_ else chapter4.GROWABLE_SCALE
     scale = chapter4.resolve_scale(args.out, given, args.report_only, defaults, growable=growable)
     scale = {k: tuple(v) if isinstance(v, list) else v for k, v in scale.items()}
     if args.compare_with is not None:
@@ -1915,7 +1915,7 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 connect=_connect(args),
                 config_file=args.config,
                 secure=args.secure,
-                secure_id=args.id or "host",
+                secure_id=args.id or game.HOST_ID,
                 cockroaches=args.cockroaches,
                 robots=args.robots,
                 shelters=args.shelters,

@@ -130,6 +130,10 @@ SNAPSHOT_COLUMNS = (
 are ``game.json``'s ``shelters``)."""
 
 
+HOST_ID = "host"
+"""The game host's id in a PKI directory unless told otherwise (``--id``)."""
+
+
 @dataclass(frozen=True)
 class GameConf:
     """Everything the game host needs (the CLI builds it from flags)."""
@@ -176,7 +180,7 @@ class GameConf:
     """A PKI directory (``broker.pki``) holding ``ca.pem`` and the host's
     ``host-<secure_id>.key`` and ``.pem``: connect to a secure broker over mutual TLS,
     as the roster's ``host`` (``broker.acl``)."""
-    secure_id: str = "host"
+    secure_id: str = HOST_ID
     cockroaches: int = 12
     """Society: cockroaches, simulated by the env."""
     robots: int = 4
@@ -942,6 +946,7 @@ def parse_team_size(text: str) -> tuple[int, int]:
 
 
 __all__ = [
+    "HOST_ID",
     "GameConf",
     "Host",
     "SocietyHost",

@@ -41,13 +41,12 @@ from typing import IO, Any
 from agents.utree.criteria import CRITERIA
 from broker import keys
 from broker.coordinator import MODES
+from broker.game import HOST_ID
 from broker.trial import BROKER_ID, LISTENING, Child, _cli, prepare_pki, write_roster
 from env.football.rules import SCRIPTED_KINDS
 from lab.progress import Progress
 from swarmtree.errors import ConfigError
 
-HOST_ID = "host"
-"""The id of the game host's identity in a secure trial (its ``GameConf.secure_id``)."""
 ARMS = ("coop", "solo", "scripted")
 """The arms of a game trial, in the order they run."""
 TEAMS = ("blue", "red")
@@ -165,6 +164,10 @@ class GameTrialConf:
                     out.append((player, member))
         return out
 
+    def robot_ids(self, arm: str) -> list[str]:
+        """The ids of an arm's robot processes, one per learning player: ``blue_0-sands``."""
+        return [f"{player}-{member}" for player, member in self.learning(arm)]
+
     def modes(self, arm: str) -> dict[str, str]:
         """Each learning team's cooperation in an arm."""
         out = {}
@@ -202,7 +205,7 @@ class GameTrial:
         conf = self.conf
         conf.out.mkdir(parents=True, exist_ok=True)
         if conf.secure is not None:
-            robots = sorted({f"{p}-{m}" for arm in conf.arms for p, m in conf.learning(arm)})
+            robots = sorted({rid for arm in conf.arms for rid in conf.robot_ids(arm)})
             prepare_pki(conf.secure, robots, host=HOST_ID)
             self.say(f"secure: mutual TLS and access control, identities in {conf.secure}")
         started = time.time()
@@ -247,8 +250,7 @@ class GameTrial:
         secure = [] if conf.secure is None else ["--secure", str(conf.secure)]
         listen = ["--listen", "tcp/127.0.0.1:0"]
         if secure:
-            rids = [f"{p}-{m}" for p, m in learning]
-            roster = write_roster(folder / "roster.toml", trial, rids, host=HOST_ID)
+            roster = write_roster(folder / "roster.toml", trial, conf.robot_ids(arm), host=HOST_ID)
             listen = ["--listen", "tls/127.0.0.1:0", *secure, "--id", BROKER_ID]
             listen += ["--roster", str(roster)]
         try:
@@ -295,8 +297,9 @@ class GameTrial:
                 on_host_line,
             )
             host.wait_for(_HOST_READY, 60)
-            for i, (player, member) in enumerate(learning):
-                rid = f"{player}-{member}"
+            for i, ((player, member), rid) in enumerate(
+                zip(learning, conf.robot_ids(arm), strict=True)
+            ):
                 self._start(
                     rid,
                     _cli(

@@ -374,6 +374,10 @@ SCALE = (
     "sweep_seed",
 )
 """Plan fields that decide which runs a reproduction holds (most have flags)."""
+GROWABLE_SCALE = ("seeds",)
+"""Scale fields a rerun may raise: runs are one folder per seed, and the thresholds come
+from the sweep, so more seeds leave the finished runs as they are (chapter 5 has none:
+its heterogeneous pairs take each criterion's better threshold over every seed)."""
 REQUIRED_SCALE = ("episodes", "seeds")
 """Scale fields ``--report-only`` must be told when a folder has no ``plan.json``."""
 

@@ -135,7 +135,7 @@ def test_more_seeds_add_runs_and_leave_the_others_as_they_are(tmp_path: Path) ->
     are not counts of independent runs are still refused."""
     defaults = {"episodes": 100, "seeds": 3, "thresholds": 1}
     reproduce.write_scale(tmp_path, {"episodes": 100, "seeds": 1, "thresholds": 1})
-    grow = ("seeds",)
+    grow = reproduce.GROWABLE_SCALE
     assert reproduce.resolve_scale(tmp_path, {"seeds": 3}, False, defaults, growable=grow) == {
         "episodes": 100, "seeds": 3, "thresholds": 1
     }  # fmt: skip
