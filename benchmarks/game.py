@@ -37,11 +37,10 @@ import zenoh
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from broker import keys, wire
+from broker import keys, launch, wire
 from broker.config import open_client
 from broker.game import GameConf, Host
 from env import football_v1
-from tests.broker.service import LISTENING, cli_args, free_port, process
 
 TRIAL = "bench"
 ECHO = """
@@ -127,13 +126,13 @@ def hosted(
         stack.callback(session.declare_queryable(keys.game_info_key(trial), info).undeclare)
         for i, player in enumerate(host.players):
             rid = f"p{i}"
-            args_ = cli_args(
+            args_ = launch.command(
                 "agent", "--id", rid, "--trial", trial, "--connect", endpoint, "--game",
                 "--player", player, "--learner", "sarsa", "--epsilon", "1",
                 "--epsilon-decay", "1", "--seed", str(i),
             )  # fmt: skip
             ready = re.compile(rf"^swarmtree agent {rid} of trial ")
-            stack.enter_context(process(args_, ready, timeout=60))
+            stack.enter_context(launch.running(args_, ready, timeout=60))
         host.lobby()
         turn = wire.Turn(
             trial=trial,
@@ -162,12 +161,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=2000)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = f"tcp/127.0.0.1:{launch.free_port()}"
     rows = []
     with contextlib.ExitStack() as stack:
-        stack.enter_context(process(cli_args("broker", "--listen", endpoint), LISTENING))
         stack.enter_context(
-            process([sys.executable, "-c", ECHO, endpoint], re.compile("echo ready"))
+            launch.running(launch.command("broker", "--listen", endpoint), launch.BROKER_READY)
+        )
+        stack.enter_context(
+            launch.running([sys.executable, "-c", ECHO, endpoint], re.compile("echo ready"))
         )
         session = stack.enter_context(open_client([endpoint]))
         for n, (label, team_size, scripted) in enumerate(CONFIGS):

@@ -68,12 +68,11 @@ from agents.learners import restore
 from agents.loop import run_episode
 from agents.utree.learner import UTree, UTreeConfig
 from agents.utree.tree import Tree
-from broker import keys, wire
+from broker import keys, launch, wire
 from broker.config import open_client
 from broker.robot import undeclare
-from lab.checkpoints import load, run_state, save
-from lab.config import RunConfig, streams
-from tests.broker.service import LISTENING, Process, process
+from swarmtree.run.checkpoints import load, run_state, save
+from swarmtree.run.config import RunConfig, streams
 
 T = TypeVar("T")
 
@@ -286,24 +285,26 @@ class Service:
         self.endpoint = self._broker()
         self.session: Any = stack.enter_context(open_client((self.endpoint,)))
 
-    def start(self, args: Sequence[str], ready: re.Pattern[str] | None) -> Process:
+    def start(self, args: Sequence[str], ready: re.Pattern[str] | None) -> launch.Child:
         """Start ``args`` (stopped by pid when the part ends); wait for its ready line."""
-        return self.stack.enter_context(process(args, ready, timeout=READY_S))
+        return self.stack.enter_context(launch.running(args, ready, timeout=READY_S))
 
     def _broker(self) -> str:
-        args = [sys.executable, "-m", "broker.cli", "broker", "--listen", "tcp/127.0.0.1:0"]
+        args = launch.command("broker", "--listen", "tcp/127.0.0.1:0")
         started = self.start(args, None)
-        match = started.wait_for_line(LISTENING, READY_S)
+        match = started.wait_for_line(launch.BROKER_READY, READY_S)
         return match["endpoints"].split()[0]
 
-    def agent(self, robot: str, trial: str, seed: int, state_dir: Path, *extra: str) -> Process:
+    def agent(
+        self, robot: str, trial: str, seed: int, state_dir: Path, *extra: str
+    ) -> launch.Child:
         """Start a robot process (resumed when ``state_dir`` holds a checkpoint)."""
-        args = [sys.executable, "-m", "broker.cli", "agent", "--id", robot, "--trial", trial]
+        args = launch.command("agent", "--id", robot, "--trial", trial)
         args += ["--connect", self.endpoint, "--state-dir", str(state_dir), *ROBOT_FLAGS]
         args += ["--seed", str(seed), *extra]
         return self.start(args, None)
 
-    def raw_server(self, key: str, path: Path) -> Process:
+    def raw_server(self, key: str, path: Path) -> launch.Child:
         """Start a process whose queryable on ``key`` returns the bytes of ``path``."""
         args = [sys.executable, str(Path(__file__).resolve()), "raw-serve"]
         args += ["--connect", self.endpoint, "--key", key, "--file", str(path)]
@@ -343,11 +344,6 @@ class Service:
         return out
 
 
-def agent_ready(robot: str) -> re.Pattern[str]:
-    """The line a robot prints once it serves its keys."""
-    return re.compile(rf"^swarmtree agent {re.escape(robot)} of trial \S+: ")
-
-
 def start_robots(
     service: Service, trial: str, robots: dict[str, dict[str, Any]], folder: Path
 ) -> None:
@@ -360,7 +356,7 @@ def start_robots(
         if k % 4 == 3:
             gc.collect()
     for robot, proc in started.items():
-        proc.wait_for_line(agent_ready(robot), READY_S)
+        proc.wait_for_line(launch.agent_ready(robot), READY_S)
 
 
 def raw_key(trial: str, name: str) -> str:
@@ -483,7 +479,7 @@ def fetch_part(sizes: Sequence[int], per_leaf: float, repeats: int) -> None:
             del learner
             gc.collect()
             service.agent(robot, trial, 0, folder / robot, *FROZEN).wait_for_line(
-                agent_ready(robot), READY_S
+                launch.agent_ready(robot), READY_S
             )
             service.command(trial, robot, "pause")
             selector = keys.tree_key(trial, robot)
@@ -667,7 +663,7 @@ def learn_part(episodes: int, repeats: int, seed: int) -> None:
                     robot_rates.append(rate)
                 else:
                     out = folder / f"run{k}"
-                    args = [sys.executable, "-m", "broker.cli", "run", *ROBOT_FLAGS]
+                    args = launch.command("run", *ROBOT_FLAGS)
                     args += ["--episodes", str(episodes), "--seed", str(seed), "--out", str(out)]
                     args += ["--greedy-episodes", "0", "--no-progress"]
                     service.start(args, None).wait(timeout=3600)
@@ -752,7 +748,7 @@ def round_part(robots: int, leaves: int, cache: Path) -> None:
         for robot in states:
             service.command(trial, robot, "resume")
         out = folder / "coordinator"
-        args = [sys.executable, "-m", "broker.cli", "coordinator", "--trial", trial]
+        args = launch.command("coordinator", "--trial", trial)
         args += ["--mode", "class", "--rounds", "1", "--round-episodes", "1"]
         args += ["--expect", str(robots), "--connect", service.endpoint, "--out", str(out)]
         coordinator = service.start(args, None)

@@ -29,7 +29,7 @@ from env.society import reference
 from env.society.params import SocietyParams
 from env.society.sim import Society
 from env.society_v0 import make_params
-from lab.chapter2 import make_controller
+from swarmtree.run.insbot import make_controller
 
 TARGET_MINUTES = 30.0
 

@@ -33,8 +33,8 @@ from env.football.game import REWARD_PRESETS
 from env.football.optimum import PASSIVE_KINDS
 from lab.chapter4 import METHODS, OPPONENTS, Chapter4Plan
 from lab.chapter5 import CRITERIA5, Chapter5Plan
-from lab.config import MAX_EPISODES, OPPONENT_CHOICES, TASKS, RunConfig
 from swarmtree.errors import ConfigError, SwarmtreeError
+from swarmtree.run.config import MAX_EPISODES, OPPONENT_CHOICES, TASKS, RunConfig
 
 DESCRIPTION = """\
 swarmtree: hierarchical reinforcement learning under resource constraints.
@@ -1030,7 +1030,7 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
     from broker.game import ENVS
     from broker.player import CONTROLLERS
     from broker.robot import RobotConf
-    from broker.trial import TrialConf
+    from lab.trial import TrialConf
 
     broker = _sub(commands, "broker", "run the broker (a Zenoh router)", BROKER_HELP)
     broker.add_argument(
@@ -1440,7 +1440,7 @@ def _add_service_commands(commands: Any, tree_sub: Any) -> None:
     _connect_flag(get)
     _reader_flags(get)
 
-    from broker.game_trial import GameTrialConf
+    from lab.game_trial import GameTrialConf
 
     tc = {f.name: f.default for f in dataclasses.fields(TrialConf)}
     gt = {f.name: f.default for f in dataclasses.fields(GameTrialConf)}
@@ -1624,7 +1624,7 @@ def run_config(args: argparse.Namespace, robot: bool = False) -> RunConfig:
 
 def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
     from lab import commands
-    from lab.checkpoints import load_run
+    from swarmtree.run.checkpoints import load_run
 
     if args.resume is not None:
         given = [n for n in (*FOOTBALL_ONLY, *UTREE_ONLY) if getattr(args, n) is not None]
@@ -1967,7 +1967,7 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
     if args.command == "trial" and args.game:
         return _game_trial(args)
     if args.command == "trial":
-        from broker import trial
+        from lab import trial
 
         out = args.out or Path("trials") / f"{args.name}-{datetime.now():%Y%m%d-%H%M%S}"
         tc = trial.TrialConf(out=out)
@@ -1997,8 +1997,8 @@ def _service(args: argparse.Namespace, argv: Sequence[str]) -> int:
 
 
 def _game_trial(args: argparse.Namespace) -> int:
-    from broker import game_trial
     from broker.game import parse_pair, parse_team_size
+    from lab import game_trial
 
     if args.user is not None or args.password_file is not None or args.connect:
         raise ConfigError(
@@ -2078,7 +2078,7 @@ def _tree_get(args: argparse.Namespace) -> int:
     from broker import keys
     from broker.client import fetch_tree
     from broker.config import open_client
-    from lab.checkpoints import run_state, save
+    from swarmtree.run.checkpoints import run_state, save
 
     keys.check_name(args.robot, "robot id")
     keys.check_name(args.trial, "trial name")

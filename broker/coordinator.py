@@ -96,8 +96,8 @@ from broker.config import (
 from broker.ratelimit import RateLimiter
 from broker.robot import undeclare
 from broker.usrpwd import Login
-from lab.checkpoints import write_atomic
 from swarmtree.errors import ConfigError, SwarmtreeError
+from swarmtree.files import write_atomic
 
 _T = TypeVar("_T")
 

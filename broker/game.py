@@ -81,8 +81,8 @@ from broker.config import (
     open_client,
 )
 from broker.robot import undeclare
-from lab.checkpoints import write_atomic
 from swarmtree.errors import ConfigError, SwarmtreeError
+from swarmtree.files import write_atomic
 
 ENVS = ("football", "society")
 """Games a host can host."""

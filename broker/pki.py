@@ -49,8 +49,6 @@ from __future__ import annotations
 
 import datetime as dt
 import ipaddress
-import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,6 +63,7 @@ from cryptography.x509.verification import PolicyBuilder, Store, VerificationErr
 
 from broker.keys import check_name
 from swarmtree.errors import ConfigError
+from swarmtree.files import write_atomic
 
 Role = Literal["robot", "coordinator", "reader", "host", "broker"]
 """What a participant is to the service; the broker's access control grants by role."""
@@ -195,17 +194,7 @@ def _write(path: Path, data: bytes, mode: int, *, force: bool) -> None:
     """
     if path.exists() and not force:
         raise ConfigError(f"{path} exists: pass --force (force=True) to replace it")
-    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, mode)
-        with os.fdopen(fd, "wb") as file:
-            file.write(data)
-            file.flush()
-            os.fsync(file.fileno())
-        os.replace(name, path)
-    except BaseException:
-        Path(name).unlink(missing_ok=True)
-        raise
+    write_atomic(path, data, mode)
 
 
 def _key_pem(key: ec.EllipticCurvePrivateKey) -> bytes:

@@ -24,7 +24,7 @@ A robot can also play with a fixed controller instead of a learner (``Driver``,
 (``agents.insbot``) driving one body of the hosted mixed society.  It answers each
 turn with the controller's two wheel speeds for its body's readings, learns nothing,
 keeps no tree and no checkpoint, and leaves when the host says the game is over.
-Its controller is the one the lab runs in-process (``lab.chapter2.make_controller``,
+Its controller is the one the lab runs in-process (``swarmtree.run.insbot.make_controller``,
 ``n = 1``) with a generator seeded from the robot's seed and its body's index K
 (``controller_rng``), so a hosted trial in which no move was missed follows exactly
 the trajectory of the same trial played in one process with those controllers.
@@ -268,7 +268,7 @@ def insbot_controller(info: wire.GameInfo, player: str, seed: int) -> Controller
     """The InsBot controller of ``player``'s body: the lab's (``lab.chapter2``), for one
     robot, calibrated in the game's arena, seeded by ``controller_rng(seed, K)``."""
     from env.society_v0 import make_params
-    from lab.chapter2 import make_controller
+    from swarmtree.run.insbot import make_controller
 
     shelters, dt = info.settings.get("shelters"), info.settings.get("dt")
     if not isinstance(shelters, str) or not isinstance(dt, int | float):

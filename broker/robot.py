@@ -77,9 +77,9 @@ from broker.config import (
 )
 from broker.player import GameTask, make_driver, read_turn, reply_move
 from broker.usrpwd import Login
-from lab.checkpoints import load, run_state, save
-from lab.config import RunConfig, streams
 from swarmtree.errors import ConfigError, SwarmtreeError
+from swarmtree.run.checkpoints import load, run_state, save
+from swarmtree.run.config import RunConfig, streams
 
 CHECKPOINT = "robot.ckpt"
 """The robot's checkpoint file in its state folder."""

@@ -42,13 +42,12 @@ unauthorized to Put (ingress) on ...").  Trap: when a key expression is first
 declared, the same words are logged for every message kind, after a line
 "caching permissions for ..."; those are verdicts computed ahead, not denials.
 
-For manual use: ``python -m broker.router --listen tcp/127.0.0.1:0``; the
-``swarmtree`` CLI calls ``main`` with its own flags.
+It runs as ``swarmtree broker`` (``swarmtree --help`` lists its flags); the
+command line calls ``main`` with a ``RouterConf``.
 """
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import dataclasses
 import ipaddress
@@ -64,7 +63,7 @@ from typing import Any, TextIO
 
 import zenoh
 
-from broker import acl, keys, pki, secure, usrpwd
+from broker import acl, keys, launch, pki, secure, usrpwd
 from broker.config import (
     DEFAULT_LEASE_MS,
     DEFAULT_LISTEN,
@@ -429,56 +428,6 @@ def main(conf: RouterConf, *, stdout: TextIO | None = None, stderr: TextIO | Non
             return 1
         with session:  # closes the session however the block ends
             locators = listening_on(session) or endpoints
-            print(f"swarmtree broker listening on {' '.join(locators)}", file=out, flush=True)
+            print(launch.broker_ready_line(locators), file=out, flush=True)
             wait_for_signal()
     return 0
-
-
-def _parse(argv: Sequence[str]) -> RouterConf:
-    parser = argparse.ArgumentParser(
-        prog="python -m broker.router", description="Run the swarmtree Zenoh router."
-    )
-    parser.add_argument(
-        "--listen",
-        action="append",
-        metavar="ENDPOINT",
-        help=f"endpoint to listen on, repeatable (default {DEFAULT_LISTEN[0]}; port 0: a free one)",
-    )
-    parser.add_argument(
-        "--config", type=Path, metavar="FILE", help="Zenoh JSON5 file laid over the built config"
-    )
-    parser.add_argument(
-        "--secure", type=Path, metavar="DIR", help="PKI directory: mutual TLS and access control"
-    )
-    parser.add_argument("--id", metavar="ID", help="the broker's id in DIR (with --secure)")
-    parser.add_argument("--roster", type=Path, metavar="FILE", help="roster TOML (with --secure)")
-    parser.add_argument(
-        "--users", type=Path, metavar="FILE", help="user:password file (with --roster; tcp/)"
-    )
-    parser.add_argument(
-        "--insecure", action="store_true", help="listen beyond loopback without --secure (warns)"
-    )
-    parser.add_argument(
-        "--peer", action="append", default=[], metavar="ENDPOINT", help="another host's broker"
-    )
-    args = parser.parse_args(argv)
-    default = secure.DEFAULT_LISTEN if args.secure else DEFAULT_LISTEN
-    return RouterConf(
-        listen=tuple(args.listen) if args.listen else default,
-        config_file=args.config,
-        secure=args.secure,
-        secure_id=args.id,
-        roster=args.roster,
-        users=args.users,
-        insecure=args.insecure,
-        peers=tuple(args.peer),
-    )
-
-
-if __name__ == "__main__":
-    try:
-        router_conf = _parse(sys.argv[1:])
-    except ConfigError as config_error:
-        print(f"swarmtree broker: {config_error}", file=sys.stderr)
-        sys.exit(1)
-    sys.exit(main(router_conf))

@@ -52,15 +52,14 @@ A client with credentials is also refused by a broker without ``--users``.
 
 from __future__ import annotations
 
-import os
 import secrets
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from broker import keys
 from swarmtree.errors import ConfigError
+from swarmtree.files import write_atomic
 
 PASSWORD_BYTES = 24
 """Random bytes of a password ``add_user`` makes (32 URL-safe characters)."""
@@ -208,17 +207,7 @@ def client_settings(login: Login) -> dict[str, Any]:
 
 def _write_private(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` with mode 0600 whatever the umask, atomically."""
-    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, _MODE)
-        with os.fdopen(fd, "w", encoding="utf-8") as file:
-            file.write(text)
-            file.flush()
-            os.fsync(file.fileno())
-        os.replace(name, path)
-    except BaseException:
-        Path(name).unlink(missing_ok=True)
-        raise
+    write_atomic(path, text.encode("utf-8"), _MODE)
 
 
 def add_user(

@@ -53,9 +53,9 @@ from env.alice.params import AliceParams
 from env.alice.sim import AliceSim
 from env.alice.tasks import N_ACTIONS, get_task, state_and_reward
 from env.society.render import write_png
-from lab.progress import Progress
 from lab.stats import mean_ci
 from swarmtree.errors import ConfigError
+from swarmtree.progress import Progress
 
 F64 = NDArray[np.float64]
 CYCLES_PER_S = 5

@@ -30,10 +30,10 @@ import numpy as np
 from agents.sarsa import SarsaConfig
 from agents.utree.criteria import CRITERIA
 from agents.utree.learner import UTreeConfig
-from lab.config import RunConfig
 from lab.jobs import Job, finished_jobs, job_dir, run_jobs
 from lab.runner import GiveUp
 from swarmtree.errors import ConfigError
+from swarmtree.run.config import RunConfig
 
 METHODS = ("sarsa", "ks", "igr", "uks", "uigr", "sands", "smgr", "var")
 OPPONENTS = ("static", "offender", "midfielder")

@@ -38,9 +38,9 @@ from lab.chapter4 import (
     scale_of,
     write_scale,
 )
-from lab.config import RunConfig
 from lab.jobs import Job, finished_jobs, run_jobs
 from swarmtree.errors import ConfigError
+from swarmtree.run.config import RunConfig
 
 CRITERIA5 = ("sands", "smgr", "var")
 SCALE5 = (

@@ -13,8 +13,8 @@ from typing import Any
 
 from agents.classtree.pipeline import run_class
 from agents.utree.learner import UTree
-from lab.checkpoints import Resumed, run_state
 from swarmtree.errors import ConfigError
+from swarmtree.run.checkpoints import Resumed, run_state
 
 
 @dataclass(frozen=True)

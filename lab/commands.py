@@ -11,12 +11,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from lab import checkpoints
-from lab.checkpoints import CHECKPOINT, load_run
 from lab.combine import combine_runs
-from lab.config import RunConfig
 from lab.runner import Interrupts, format_summary, read_summary, train
 from swarmtree.errors import ConfigError
+from swarmtree.run import checkpoints
+from swarmtree.run.checkpoints import CHECKPOINT, load_run
+from swarmtree.run.config import RunConfig
 
 
 def run(

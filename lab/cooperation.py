@@ -3,7 +3,7 @@
 The thesis's claim (ch. 5) run on the service: ``swarmtree trial`` for every
 cell (opponents x mode x composition) and seed, each trial with its solo
 control, and one report over them.  A trial runs as its own ``swarmtree
-trial`` process (the lab does not import the service), into
+trial`` process (its command line from ``broker.launch``), into
 ``OUT/<cell>/s<seed>``; a rerun skips trials whose folder holds a finished
 ``summary.json``.
 
@@ -23,9 +23,10 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from lab.progress import Progress
+from broker import launch
 from lab.stats import mean_ci
 from swarmtree.errors import ConfigError
+from swarmtree.progress import Progress
 
 
 @dataclass(frozen=True)
@@ -131,7 +132,7 @@ def run(plan: StudyPlan) -> Path:
         for k, (cell, seed) in enumerate(todo):
             folder = plan.out / cell.label / f"s{seed}"
             if not (folder / "summary.json").exists():
-                args = [sys.executable, "-m", "broker.cli", *trial_args(plan, cell, seed)]
+                args = launch.command(*trial_args(plan, cell, seed))
                 folder.mkdir(parents=True, exist_ok=True)
                 with (folder / "trial.log").open("w") as log:
                     done = subprocess.run(args, stdout=log, stderr=subprocess.STDOUT, check=False)

@@ -20,12 +20,12 @@ from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any
 
-from lab.checkpoints import Resumed, load_run, save
 from lab.combine import combine_runs
-from lab.config import RunConfig
-from lab.progress import Progress
 from lab.runner import GiveUp, Interrupts, train
 from swarmtree.errors import ConfigError
+from swarmtree.progress import Progress
+from swarmtree.run.checkpoints import Resumed, load_run, save
+from swarmtree.run.config import RunConfig
 
 
 @dataclass(frozen=True)
@@ -204,7 +204,7 @@ def running_note(jobs: Sequence[Job]) -> str:
 
     Examples
     --------
-    >>> from lab.config import RunConfig
+    >>> from swarmtree.run.config import RunConfig
     >>> job = Job("main", "ks", "offender", 0.199, 0, RunConfig(episodes=100_000),
     ...           Path("/nonexistent"))
     >>> running_note([job])

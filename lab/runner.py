@@ -43,11 +43,11 @@ import numpy as np
 from agents.loop import Episode, greedy_episode, run_episode
 from env.taxi import optimal_return
 from lab import optima
-from lab.checkpoints import CHECKPOINT, Resumed, run_state, save
-from lab.config import RunConfig, streams
-from lab.progress import Progress
 from lab.stats import mean_ci
 from swarmtree.errors import CheckpointError, ConfigError
+from swarmtree.progress import Progress
+from swarmtree.run.checkpoints import CHECKPOINT, Resumed, run_state, save
+from swarmtree.run.config import RunConfig, streams
 
 RUN_FILES = ("config.json", "episodes.csv", "summary.json", "learning_curve.png", CHECKPOINT)
 """What a run writes into its folder (beside ``tree*.dot`` from ``tree show``)."""
@@ -131,7 +131,7 @@ def interrupted_part(config: RunConfig, out: Path) -> Prior | None:
     short), and ``episodes.csv`` with one row per episode of it.  Anything else returns
     ``None`` (the run starts over).
     """
-    from lab.checkpoints import load_run
+    from swarmtree.run.checkpoints import load_run
 
     try:
         meta = json.loads((out / "config.json").read_text())

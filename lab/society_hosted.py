@@ -6,7 +6,7 @@ one robot process per InsBot (``swarmtree agent --controller insbot --game --pla
 robot_K --seed S``), each driving its body with its own InsBot controller (``n = 1``).
 The *in-process reference* plays the same trial (the same env seed) in this process
 with R separate ``n = 1`` controllers made and seeded exactly as the robot processes
-make and seed theirs (``broker.player.make_driver``: ``lab.chapter2.make_controller``
+make and seed theirs (``broker.player.make_driver``: ``swarmtree.run.insbot.make_controller``
 with ``controller_rng(S, K)``).  Observations cross the wire as float64 copies of the
 env's float32 readings and wheel speeds as float64 copies of the controller's float32
 output, so nothing is rounded: a hosted trial in which no move was missed must match
@@ -39,15 +39,15 @@ from typing import IO, Any
 
 import numpy as np
 
+from broker import launch
 from broker.game import GameConf, society_digest, society_info
+from broker.launch import Child
 from broker.player import make_driver
-from broker.trial import LISTENING, Child, _cli
 from swarmtree.errors import ConfigError
 
 Snapshot = tuple[float, list[int], list[int]]
 """Simulated time, cockroaches under each shelter, robots under each shelter."""
 HOST_READY = re.compile(r"^swarmtree game \S+: society ")
-ROBOT_READY = re.compile(r"^swarmtree agent \S+ of trial \S+: ")
 
 
 @dataclass(frozen=True)
@@ -169,7 +169,7 @@ def play_hosted(
     started = time.perf_counter()
 
     def start(name: str, args: list[str], on_line: Any = None) -> Child:
-        child = Child(name, args, out / "logs" / f"{name}.log", on_line)
+        child = Child(args, name=name, log=out / "logs" / f"{name}.log", on_line=on_line)
         children.append(child)
         return child
 
@@ -178,11 +178,11 @@ def play_hosted(
             print(f"  seed {trial.seed} host: {line.strip()}", file=stdout, flush=True)
 
     try:
-        router = start("broker", _cli("broker", "--listen", "tcp/127.0.0.1:0"))
-        endpoint = router.wait_for(LISTENING, 60).group(1)
+        router = start("broker", launch.command("broker", "--listen", "tcp/127.0.0.1:0"))
+        endpoint = launch.endpoints_of(router.wait_for_line(launch.BROKER_READY, 60))[0]
         host = start(
             "host",
-            _cli(
+            launch.command(
                 "game",
                 "--env",
                 "society",
@@ -211,11 +211,11 @@ def play_hosted(
             ),
             progress,
         )
-        host.wait_for(HOST_READY, 60)
+        host.wait_for_line(HOST_READY, 60)
         robots = [
             start(
                 f"insbot-{k}",
-                _cli(
+                launch.command(
                     "agent",
                     "--controller",
                     "insbot",
@@ -235,7 +235,7 @@ def play_hosted(
             for k in range(trial.robots)
         ]
         for robot in robots:
-            robot.wait_for(ROBOT_READY, 120)
+            robot.wait_for_line(launch.agent_ready(), 120)
         try:
             code = host.popen.wait(limit)
         except subprocess.TimeoutExpired:

@@ -23,10 +23,10 @@ import numpy as np
 
 from agents.loop import greedy_episode
 from lab import optima
-from lab.checkpoints import load_run
-from lab.config import streams
 from lab.runner import phase_summary
 from lab.stats import mean_ci
+from swarmtree.run.checkpoints import load_run
+from swarmtree.run.config import streams
 
 TAIL = 0.1
 """Share of each robot's last learning episodes its learning figures cover."""

@@ -46,8 +46,8 @@ from agents.utree.tree import Tree
 from broker import keys, pki, wire
 from broker.config import open_client
 from broker.robot import RewardTap, parameters, undeclare
-from lab.config import RunConfig, streams
 from swarmtree.errors import SwarmtreeError
+from swarmtree.run.config import RunConfig, streams
 
 ATTACKS = (
     "none",

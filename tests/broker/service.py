@@ -7,7 +7,7 @@ connect to ``tcp/127.0.0.1`` only, with multicast scouting off
 (``broker.config.client_settings``).
 
 The service's own processes are started as an operator would start them,
-``python -m broker.cli broker|agent|coordinator ...`` (``broker``, ``agent``,
+``swarmtree broker|agent|coordinator ...`` (``broker.launch``: ``broker``, ``agent``,
 ``coordinator``); ``read_jsonl``, ``read_episodes`` and ``robot_counters``
 read what they leave on disk, and ``Heartbeats`` records the robots' status
 heartbeats as a test session hears them.
@@ -17,44 +17,32 @@ from __future__ import annotations
 
 import contextlib
 import csv
-import json
 import os
-import queue
 import re
-import signal
 import socket
-import subprocess
-import sys
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import zenoh
 
-from broker import keys, wire
+from broker import keys, launch, wire
 from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, client_config
+from swarmtree import files
 
 REPO = Path(__file__).resolve().parents[2]
-"""The repository root: processes start there, so ``python -m broker.router`` imports."""
+"""The repository root: processes start there, so ``python -m swarmtree`` imports."""
 
-READY_TIMEOUT_S = 20.0
+READY_TIMEOUT_S = launch.READY_TIMEOUT_S
 """How long a process may take to print its ready line (the machine may be loaded)."""
 
-STOP_TIMEOUT_S = 5.0
-"""How long a process may take to exit after SIGTERM before it gets SIGKILL."""
-
-LISTENING = re.compile(r"^swarmtree broker listening on (?P<endpoints>\S+(?: \S+)*)$")
-"""The router's ready line."""
+LISTENING = launch.BROKER_READY
+"""The broker's ready line."""
 
 
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that was free a moment ago (the system picked it)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-        return port
+free_port = launch.free_port
 
 
 def wait_until(predicate: Callable[[], bool], timeout: float, interval: float = 0.01) -> bool:
@@ -68,121 +56,30 @@ def wait_until(predicate: Callable[[], bool], timeout: float, interval: float = 
         time.sleep(interval)
 
 
-def _pump(stream: IO[str], sink: queue.Queue[str | None], lines: list[str]) -> None:
-    for line in stream:
-        lines.append(line.rstrip("\n"))
-        sink.put(lines[-1])
-    sink.put(None)  # end of stream
+Process = launch.Child
+"""A started child process (``broker.launch.Child``)."""
 
 
-class Process:
-    """A started child process whose stdout and stderr are read by threads, line by line."""
-
-    def __init__(self, args: Sequence[str], env: dict[str, str] | None = None) -> None:
-        self.args = list(args)
-        self.popen = subprocess.Popen(
-            self.args,
-            cwd=REPO,
-            env=env,
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            bufsize=1,
-            start_new_session=True,  # a Ctrl-C on pytest does not reach it; we stop it
-        )
-        self.pid = self.popen.pid
-        self.stdout_lines: list[str] = []
-        self.stderr_lines: list[str] = []
-        self._stdout: queue.Queue[str | None] = queue.Queue()
-        self._threads = []
-        for stream, lines, sink in (
-            (self.popen.stdout, self.stdout_lines, self._stdout),
-            (self.popen.stderr, self.stderr_lines, queue.Queue()),
-        ):
-            assert stream is not None
-            thread = threading.Thread(target=_pump, args=(stream, sink, lines), daemon=True)
-            thread.start()
-            self._threads.append(thread)
-
-    def wait_for_line(self, pattern: re.Pattern[str], timeout: float) -> re.Match[str]:
-        """The first new stdout line matching ``pattern``; AssertionError after ``timeout``."""
-        deadline = time.monotonic() + timeout
-        while (left := deadline - time.monotonic()) > 0:
-            try:
-                line = self._stdout.get(timeout=left)
-            except queue.Empty:
-                break
-            if line is None:
-                self.popen.wait(timeout=STOP_TIMEOUT_S)
-                break
-            if match := pattern.search(line):
-                return match
-        raise AssertionError(
-            f"{self.args} printed no line matching {pattern.pattern!r} in {timeout} s"
-            f" (exit code {self.popen.poll()}); stdout {self.stdout_lines}, stderr"
-            f" {self.stderr()!r}"
-        )
-
-    def send(self, signum: int) -> None:
-        """Send a signal to the process, by its pid, if it has not been reaped."""
-        if self.popen.poll() is None:
-            os.kill(self.pid, signum)
-
-    def wait(self, timeout: float) -> int:
-        """The exit code, once the process has exited (TimeoutExpired after ``timeout``)."""
-        code = self.popen.wait(timeout=timeout)
-        for thread in self._threads:
-            thread.join(timeout=STOP_TIMEOUT_S)
-        return code
-
-    def stderr(self) -> str:
-        """What the process has written to stderr so far."""
-        return "\n".join(self.stderr_lines)
-
-    def stop(self) -> None:
-        """SIGTERM, then SIGKILL after ``STOP_TIMEOUT_S``; always reaps the process."""
-        if self.popen.poll() is None:
-            self.send(signal.SIGTERM)
-            try:
-                self.popen.wait(timeout=STOP_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                self.send(signal.SIGKILL)
-                self.popen.wait(timeout=STOP_TIMEOUT_S)
-        for thread in self._threads:
-            thread.join(timeout=STOP_TIMEOUT_S)
-        for stream in (self.popen.stdout, self.popen.stderr):
-            if stream is not None:
-                stream.close()
-
-
-@contextlib.contextmanager
 def process(
     args: Sequence[str],
     ready: re.Pattern[str] | None = None,
     timeout: float = READY_TIMEOUT_S,
     env: dict[str, str] | None = None,
-) -> Iterator[Process]:
+) -> contextlib.AbstractContextManager[Process]:
     """Start ``args``, wait for a stdout line matching ``ready``, stop it at exit.
 
     The process is stopped by its pid (SIGTERM, then SIGKILL) however the
     block ends, unless it has already exited.
     """
-    started = Process(args, env=env)
-    try:
-        if ready is not None:
-            started.wait_for_line(ready, timeout)
-        yield started
-    finally:
-        started.stop()
+    return launch.running(args, ready, timeout, cwd=REPO, env=env)
 
 
 def router_args(*extra: str, listen: Sequence[str] = ()) -> list[str]:
-    """The command line of a router process listening on ``listen``."""
-    args = [sys.executable, "-m", "broker.router"]
+    """The command line of ``swarmtree broker`` listening on ``listen``."""
+    args = ["broker"]
     for endpoint in listen:
         args += ["--listen", endpoint]
-    return args + list(extra)
+    return launch.command(*args, *extra)
 
 
 @contextlib.contextmanager
@@ -237,8 +134,8 @@ def pid_exists(pid: int) -> bool:
 
 
 def cli_args(*args: str) -> list[str]:
-    """The command line of ``swarmtree ARGS`` (as ``python -m broker.cli``)."""
-    return [sys.executable, "-m", "broker.cli", *args]
+    """The command line of ``swarmtree ARGS`` (``broker.launch.command``)."""
+    return launch.command(*args)
 
 
 @contextlib.contextmanager
@@ -271,7 +168,7 @@ def agent_args(
 
 def agent_ready(robot: str) -> re.Pattern[str]:
     """The line a robot prints once its session is open and it has declared itself."""
-    return re.compile(rf"^swarmtree agent {re.escape(robot)} of trial \S+: ")
+    return launch.agent_ready(robot)
 
 
 def start_agents(
@@ -311,18 +208,14 @@ def coordinator_args(endpoint: str, trial: str, out: Path, *extra: str) -> list[
     )
 
 
-ROUND_LINE = re.compile(r"^round (?P<round>\d+)/(?P<rounds>\d+): (?P<status>\S+),")
+ROUND_LINE = launch.ROUND_LINE
 """The line the coordinator prints when a round closes."""
 
 
 # ---------------------------------------------------------------- what they leave on disk
 
 
-def read_jsonl(path: Path) -> list[dict[str, Any]]:
-    """The JSON lines of ``path`` (``rounds.jsonl``, ``events.jsonl``); [] if it is missing."""
-    if not path.exists():
-        return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+read_jsonl = files.read_jsonl
 
 
 def events_of(out: Path, kind: str, robot: str | None = None) -> list[dict[str, Any]]:
@@ -346,7 +239,7 @@ def robot_counters(state_dir: Path) -> dict[str, Any]:
     Every episode and every adopted round adds one to ``version``, so a robot that
     was never restarted on an older checkpoint adopted ``version - episode`` results.
     """
-    from lab.checkpoints import load
+    from swarmtree.run.checkpoints import load
 
     robot: dict[str, Any] = load(state_dir / "robot.ckpt")["robot"]
     return robot

@@ -303,7 +303,7 @@ def test_an_interrupt_mid_episode_finishes_the_episode_and_saves(
     assert summary["signal"] == "SIGINT"
     assert len((run_dir / "episodes.csv").read_text().splitlines()) == 152
     assert (run_dir / "learning_curve.png").exists()
-    from lab.checkpoints import load_run
+    from swarmtree.run.checkpoints import load_run
 
     assert load_run(run_dir).episodes == 151
 
@@ -357,7 +357,7 @@ def test_sigint_to_a_real_utree_run_saves_the_folder(run_dir: Path) -> None:
     assert summary["interrupted"] is True and 300 <= summary["episodes"] < 100_000
     for name in ("config.json", "episodes.csv", "learning_curve.png", "learner.ckpt"):
         assert (run_dir / name).exists(), name
-    from lab.checkpoints import load_run
+    from swarmtree.run.checkpoints import load_run
 
     assert load_run(run_dir).episodes == summary["episodes"]
 
@@ -585,7 +585,7 @@ def test_run_works_with_every_criterion(tmp_path: Path, criterion: str) -> None:
     """Each criterion on its default threshold splits and learns within 300 episodes:
     the tree grows past 10 leaves, the checkpoint holds that tree, and the test phase
     takes fewer actions than the first 30 episodes (about 900 each, a random walk)."""
-    from lab.checkpoints import load_run
+    from swarmtree.run.checkpoints import load_run
 
     out = tmp_path / criterion
     argv = f"run --learner utree --criterion {criterion} --episodes 300 --greedy-episodes 5"
@@ -619,14 +619,14 @@ def test_force_leaves_nothing_of_the_old_run(run_dir: Path) -> None:
     assert (run_dir / "tree.dot").exists()
     assert main(["run", "--force", "--no-progress", *common[:-1]]) == 0
     assert not (run_dir / "tree.dot").exists()
-    from lab.checkpoints import load_run
+    from swarmtree.run.checkpoints import load_run
 
     assert load_run(run_dir).config.learner == "sarsa"
 
 
 def test_progress_in_a_log_is_plain_lines(tmp_path: Path) -> None:
     """Not a terminal: no carriage-return redraws, one plain line per interval."""
-    from lab.progress import Progress
+    from swarmtree.progress import Progress
 
     log = tmp_path / "log.txt"
     with log.open("w") as stream, Progress(1000, "run", "ep", stream=stream, log_interval=0.0) as p:

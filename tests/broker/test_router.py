@@ -92,10 +92,12 @@ def test_port_zero_reports_the_port_really_bound() -> None:
             assert wait_until(lambda: bool(session.info.routers_zid()), timeout=GET_TIMEOUT_S)
 
 
-def _unusable_endpoints() -> Iterator[tuple[str, str]]:
-    yield "tcp/notahost.invalid:7447", "failed to lookup address"
-    yield "tcp/127.0.0.1", "is not an endpoint"
-    yield "udp127.0.0.1:7447", "is not an endpoint"
+def _unusable_endpoints() -> Iterator[tuple[str, str, int]]:
+    # A malformed endpoint is bad input, refused before anything starts (the command
+    # line's exit code 2); a well-formed one that cannot be used fails at start-up (1).
+    yield "tcp/notahost.invalid:7447", "failed to lookup address", 1
+    yield "tcp/127.0.0.1", "is not an endpoint", 2
+    yield "udp127.0.0.1:7447", "is not an endpoint", 2
 
 
 @pytest.mark.integration
@@ -113,10 +115,10 @@ def test_an_endpoint_in_use_ends_in_one_line_and_exit_1() -> None:
 
 
 @pytest.mark.integration
-@pytest.mark.parametrize(("endpoint", "says"), list(_unusable_endpoints()))
-def test_a_bad_endpoint_ends_in_one_line_and_exit_1(endpoint: str, says: str) -> None:
+@pytest.mark.parametrize(("endpoint", "says", "code"), list(_unusable_endpoints()))
+def test_a_bad_endpoint_ends_in_one_line(endpoint: str, says: str, code: int) -> None:
     with process(router_args(listen=[endpoint])) as proc:
-        assert proc.wait(timeout=20.0) == 1
+        assert proc.wait(timeout=20.0) == code
     assert proc.stdout_lines == []
     assert len(proc.stderr_lines) == 1, proc.stderr()
     assert endpoint in proc.stderr_lines[0]
@@ -444,13 +446,17 @@ def test_router_conf_refuses_inconsistent_security_flags(
         RouterConf(**arguments)
 
 
-def test_the_security_flags_reach_router_conf(tmp_path: Path) -> None:
-    from broker import router, secure
+def test_the_security_flags_reach_router_conf(monkeypatch: pytest.MonkeyPatch) -> None:
+    from broker import cli, router, secure
 
-    conf = router._parse(["--secure", "pki", "--id", "b1", "--roster", "r.toml"])
+    confs: list[RouterConf] = []
+    monkeypatch.setattr(router, "main", lambda conf: confs.append(conf) or 0)
+    assert cli.main(["broker", "--secure", "pki", "--id", "b1", "--roster", "r.toml"]) == 0
+    assert cli.main(["broker", "--insecure"]) == 0
+    conf = confs[0]
     assert (conf.secure, conf.secure_id, conf.roster) == (Path("pki"), "b1", Path("r.toml"))
     assert conf.listen == secure.DEFAULT_LISTEN  # TLS by default when secure
-    assert router._parse(["--insecure"]).insecure
+    assert confs[1].insecure
 
 
 def test_the_cli_refuses_inconsistent_security_flags_in_one_line(

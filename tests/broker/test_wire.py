@@ -32,8 +32,8 @@ from agents.sarsa import Sarsa, SarsaConfig
 from agents.utree.learner import UTree, UTreeConfig
 from agents.utree.tree import Tree
 from broker import keys, wire
-from lab.config import RunConfig
 from swarmtree.errors import WireError
+from swarmtree.run.config import RunConfig
 from tests.broker.service import client_session, router, wait_until
 
 TRIAL, ROBOT = "t1", "a"

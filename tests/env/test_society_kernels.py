@@ -105,7 +105,7 @@ def test_cockroaches_move_as_with_the_reference(nc: int, nr: int) -> None:
 
 def test_a_trial_with_the_kernels_acts_as_with_the_reference() -> None:
     """500 steps of 50 mixed trials: the same wheel speeds whichever code senses and moves."""
-    from lab.chapter2 import make_controller
+    from swarmtree.run.insbot import make_controller
 
     def run(numpy_only: bool) -> list[np.ndarray]:
         params = make_params("dark-bright", 0.1, dataclasses.replace(SocietyParams(), dt=0.1))

@@ -14,6 +14,7 @@ import pytest
 from env.society.params import SocietyParams
 from lab import chapter2
 from lab.thesis import TABLE_2_1
+from swarmtree.run import insbot
 
 PARAMS = dataclasses.replace(SocietyParams(), dt=0.1)
 
@@ -32,7 +33,7 @@ def test_lone_residence_is_within_10_percent_of_table_2_1(who: str) -> None:
 
 
 def test_the_robot_table_follows_the_cockroach_model() -> None:
-    table = chapter2.derive_robot_table(PARAMS)
+    table = insbot.derive_robot_table(PARAMS)
     c = PARAMS.cockroach
     assert table.parameters["lam"] == c.lam
     assert table.parameters["join_rate"] == c.join_rate
@@ -40,8 +41,8 @@ def test_the_robot_table_follows_the_cockroach_model() -> None:
 
 
 def test_the_robot_table_takes_the_models_crowd() -> None:
-    four = chapter2.derive_robot_table(PARAMS)
-    crowd = chapter2.derive_robot_table(PARAMS, chapter2.InsBotModel(crowd=11.0))
+    four = insbot.derive_robot_table(PARAMS)
+    crowd = insbot.derive_robot_table(PARAMS, insbot.InsBotModel(crowd=11.0))
     assert crowd.parameters["crowd"] == 11.0
     assert np.all(crowd.centre_stay[1:, 4] > four.centre_stay[1:, 4])  # stays longer
     np.testing.assert_array_equal(crowd.centre_stay[:, :4], four.centre_stay[:, :4])
@@ -187,7 +188,7 @@ def test_skipping_the_ir_of_stopped_robots_changes_no_action() -> None:
     for lazy in (False, True):
         rng = np.random.default_rng(5)
         sim = Society(params, 12, 4, 8, rng)
-        ctl = chapter2.make_controller(params, 32, "dark", rng)
+        ctl = insbot.make_controller(params, 32, "dark", rng)
         wheels_seen = []
         for _ in range(3000):
             mask = ctl.needs_ir().reshape(8, 4) if lazy else None

@@ -11,8 +11,8 @@ import pytest
 
 from agents.utree.learner import UTreeConfig
 from lab import jobs, runner
-from lab.config import RunConfig
 from lab.runner import Interrupts, train
+from swarmtree.run.config import RunConfig
 
 TIMING = {"train_seconds", "steps_per_second"}
 

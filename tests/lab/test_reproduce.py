@@ -332,7 +332,7 @@ def test_the_examine_rule_reaches_every_run_of_both_reproductions() -> None:
 
 def test_configurations_saved_before_a_setting_existed_keep_their_behaviour() -> None:
     from agents.utree.learner import UTreeConfig
-    from lab.config import RunConfig
+    from swarmtree.run.config import RunConfig
 
     old = UTreeConfig.from_dict({"criterion": "ks", "threshold": 0.1})
     assert (old.tie_tolerance, old.value_resolution, old.examine) == (0.0, 0.0, "changed")

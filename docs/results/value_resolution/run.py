@@ -23,9 +23,9 @@ from pathlib import Path
 
 from agents.utree.learner import UTreeConfig
 from lab.chapter4 import MAIN_GIVE_UP
-from lab.checkpoints import load_run
-from lab.config import RunConfig
 from lab.runner import train
+from swarmtree.run.checkpoints import load_run
+from swarmtree.run.config import RunConfig
 
 HERE = Path(__file__).resolve().parent
 METHODS = ("ks", "uks", "igr", "uigr")

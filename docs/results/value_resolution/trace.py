@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from agents.utree.learner import UTree
-from lab.checkpoints import load_run
+from swarmtree.run.checkpoints import load_run
 
 
 def main() -> None:

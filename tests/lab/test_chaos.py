@@ -1,4 +1,4 @@
-"""The chaos soak (``benchmarks.chaos``): its checks, with controls, and a CI-sized soak.
+"""The chaos soak (``lab.chaos``): its checks, with controls, and a CI-sized soak.
 
 The checks are pure functions over log lines: each is shown failing on a log
 that breaks its invariant (a round id that goes back, a round adopted twice, a
@@ -25,8 +25,8 @@ from typing import Any
 
 import pytest
 
-from benchmarks import chaos
-from benchmarks.chaos import (
+from lab import chaos
+from lab.chaos import (
     Adopt,
     ChaosConf,
     adopts_of,
@@ -89,7 +89,7 @@ def test_a_bad_soak_configuration_is_refused_in_one_line(tmp_path: Path) -> None
 
 def test_the_command_has_help() -> None:
     done = subprocess.run(
-        [sys.executable, "-m", "benchmarks.chaos", "--help"],
+        [sys.executable, "-m", "lab.chaos", "--help"],
         cwd=REPO, capture_output=True, text=True, timeout=60, check=True,
     )  # fmt: skip
     for flag in ("--seed", "--rounds", "--robots", "--out"):

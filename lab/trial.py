@@ -29,11 +29,9 @@ from __future__ import annotations
 
 import contextlib
 import math
-import re
 import signal
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
@@ -41,14 +39,14 @@ from pathlib import Path
 from typing import IO, Any
 
 from agents.utree.criteria import CRITERIA
-from broker import keys, pki
+from broker import keys, launch, pki
 from broker.config import check_security
 from broker.coordinator import DEFAULT_ID, MODES
+from broker.launch import Child
 from broker.usrpwd import Login
-from lab.progress import Progress
-from swarmtree.errors import ConfigError
-
-LISTENING = re.compile(r"^swarmtree broker listening on (\S+)")
+from lab import trial_report
+from swarmtree.errors import ConfigError, SwarmtreeError
+from swarmtree.progress import Progress
 
 BROKER_ID = "broker"
 """The id of the broker's identity a secure trial makes."""
@@ -204,79 +202,9 @@ def write_roster(path: Path, trial: str, robots: Sequence[str], host: str | None
     return path
 
 
-class Child:
-    """A process this trial started: its output in a log file, stopped by its pid."""
-
-    def __init__(
-        self,
-        name: str,
-        args: Sequence[str],
-        log: Path,
-        on_line: Callable[[str], None] | None = None,
-    ) -> None:
-        self.name = name
-        log.parent.mkdir(parents=True, exist_ok=True)
-        self.log_path = log
-        self.log: IO[str] = log.open("w")
-        self.popen = subprocess.Popen(
-            list(args),
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            start_new_session=True,  # a Ctrl-C reaches the trial, which stops its children
-        )
-        self.lines: list[str] = []
-        self.on_line = on_line
-        self.reader = threading.Thread(target=self._read, daemon=True)
-        self.reader.start()
-
-    def _read(self) -> None:
-        assert self.popen.stdout is not None
-        for line in self.popen.stdout:
-            self.log.write(line)
-            self.log.flush()
-            self.lines.append(line.rstrip("\n"))
-            if self.on_line is not None:
-                self.on_line(self.lines[-1])
-
-    def wait_for(self, pattern: re.Pattern[str], timeout: float) -> re.Match[str]:
-        """The first output line matching ``pattern``; ``ConfigError`` after ``timeout``."""
-        deadline = time.monotonic() + timeout
-        seen = 0
-        while time.monotonic() < deadline:
-            for line in self.lines[seen:]:
-                seen += 1
-                match = pattern.search(line)
-                if match:
-                    return match
-            if self.popen.poll() is not None and seen >= len(self.lines):
-                break
-            time.sleep(0.02)
-        tail = " | ".join(self.lines[-3:])
-        raise ConfigError(f"{self.name} did not start (log {self.log_path}): {tail}")
-
-    def stop(self, grace: float = 10.0) -> int | None:
-        """SIGTERM, then SIGKILL after ``grace`` seconds; the exit code."""
-        if self.popen.poll() is None:
-            self.popen.send_signal(signal.SIGTERM)
-            try:
-                self.popen.wait(grace)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait(10)
-        self.reader.join(5)
-        self.log.close()
-        return self.popen.returncode
-
-
 def _login_record(login: Login) -> dict[str, str]:
     """What the report records of a login: the user and the file, never the password."""
     return {"user": login.user, "password_file": str(login.password_file)}
-
-
-def _cli(*args: str) -> list[str]:
-    return [sys.executable, "-m", "broker.cli", *args]
 
 
 class Trial:
@@ -292,8 +220,6 @@ class Trial:
 
     def run(self) -> int:
         """Both arms and the report; the exit code."""
-        from lab import trial_report
-
         conf = self.conf
         conf.out.mkdir(parents=True, exist_ok=True)
         if conf.secure is not None and not conf.connect:
@@ -344,9 +270,9 @@ class Trial:
                     listen = ["--listen", "tls/127.0.0.1:0", *secure, "--id", BROKER_ID]
                     listen += ["--roster", str(roster)]
                 router = self._start(
-                    "broker", _cli("broker", *listen), folder / "logs" / "broker.log"
+                    "broker", launch.command("broker", *listen), folder / "logs" / "broker.log"
                 )
-                endpoint = router.wait_for(LISTENING, 30).group(1)
+                endpoint = launch.endpoints_of(router.wait_for_line(launch.BROKER_READY, 30))[0]
                 budget = conf.rounds * conf.round_episodes * 3 + 1000
                 for i, (rid, member) in enumerate(zip(ids, conf.robot_members(), strict=True)):
                     criterion, threshold = _member(member)
@@ -358,7 +284,7 @@ class Trial:
                     )
                     self._start(
                         rid,
-                        _cli(
+                        launch.command(
                             "agent",
                             "--id",
                             rid,
@@ -395,7 +321,7 @@ class Trial:
 
             coordinator = self._start(
                 "coordinator",
-                _cli(
+                launch.command(
                     "coordinator",
                     "--trial",
                     trial,
@@ -446,7 +372,7 @@ class Trial:
     def _start(
         self, name: str, args: list[str], log: Path, on_line: Callable[[str], None] | None = None
     ) -> Child:
-        child = Child(name, args, log, on_line)
+        child = Child(args, name=name, log=log, on_line=on_line)
         self.children.append(child)
         return child
 
@@ -477,7 +403,7 @@ def main(conf: TrialConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys
         trial.stop_all()
         print("swarmtree trial: interrupted; every process it started was stopped", file=stderr)
         return 128 + received.get("signal", signal.SIGINT)
-    except ConfigError as error:
+    except SwarmtreeError as error:
         trial.stop_all()
         print(f"swarmtree trial: error: {error}", file=stderr)
         return 1

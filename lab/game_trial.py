@@ -29,7 +29,6 @@ folders.
 from __future__ import annotations
 
 import contextlib
-import re
 import signal
 import subprocess
 import sys
@@ -39,13 +38,15 @@ from pathlib import Path
 from typing import IO, Any
 
 from agents.utree.criteria import CRITERIA
-from broker import keys
+from broker import keys, launch
 from broker.coordinator import MODES
 from broker.game import HOST_ID
-from broker.trial import BROKER_ID, LISTENING, Child, _cli, prepare_pki, write_roster
+from broker.launch import Child
 from env.football.rules import SCRIPTED_KINDS
-from lab.progress import Progress
-from swarmtree.errors import ConfigError
+from lab import game_report, scripted_game
+from lab.trial import BROKER_ID, prepare_pki, write_roster
+from swarmtree.errors import ConfigError, SwarmtreeError
+from swarmtree.progress import Progress
 
 ARMS = ("coop", "solo", "scripted")
 """The arms of a game trial, in the order they run."""
@@ -200,8 +201,6 @@ class GameTrial:
         print(text, file=self.stdout, flush=True)
 
     def run(self) -> int:
-        from lab import game_report
-
         conf = self.conf
         conf.out.mkdir(parents=True, exist_ok=True)
         if conf.secure is not None:
@@ -235,8 +234,6 @@ class GameTrial:
         )
         cooperating = any(mode != "none" for mode in modes.values())
         if not learning:
-            from lab import scripted_game
-
             scripted_game.play(
                 folder / "game",
                 conf.team_size,
@@ -254,8 +251,10 @@ class GameTrial:
             listen = ["--listen", "tls/127.0.0.1:0", *secure, "--id", BROKER_ID]
             listen += ["--roster", str(roster)]
         try:
-            router = self._start("broker", _cli("broker", *listen), folder / "logs" / "broker.log")
-            endpoint = router.wait_for(LISTENING, 30).group(1)
+            router = self._start(
+                "broker", launch.command("broker", *listen), folder / "logs" / "broker.log"
+            )
+            endpoint = launch.endpoints_of(router.wait_for_line(launch.BROKER_READY, 30))[0]
             bar = Progress(conf.episodes, arm, "episodes", enabled=conf.progress, stream=sys.stderr)
 
             def on_host_line(line: str) -> None:
@@ -267,7 +266,7 @@ class GameTrial:
 
             host = self._start(
                 "host",
-                _cli(
+                launch.command(
                     "game",
                     "--trial",
                     trial,
@@ -296,13 +295,13 @@ class GameTrial:
                 folder / "logs" / "host.log",
                 on_host_line,
             )
-            host.wait_for(_HOST_READY, 60)
+            host.wait_for_line(launch.game_ready(), 60)
             for i, ((player, member), rid) in enumerate(
                 zip(learning, conf.robot_ids(arm), strict=True)
             ):
                 self._start(
                     rid,
-                    _cli(
+                    launch.command(
                         "agent",
                         "--id",
                         rid,
@@ -337,7 +336,7 @@ class GameTrial:
                 coordinators.append(
                     self._start(
                         f"coordinator-{team}",
-                        _cli(
+                        launch.command(
                             "coordinator",
                             "--trial",
                             trial,
@@ -395,7 +394,7 @@ class GameTrial:
             self.say(f"  {arm} {team} {line}")
 
     def _start(self, name: str, args: list[str], log: Path, on_line: Any = None) -> Child:
-        child = Child(name, args, log, on_line)
+        child = Child(args, name=name, log=log, on_line=on_line)
         self.children.append(child)
         return child
 
@@ -419,9 +418,6 @@ def _plain(value: Any) -> Any:
     return value
 
 
-_HOST_READY = re.compile(r"^swarmtree game \S+: ")
-
-
 def main(conf: GameTrialConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys.stderr) -> int:
     """Run the game trial; on SIGINT or SIGTERM stop every process it started."""
     trial = GameTrial(conf, stdout)
@@ -439,7 +435,7 @@ def main(conf: GameTrialConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] =
         trial.stop_all()
         print("swarmtree trial: interrupted; every process it started was stopped", file=stderr)
         return 128 + received.get("signal", signal.SIGINT)
-    except ConfigError as error:
+    except SwarmtreeError as error:
         trial.stop_all()
         print(f"swarmtree trial: error: {error}", file=stderr)
         return 1

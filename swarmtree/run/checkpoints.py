@@ -1,4 +1,4 @@
-"""Checkpoint files: written atomically, read with every check of the codec.
+"""Run checkpoints: written atomically, read with every check of the codec.
 
 ``save``/``load`` move any state to and from a file; ``run_state``/``load_run``
 are the run checkpoint (``learner.ckpt`` in a run folder): the configuration,
@@ -8,7 +8,6 @@ run continues exactly.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,8 +17,9 @@ import numpy as np
 from agents.checkpoint import decode, encode, rng_from_state, rng_state
 from agents.learners import restore
 from agents.loop import Learner
-from lab.config import RunConfig
 from swarmtree.errors import CheckpointError, ConfigError
+from swarmtree.files import write_atomic
+from swarmtree.run.config import RunConfig
 
 CHECKPOINT = "learner.ckpt"
 """The run checkpoint's file name in a run folder."""
@@ -31,27 +31,6 @@ def save(path: Path, state: dict[str, Any]) -> None:
     A crash leaves either the old file or the new one, never half of one.
     """
     write_atomic(path, encode(state))
-
-
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (temporary file, fsync, rename, fsync dir)."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with tmp.open("wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    try:  # make the rename itself durable
-        fd = os.open(path.parent, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 def load(path: Path) -> dict[str, Any]:

@@ -1,6 +1,6 @@
 """Chaos soak (issue 13): robots killed or restarted on a seeded schedule during a trial.
 
-Run ``python -m benchmarks.chaos --seed S --rounds 50 --robots 5 --out DIR`` from the
+Run ``python -m lab.chaos --seed S --rounds 50 --robots 5 --out DIR`` from the
 repository root.  It starts ``swarmtree broker``, N robots (``swarmtree agent``, small
 U-Tree learners against static opponents, each with its own ``--state-dir``) and a
 coordinator (CLASS rounds of a few episodes, quorum below N), all on a free loopback
@@ -50,6 +50,8 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import csv
+import itertools
 import json
 import os
 import re
@@ -58,7 +60,7 @@ import statistics
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from functools import partial
 from pathlib import Path
@@ -68,29 +70,20 @@ from typing import Any
 import numpy as np
 import zenoh
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-import itertools
-
-from broker import keys, wire
+from broker import keys, launch, wire
+from broker.config import client_config
+from broker.launch import READY_TIMEOUT_S, Child
 from swarmtree.errors import ConfigError, SwarmtreeError
-from tests.broker.service import (
-    READY_TIMEOUT_S,
-    Process,
-    agent_args,
-    agent_ready,
-    broker,
-    client_session,
-    coordinator_args,
-    read_jsonl,
-    wait_until,
-)
+from swarmtree.files import read_jsonl
+from swarmtree.run.checkpoints import load
 
 TRIAL = "chaos"
 """The trial's name."""
 
+BASE_FLAGS = ("--learner", "utree", "--opponents", "static")
+"""A small robot: a U-Tree against static opponents (about 40 ms an episode)."""
 ROBOT_FLAGS = ("--checkpoint-every", "5", "--heartbeat", "0.2", "--wait-timeout", "10")
-"""Beside ``tests.broker.service.ROBOT_FLAGS`` (a U-Tree against static opponents):
+"""Beside ``BASE_FLAGS`` (replaced by a mode's learner, ``MODE_FLAGS``):
 frequent checkpoints, so a restart loses few episodes; heartbeats every 0.2 s, so that
 each adopt shows in a heartbeat of its own before the next round's gather."""
 
@@ -557,7 +550,7 @@ def _stat(pid: int) -> tuple[str, int, int] | None:
 
 
 def processes_of(pids: set[int], parent: int) -> list[tuple[int, str]]:
-    """Processes now alive that are in ``pids``, children of ``parent``, or in a session
+    """Childes now alive that are in ``pids``, children of ``parent``, or in a session
     led by one of ``pids`` (their children); (pid, state) each."""
     found = []
     for entry in os.listdir("/proc"):
@@ -670,7 +663,7 @@ class Outcome:
     samples: list[dict[str, float]] = field(default_factory=list)
     zombie_runs: dict[int, int] = field(default_factory=dict)
     left: list[tuple[int, str]] = field(default_factory=list)
-    """Processes of this soak still there after the end."""
+    """Childes of this soak still there after the end."""
     duration_s: float = 0.0
     clock: float = 0.0
     """Unix time the schedule's clock started (the close of round 1)."""
@@ -684,7 +677,29 @@ class _Interrupted(Exception):
     pass
 
 
-def _write_log(out: Path, name: str, proc: Process) -> None:
+def _wait_until(predicate: Callable[[], bool], timeout: float, interval: float) -> bool:
+    """Poll ``predicate`` until it is true or ``timeout`` seconds pass; its last value."""
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(interval)
+    return True
+
+
+def _episodes(state_dir: Path) -> list[dict[str, str]]:
+    """A robot's ``episodes.csv`` rows."""
+    with (state_dir / "episodes.csv").open() as stream:
+        return list(csv.DictReader(stream))
+
+
+def _counters(state_dir: Path) -> dict[str, Any]:
+    """The counters in a robot's checkpoint: episode, steps, round, version, adopted."""
+    robot: dict[str, Any] = load(state_dir / "robot.ckpt")["robot"]
+    return robot
+
+
+def _write_log(out: Path, name: str, proc: Child) -> None:
     (out / "logs").mkdir(exist_ok=True)
     text = "\n".join(proc.stdout_lines) + "\n--- stderr\n" + proc.stderr() + "\n"
     (out / "logs" / f"{name}.log").write_text(text)
@@ -701,17 +716,18 @@ def run_soak(conf: ChaosConf, say: Any = print) -> Outcome:
         events = []
     ids = conf.robot_ids
     incarnation = dict.fromkeys(ids, 0)
-    robots: dict[str, Process] = {}
+    robots: dict[str, Child] = {}
     sampler = Sampler(outcome.started)
     t_start = time.time()
 
-    def start(robot: str) -> Process:
+    def start(robot: str) -> Child:
         k = ids.index(robot)
-        args = agent_args(
-            endpoint, TRIAL, robot, out / "robots" / robot, "--seed", str(k), *ROBOT_FLAGS,
-            *MODE_FLAGS[conf.mode],
+        args = launch.command(
+            "agent", "--id", robot, "--trial", TRIAL, "--connect", endpoint,
+            "--state-dir", str(out / "robots" / robot), *BASE_FLAGS, "--seed", str(k),
+            *ROBOT_FLAGS, *MODE_FLAGS[conf.mode],
         )  # fmt: skip
-        proc = Process(args)
+        proc = Child(args)
         outcome.started.add(proc.pid)
         robots[robot] = proc
         return proc
@@ -733,19 +749,19 @@ def run_soak(conf: ChaosConf, say: Any = print) -> Outcome:
         robots.clear()
 
     def ready(robot: str) -> bool:
-        return any(agent_ready(robot).search(line) for line in robots[robot].stdout_lines)
+        return any(launch.agent_ready(robot).search(line) for line in robots[robot].stdout_lines)
 
     with contextlib.ExitStack() as stack:
         stack.callback(sampler.close)
-        broker_proc, endpoint = stack.enter_context(broker())
+        broker_proc, endpoint = stack.enter_context(launch.broker())
         outcome.started.add(broker_proc.pid)
-        session = stack.enter_context(client_session(endpoint))
+        session = stack.enter_context(zenoh.open(client_config([endpoint])))
         beat_log = BeatLog(session, TRIAL)
         stack.callback(stop_robots)
         for robot in ids:
             start(robot)
         for robot in ids:
-            if not wait_until(partial(ready, robot), 3 * READY_TIMEOUT_S, 0.1):
+            if not _wait_until(partial(ready, robot), 3 * READY_TIMEOUT_S, 0.1):
                 raise SoakError(f"robot {robot} did not start: {robots[robot].stderr()}")
         flags = (
             "--rounds", str(conf.rounds), "--round-episodes", str(conf.round_episodes),
@@ -753,7 +769,12 @@ def run_soak(conf: ChaosConf, say: Any = print) -> Outcome:
             "--gather-timeout", "5", "--push-timeout", "5", "--stall-after", "3",
             "--mode", conf.mode,
         )  # fmt: skip
-        coord = Process(coordinator_args(endpoint, TRIAL, out / "coordinator", *flags))
+        coord = Child(
+            launch.command(
+                "coordinator", "--trial", TRIAL, "--connect", endpoint,
+                "--out", str(out / "coordinator"), *flags,
+            )
+        )  # fmt: skip
         outcome.started.add(coord.pid)
         stack.callback(_write_log, out, "coordinator", coord)
         stack.callback(coord.stop)
@@ -819,7 +840,7 @@ def run_soak(conf: ChaosConf, say: Any = print) -> Outcome:
                     }
                 )
         for robot in ids:
-            wait_until(partial(ready, robot), 3 * READY_TIMEOUT_S, 0.1)
+            _wait_until(partial(ready, robot), 3 * READY_TIMEOUT_S, 0.1)
         time.sleep(1.0)  # a few heartbeats of the final processes
         stop_robots()
         beats = beat_log.close()
@@ -837,8 +858,6 @@ def run_soak(conf: ChaosConf, say: Any = print) -> Outcome:
 
 def evaluate(conf: ChaosConf, outcome: Outcome) -> dict[str, Any]:
     """Check every invariant from what the soak left in ``conf.out``; the summary."""
-    from tests.broker.service import read_episodes, robot_counters
-
     out = conf.out
     rounds = read_jsonl(out / "coordinator" / "rounds.jsonl")
     beats = read_jsonl(out / "heartbeats.jsonl")
@@ -847,8 +866,8 @@ def evaluate(conf: ChaosConf, outcome: Outcome) -> dict[str, Any]:
     for robot in conf.robot_ids:
         state_dir = out / "robots" / robot
         try:
-            counters = robot_counters(state_dir)
-            rows = read_episodes(state_dir)
+            counters = _counters(state_dir)
+            rows = _episodes(state_dir)
         except (OSError, SwarmtreeError) as error:
             robot_failures.append(f"{robot}: its state folder cannot be read ({error})")
             continue
@@ -987,7 +1006,7 @@ def parse(argv: Sequence[str] | None = None) -> ChaosConf:
     """The soak's configuration from the command line."""
     defaults = ChaosConf(out=Path("."))
     parser = argparse.ArgumentParser(
-        prog="python -m benchmarks.chaos",
+        prog="python -m lab.chaos",
         description="Chaos soak: robots killed or restarted on a seeded schedule while a "
         "coordinator runs its rounds; the invariants of issue 13 checked from the logs.",
     )
