@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from agents.checkpoint import require, rng_from_state, rng_state
-from agents.loop import Observation
+from agents.observation import Observation
 from agents.policy import greedy
 from agents.sarsa import SarsaConfig
 from agents.utree.criteria import CRITERIA

@@ -15,10 +15,10 @@ from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
 import numpy as np
 
+from agents.observation import Observation
+
 if TYPE_CHECKING:
     from agents.utree.learner import UTree
-
-Observation = tuple[int, ...]
 
 
 class Task(Protocol):

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from agents.checkpoint import require, rng_from_state, rng_state
-from agents.loop import Observation
+from agents.observation import Observation
 from agents.policy import epsilon_greedy, greedy
 from agents.table import StateTable
 from swarmtree.errors import CheckpointError, ConfigError

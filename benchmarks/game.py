@@ -38,8 +38,8 @@ import zenoh
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from broker import keys, launch, wire
-from broker.config import open_client
 from broker.game import GameConf, Host
+from broker.session import open_client
 from env import football_v1
 
 TRIAL = "bench"

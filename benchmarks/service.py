@@ -69,8 +69,7 @@ from agents.loop import run_episode
 from agents.utree.learner import UTree, UTreeConfig
 from agents.utree.tree import Tree
 from broker import keys, launch, wire
-from broker.config import open_client
-from broker.robot import undeclare
+from broker.session import open_client, undeclare
 from swarmtree.run.checkpoints import load, run_state, save
 from swarmtree.run.config import RunConfig, streams
 

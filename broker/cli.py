@@ -31,8 +31,7 @@ from agents.utree.criteria import CRITERIA, IGR_VALUES
 from agents.utree.learner import EXAMINE, UTreeConfig
 from env.football.game import REWARD_PRESETS
 from env.football.optimum import PASSIVE_KINDS
-from lab.chapter4 import METHODS, OPPONENTS, Chapter4Plan
-from lab.chapter5 import CRITERIA5, Chapter5Plan
+from lab.plans import CRITERIA5, METHODS, OPPONENTS, Chapter4Plan, Chapter5Plan
 from swarmtree.errors import ConfigError, SwarmtreeError
 from swarmtree.run.config import MAX_EPISODES, OPPONENT_CHOICES, TASKS, RunConfig
 
@@ -2038,7 +2037,7 @@ def _agents(args: argparse.Namespace) -> int:
     import json
 
     from broker.client import live_robots, trials_with_robots
-    from broker.config import open_client
+    from broker.session import open_client
 
     identity, login = _reader(args), _login(args)
     if (identity is not None or login is not None) and not args.trial:
@@ -2077,7 +2076,7 @@ def _tree_get(args: argparse.Namespace) -> int:
     from agents.utree import render
     from broker import keys
     from broker.client import fetch_tree
-    from broker.config import open_client
+    from broker.session import open_client
     from swarmtree.run.checkpoints import run_state, save
 
     keys.check_name(args.robot, "robot id")

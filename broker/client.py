@@ -15,7 +15,7 @@ from typing import Any
 import zenoh
 
 from broker import keys, wire
-from broker.robot import undeclare
+from broker.session import undeclare
 from swarmtree.errors import ConfigError, SwarmtreeError
 
 

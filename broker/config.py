@@ -51,16 +51,12 @@ import re
 import socket
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import zenoh
 
 from broker import json5
 from swarmtree.errors import ConfigError
-
-if TYPE_CHECKING:  # a plain client need not load the cryptography package
-    from broker.pki import Identity
-    from broker.usrpwd import Login
 
 DEFAULT_LISTEN: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
 """The router's endpoints unless told otherwise: Zenoh's port, loopback only."""
@@ -406,7 +402,8 @@ broker's tcp/HOST:PORT
     return endpoints
 
 
-def _connect_endpoints(settings: Mapping[str, Any]) -> list[str]:
+def connect_endpoints(settings: Mapping[str, Any]) -> list[str]:
+    """The endpoints ``settings`` connect a client to."""
     # Zenoh allows one list for every mode or a list per mode.
     endpoints = settings.get("connect", {}).get("endpoints", [])
     if isinstance(endpoints, Mapping):
@@ -414,7 +411,7 @@ def _connect_endpoints(settings: Mapping[str, Any]) -> list[str]:
     return [str(endpoint) for endpoint in endpoints]
 
 
-def _answers(endpoint: str, timeout: float = 1.0) -> bool:
+def endpoint_answers(endpoint: str, timeout: float = 1.0) -> bool:
     """Whether something accepts a TCP connection at a ``tcp/`` or ``tls/`` endpoint."""
     match = _ENDPOINT.fullmatch(endpoint)
     if match is None or match["protocol"] not in ("tcp", "tls"):
@@ -424,97 +421,3 @@ def _answers(endpoint: str, timeout: float = 1.0) -> bool:
             return True
     except OSError:
         return False
-
-
-def open_client(
-    connect: Sequence[str],
-    lease_ms: int = DEFAULT_LEASE_MS,
-    max_message_size: int = DEFAULT_MAX_MESSAGE_SIZE,
-    config_file: Path | None = None,
-    identity: Identity | None = None,
-    login: Login | None = None,
-) -> zenoh.Session:
-    """Open a client session to the broker at ``connect`` (a JSON5 file laid over it).
-
-    With ``identity`` (``broker.pki.load_identity``, checked by the caller
-    before it gets here) the session is a mutual TLS one
-    (``broker.secure.client_settings``): it presents that key and certificate
-    and trusts only the CA beside them.  The endpoints of the final settings
-    (a file's included) must be TLS with an identity and must not be without
-    one (``check_security``).  With ``login`` the session presents a user and
-    the password of its file (``broker.usrpwd``, read here) to a broker run
-    with ``--users``; over ``tcp/``, as such a broker serves.
-
-    Zenoh refuses a wrong password, an unknown user or missing credentials
-    exactly as it reports an absent router; when the session fails, a TCP
-    connection to the endpoints tells the two apart for the message.
-
-    Raises
-    ------
-    ConfigError
-        On bad settings or endpoints that do not suit ``identity``, on both
-        ``identity`` and ``login``, on an unreadable password file or one others
-        can read, and when no session opens (the message names the endpoints
-        and the likely reason: no broker there, a broker of another CA, a
-        refused user or password, a broker that asks for one).
-    """
-    if identity is not None and login is not None:
-        raise ConfigError(
-            "give --secure DIR (mutual TLS) or --user NAME --password-file FILE"
-            " (user/password), not both"
-        )
-    check_security(connect, secure=identity is not None)
-    if login is not None:
-        from broker import usrpwd  # it builds no session itself
-
-        settings = client_settings(
-            connect, lease_ms, max_message_size, usrpwd.client_settings(login)
-        )
-    elif identity is None:
-        settings = client_settings(connect, lease_ms, max_message_size)
-    else:
-        from broker import secure  # it builds on this module
-
-        settings = secure.client_settings(identity, connect, lease_ms, max_message_size)
-    if config_file is not None:
-        settings = merge_file(settings, config_file)
-        check_security(_connect_endpoints(settings), secure=identity is not None)
-    config = to_config(settings)
-    try:
-        return zenoh.open(config)
-    except zenoh.ZError as error:
-        first = str(error).splitlines()[0] if str(error) else "no answer"
-        first = re.sub(r"\s+at \S+\.rs:\d+\.?", "", first).strip()
-        endpoints = _connect_endpoints(settings) or list(connect)
-        where = ", ".join(endpoints)
-        answered = any(_answers(endpoint) for endpoint in endpoints)
-        if login is not None and answered:
-            raise BrokerRefused(
-                f"the broker at {where} refused user {login.user!r}: wrong password or"
-                " unknown user (Zenoh does not say which: the broker's --users file must"
-                f" hold the line {login.user}:<the password in {login.password_file}>), or a"
-                " broker without --users"
-            ) from None
-        if identity is None and answered:
-            hint = (
-                "something listens there but refused the session: a broker run with --users"
-                " asks for --user NAME --password-file FILE, a --secure one for a tls/"
-                " endpoint and --secure DIR"
-            )
-        elif identity is None:
-            hint = "is 'swarmtree broker' running there?"
-        else:
-            hint = (
-                "is 'swarmtree broker --secure' running there, and did its CA issue your"
-                f" certificate {identity.certificate}? (you trust only {identity.ca}, and the"
-                " broker only certificates of its own CA)"
-            )
-        raise BrokerUnreachable(f"cannot reach the broker at {where} ({first}); {hint}") from None
-
-
-class BrokerUnreachable(ConfigError):
-    """No router answered at the given endpoints."""
-
-
-class BrokerRefused(BrokerUnreachable):
-    """A router answered but refused the session's user and password."""

@@ -87,14 +87,9 @@ from agents.sarsa import Sarsa
 from agents.sharing import EXPERTNESS, WEIGHTINGS, expertness
 from agents.utree.learner import UTree
 from broker import keys, pki, wire
-from broker.config import (
-    DEFAULT_LEASE_MS,
-    DEFAULT_MAX_MESSAGE_SIZE,
-    check_security,
-    open_client,
-)
+from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, check_security
 from broker.ratelimit import RateLimiter
-from broker.robot import undeclare
+from broker.session import open_client, undeclare
 from broker.usrpwd import Login
 from swarmtree.errors import ConfigError, SwarmtreeError
 from swarmtree.files import write_atomic

@@ -74,13 +74,8 @@ import numpy as np
 import zenoh
 
 from broker import keys, pki, wire
-from broker.config import (
-    DEFAULT_LEASE_MS,
-    DEFAULT_MAX_MESSAGE_SIZE,
-    check_security,
-    open_client,
-)
-from broker.robot import undeclare
+from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, check_security
+from broker.session import open_client, undeclare
 from swarmtree.errors import ConfigError, SwarmtreeError
 from swarmtree.files import write_atomic
 

@@ -42,7 +42,7 @@ import numpy as np
 import zenoh
 from numpy.typing import NDArray
 
-from agents.loop import Observation
+from agents.observation import Observation
 from broker import keys, wire
 from swarmtree.errors import ConfigError, SwarmtreeError, WireError
 

@@ -67,15 +67,12 @@ import zenoh
 
 from agents.combine import adopt
 from agents.learners import restore
-from agents.loop import Episode, Learner, Observation, Task, run_episode
+from agents.loop import Episode, Learner, Task, run_episode
+from agents.observation import Observation
 from broker import keys, pki, wire
-from broker.config import (
-    DEFAULT_LEASE_MS,
-    DEFAULT_MAX_MESSAGE_SIZE,
-    check_security,
-    open_client,
-)
+from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, check_security
 from broker.player import GameTask, make_driver, read_turn, reply_move
+from broker.session import open_client, undeclare
 from broker.usrpwd import Login
 from swarmtree.errors import ConfigError, SwarmtreeError
 from swarmtree.run.checkpoints import load, run_state, save
@@ -577,12 +574,6 @@ class Outbox:
         """Send what is queued (within ``timeout``), then stop the thread."""
         self.queue.put(None)
         self.thread.join(timeout)
-
-
-def undeclare(*declared: Any) -> None:
-    """Undeclare Zenoh entities (their ``undeclare`` is untyped in zenoh-python's stubs)."""
-    for item in declared:
-        item.undeclare()
 
 
 def parameters(query: zenoh.Query) -> dict[str, str]:

@@ -45,7 +45,7 @@ when no router listens; Zenoh does not tell the client which.  The router
 knows: with ``RUST_LOG=zenoh_transport::unicast::establishment::accept=debug``
 it logs "UsrPwd extension - Recv OpenSyn. Invalid password." (or "Invalid
 user.", or "Recv InitSyn. Expected extension." for a client without
-credentials).  ``broker.config.open_client`` turns the client's side into one
+credentials).  ``broker.session.open_client`` turns the client's side into one
 line: it tries a TCP connection to tell a refusal from an absent broker.
 A client with credentials is also refused by a broker without ``--users``.
 """

@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -30,13 +30,12 @@ import numpy as np
 from agents.sarsa import SarsaConfig
 from agents.utree.criteria import CRITERIA
 from agents.utree.learner import UTreeConfig
+from lab import report4
 from lab.jobs import Job, finished_jobs, job_dir, run_jobs
+from lab.plans import Chapter4Plan
 from lab.runner import GiveUp
 from swarmtree.errors import ConfigError
 from swarmtree.run.config import RunConfig
-
-METHODS = ("sarsa", "ks", "igr", "uks", "uigr", "sands", "smgr", "var")
-OPPONENTS = ("static", "offender", "midfielder")
 
 # Log-spaced sweep ranges, set from the score scales measured on football leaves
 # (docs/results/chapter4.md, "Threshold sweep").
@@ -59,70 +58,6 @@ MAIN_GIVE_UP = GiveUp(after=1.0, max_actions=math.inf, max_size=60_000)
 """Main U-Tree runs stop only when their tree passes 60,000 leaves (memory).  Flat
 SARSA runs never stop: its table of visited states (about 3 million against
 midfielders) is the anchor and fits in memory."""
-
-
-@dataclass(frozen=True)
-class Chapter4Plan:
-    """What ``chapter4`` runs."""
-
-    out: Path
-    """Output folder (runs, CSV, report)."""
-    episodes: int = 100_000
-    """Episodes per main run (thesis: 100,000)."""
-    seeds: int = 3
-    """Seeds per (method, opponent, threshold) in the main runs (thesis: 30)."""
-    thresholds: int = 1
-    """Thresholds per criterion taken from the best range (thesis: 10)."""
-    opponents: tuple[str, ...] = OPPONENTS
-    methods: tuple[str, ...] = METHODS
-    workers: int = 2
-    """Processes running runs in parallel."""
-    sweep_points: int = 5
-    """Grid points per criterion and opponent in the sweep."""
-    sweep_episodes: int | None = None
-    """Episodes per sweep run (default: ``episodes``)."""
-    sweep_seed: int = 1000
-    """Seed of the sweep runs (kept apart from the main seeds 0, 1, ...)."""
-    tolerance: float = 0.02
-    """Relative distance from the best test-phase actions that counts as 'best range'."""
-    preset_thresholds: dict[str, dict[str, list[float]]] = field(default_factory=dict)
-    """Thresholds per opponent and criterion that skip the sweep (from a thresholds.json)."""
-    greedy_episodes: int = 1000
-    keep_checkpoints: bool = False
-    report_only: bool = False
-    """Write the report from the main runs finished so far; run nothing new."""
-    reward_preset: str = "ch4"
-    """Rewards of every run (chapter 5: ``ch5``)."""
-    epsilon: float = 0.2
-    """Initial exploration rate (chapter 5: 0.1)."""
-    epsilon_decay_per: str = "episode"
-    """Epsilon decays after every ``episode`` (thesis) or every ``step``."""
-    examine: str = "all"
-    """The leaves a processing phase examines (``UTreeConfig.examine``): ``all``
-    (thesis) or ``changed`` (only leaves that gained samples, the code before issue 9)."""
-    compare_with: Path | None = None
-    """An earlier reproduction's ``runs.csv``: the report adds its runs beside these
-    (section *Before and after*)."""
-    sweep_metric: str = "actions"
-    """What the sweep minimises: test-phase ``actions`` per episode (chapter 4,
-    where every episode ends with the learner's score or the step limit) or
-    minus the test-phase ``reward`` (chapter 5, where short episodes can mean
-    the opponent scoring fast)."""
-
-    def __post_init__(self) -> None:
-        bad = [m for m in self.methods if m not in METHODS]
-        if bad:
-            raise ConfigError(f"unknown methods {', '.join(bad)}; valid: {', '.join(METHODS)}")
-        bad = [o for o in self.opponents if o not in (*OPPONENTS, "intelligent")]
-        if bad:
-            raise ConfigError(
-                f"unknown opponents {', '.join(bad)}; valid: {', '.join(OPPONENTS)}, intelligent"
-            )
-        if self.sweep_metric not in ("actions", "reward"):
-            raise ConfigError(f"sweep_metric {self.sweep_metric!r}; valid: actions, reward")
-        for name in ("episodes", "seeds", "thresholds", "workers", "sweep_points"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
 
 
 def run_config(
@@ -550,8 +485,6 @@ def run_chapter4(plan: Chapter4Plan) -> Path:
     With ``plan.report_only`` no run starts: the sweep and the thresholds are
     read from the folder (``thresholds.json``, what the main runs used).
     """
-    from lab import report4
-
     if plan.report_only:
         if not plan.out.is_dir():
             raise ConfigError(f"--report-only: {plan.out} is not a reproduction folder")

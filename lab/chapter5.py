@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import itertools
 import json
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -29,9 +29,9 @@ import numpy as np
 
 from agents.sarsa import SarsaConfig
 from agents.utree.learner import UTreeConfig
+from lab import report5
 from lab.chapter4 import (
     MAIN_GIVE_UP,
-    Chapter4Plan,
     choose_thresholds,
     main_jobs,
     run_sweep,
@@ -39,10 +39,10 @@ from lab.chapter4 import (
     write_scale,
 )
 from lab.jobs import Job, finished_jobs, run_jobs
+from lab.plans import Chapter5Plan
 from swarmtree.errors import ConfigError
 from swarmtree.run.config import RunConfig
 
-CRITERIA5 = ("sands", "smgr", "var")
 SCALE5 = (
     "episodes",
     "seeds",
@@ -54,62 +54,6 @@ SCALE5 = (
     "examine",
 )
 """Plan fields that decide which runs the chapter-5 reproduction holds."""
-
-
-@dataclass(frozen=True)
-class Chapter5Plan:
-    """What ``chapter5`` runs."""
-
-    out: Path
-    episodes: int = 100_000
-    """Learning episodes of individual and ensemble runs."""
-    seeds: int = 3
-    workers: int = 2
-    sweep_points: int = 5
-    sweep_episodes: int | None = None
-    class_episodes: int = 30_000
-    """Test episodes of each CLASS tree (thesis: 30,000)."""
-    criteria: tuple[str, ...] = CRITERIA5
-    greedy_episodes: int = 1000
-    preset_thresholds: dict[str, list[float]] = field(default_factory=dict)
-    """Two thresholds per criterion that skip the sweep."""
-    examine: str = "all"
-    """The leaves a processing phase examines: ``all`` (thesis) or ``changed``."""
-    report_only: bool = False
-    """Write the report from the runs finished so far; start no individual,
-    ensemble or CLASS run (the sweep must be complete)."""
-    compare_with: Path | None = None
-    """An earlier reproduction's ``runs.csv``: the report adds its runs beside these
-    (section *Before and after*)."""
-
-    def __post_init__(self) -> None:
-        bad = [c for c in self.criteria if c not in CRITERIA5]
-        if bad:
-            raise ConfigError(f"unknown criteria {', '.join(bad)}; valid: {', '.join(CRITERIA5)}")
-        if len(self.criteria) < 2:
-            raise ConfigError("chapter 5 pairs criteria: give at least two")
-
-    def sweep_plan(self) -> Chapter4Plan:
-        """The chapter-4 machinery set to the chapter-5 protocol."""
-        return Chapter4Plan(
-            out=self.out,
-            episodes=self.episodes,
-            seeds=self.seeds,
-            thresholds=2,
-            opponents=("intelligent",),
-            methods=self.criteria,
-            workers=self.workers,
-            sweep_points=self.sweep_points,
-            sweep_episodes=self.sweep_episodes,
-            preset_thresholds={"intelligent": dict(self.preset_thresholds)},
-            greedy_episodes=self.greedy_episodes,
-            keep_checkpoints=True,
-            reward_preset="ch5",
-            epsilon=0.1,
-            sweep_metric="reward",
-            examine=self.examine,
-            report_only=self.report_only,
-        )
 
 
 def _pair_config(
@@ -143,8 +87,6 @@ def pairs(
 
 def run_chapter5(plan: Chapter5Plan) -> Path:
     """All four stages and the report; return the report's path."""
-    from lab import report5
-
     if plan.report_only:
         if not plan.out.is_dir():
             raise ConfigError(f"--report-only: {plan.out} is not a reproduction folder")

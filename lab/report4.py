@@ -9,7 +9,7 @@ import platform
 from collections.abc import Sequence
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -17,13 +17,11 @@ from env.football import optimum, rules
 from env.football.game import FootballConfig, FootballGame
 from lab import compare, thesis
 from lab import optima as cached_optima
+from lab.jobs import Job
+from lab.plans import Chapter4Plan
 from lab.plots import legend_or_note
 from lab.runner import versions
 from lab.stats import mean_ci
-
-if TYPE_CHECKING:
-    from lab.chapter4 import Chapter4Plan
-    from lab.jobs import Job
 
 Results = Sequence[tuple["Job", dict[str, Any]]]
 NAMES = {

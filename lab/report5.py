@@ -10,18 +10,16 @@ import platform
 from collections.abc import Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from lab import compare, thesis
+from lab.jobs import Job
+from lab.plans import Chapter5Plan
 from lab.plots import legend_or_note
 from lab.runner import versions
 from lab.stats import mean_ci
-
-if TYPE_CHECKING:
-    from lab.chapter5 import Chapter5Plan
-    from lab.jobs import Job
 
 Results = Sequence[tuple["Job", dict[str, Any]]]
 NAMES = {"sands": "SANDS", "smgr": "SMGR", "var": "VAR"}

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.checkpoint import require, rng_from_state, rng_state
-from agents.loop import Observation
+from agents.observation import Observation
 from agents.policy import epsilon_greedy, greedy
 from agents.sarsa import SarsaConfig
 from agents.utree.criteria import (

@@ -20,7 +20,6 @@ from agents.sarsa import SarsaConfig
 from agents.utree.learner import UTreeConfig
 from env.football.game import FootballConfig, SingleLearnerTask, parse_opponents
 from env.football.rules import SCRIPTED_KINDS
-from env.taxi import TaxiTask
 from swarmtree.errors import ConfigError
 
 OPPONENT_CHOICES = SCRIPTED_KINDS
@@ -158,6 +157,8 @@ def _football_task(config: RunConfig, seed: int) -> Task:
 
 
 def _taxi_task(config: RunConfig, seed: int) -> Task:
+    from env.taxi import TaxiTask  # Gymnasium: loaded by taxi runs only
+
     return TaxiTask(seed)
 
 

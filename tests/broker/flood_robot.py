@@ -46,7 +46,7 @@ from typing import IO
 import zenoh
 
 from broker import keys, pki, wire
-from broker.config import open_client
+from broker.session import open_client
 
 GARBAGE = b"\xc1 not a status \xff" * 4
 """Bytes no decoder accepts (0xc1 is never valid msgpack)."""

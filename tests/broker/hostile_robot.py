@@ -44,8 +44,8 @@ from agents.sarsa import Sarsa
 from agents.utree.learner import UTree
 from agents.utree.tree import Tree
 from broker import keys, pki, wire
-from broker.config import open_client
-from broker.robot import RewardTap, parameters, undeclare
+from broker.robot import RewardTap, parameters
+from broker.session import open_client, undeclare
 from swarmtree.errors import SwarmtreeError
 from swarmtree.run.config import RunConfig, streams
 

@@ -5,7 +5,7 @@ a network.  The service tests run a real ``swarmtree broker --users FILE
 --roster FILE`` for the module on ``tcp/127.0.0.1:<free port>``, with Zenoh's
 handshake log on (``RUST_LOG=zenoh_transport::unicast::establishment::accept=debug``)
 so that the broker's side of each refusal can be read from its stdout.
-Clients are real Zenoh sessions opened by ``broker.config.open_client`` (what
+Clients are real Zenoh sessions opened by ``broker.session.open_client`` (what
 every swarmtree client uses) and, last, the ``swarmtree agent`` and ``swarmtree
 agents`` commands.  Every refusal has its control: the same session with the
 right password opens, and a message the ACL drops is shown deliverable when its
@@ -28,8 +28,8 @@ import pytest
 import zenoh
 
 from broker import acl, keys, usrpwd
-from broker.config import BrokerRefused, BrokerUnreachable, open_client
 from broker.router import RouterConf, check_exposure, settings_of
+from broker.session import BrokerRefused, BrokerUnreachable, open_client
 from swarmtree.errors import ConfigError
 from tests.broker.service import (
     LISTENING,

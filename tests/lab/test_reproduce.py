@@ -11,8 +11,9 @@ import pytest
 
 from lab import chapter4 as reproduce
 from lab import jobs, report4
-from lab.chapter4 import Chapter4Plan, best_range, range_thresholds
+from lab.chapter4 import best_range, range_thresholds
 from lab.jobs import Job
+from lab.plans import Chapter4Plan, Chapter5Plan
 from swarmtree.errors import ConfigError
 
 
@@ -208,7 +209,7 @@ def test_a_crashing_run_is_recorded_and_the_others_finish(tmp_path: Path) -> Non
 def test_tiny_chapter5(tmp_path: Path) -> None:
     from lab import chapter5 as reproduce5
 
-    plan = reproduce5.Chapter5Plan(
+    plan = Chapter5Plan(
         out=tmp_path,
         episodes=150,
         seeds=1,
@@ -295,9 +296,8 @@ def test_chapter5_sweeps_for_reward_not_for_short_episodes() -> None:
     assert reproduce.sweep_score(learned, "reward") < reproduce.sweep_score(idle, "reward")
     # The best range works on negative scores too (minus a positive reward).
     assert best_range([(1.0, -0.80), (2.0, -0.79), (4.0, 0.1)], 0.02) == (1.0, 2.0, 1.0)
-    from lab import chapter5 as reproduce5
 
-    assert reproduce5.Chapter5Plan(out=Path("unused")).sweep_plan().sweep_metric == "reward"
+    assert Chapter5Plan(out=Path("unused")).sweep_plan().sweep_metric == "reward"
 
 
 def test_reproductions_use_the_thesis_settings_where_our_defaults_differ() -> None:
@@ -310,7 +310,7 @@ def test_reproductions_use_the_thesis_settings_where_our_defaults_differ() -> No
     config = reproduce.run_config("ks", "static", 0.1, 0, 10, 1)
     assert (config.utree.tie_tolerance, config.utree.value_resolution) == (0.0, 0.0)
     assert config.utree.examine == "all"  # the thesis: every leaf, every processing phase
-    plan = reproduce5.Chapter5Plan(out=Path("unused"))
+    plan = Chapter5Plan(out=Path("unused"))
     pair = reproduce5._pair_config(plan, (("sands", 0.01), ("var", 0.01)), 0)
     assert all(m.tie_tolerance == 0.0 for m in pair.member_configs())
 
@@ -323,7 +323,7 @@ def test_the_examine_rule_reaches_every_run_of_both_reproductions() -> None:
     jobs4 = reproduce.main_jobs(plan4, {o: {"sands": [0.1]} for o in plan4.opponents})
     jobs4 += reproduce.sweep_jobs(plan4)
     assert jobs4 and {j.config.utree.examine for j in jobs4} == {"changed"}
-    plan5 = reproduce5.Chapter5Plan(out=Path("unused"), examine="changed")
+    plan5 = Chapter5Plan(out=Path("unused"), examine="changed")
     pair = reproduce5._pair_config(plan5, (("sands", 0.01), ("var", 0.01)), 0)
     assert {m.examine for m in pair.member_configs()} == {"changed"}
     assert plan5.sweep_plan().examine == "changed"
