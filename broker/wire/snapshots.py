@@ -124,7 +124,7 @@ class Snapshot:
     """The learner rebuilt from ``state`` by ``decode_snapshot`` (None on one built to send);
     it shares no array with ``state``."""
     run: dict[str, Any] = field(default_factory=dict, compare=False)
-    """The robot's run configuration (``lab.config.RunConfig.to_dict``: task, opponents,
+    """The robot's run configuration (``swarmtree.run.config.RunConfig.to_dict``: task, opponents,
     learner settings, seed), so a fetched tree can be saved as a run checkpoint; a map
     of at most ``MAX_RUN_FIELDS`` plain values, ``{}`` when the robot does not say."""
 
