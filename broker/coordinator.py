@@ -634,6 +634,11 @@ class Coordinator:
             return  # stopped while waiting: the round did not happen (a restart redoes it)
         line["wait_s"] = time.monotonic() - t0
         if len(participants) < conf.quorum:
+            # Robots of synchronous rounds stopped at the round's end and wait for it:
+            # they go on with their own trees now rather than at their wait timeout.
+            waiting = [p for p in participants if self._waiting(p)]
+            if waiting:
+                self.push(r, {p: self._resume(r) for p in waiting})
             self._close(r, line, "quorum_lost", participants, missing, {}, stale_before)
             return
         t1 = time.monotonic()
@@ -725,6 +730,10 @@ class Coordinator:
             else:
                 participants.append(robot)
         return participants, missing
+
+    def _waiting(self, robot: str) -> bool:
+        status = self.robots[robot].status
+        return status is not None and status.state == "waiting"
 
     def _done(self, robot: str) -> bool:
         seen = self.robots[robot]

@@ -158,6 +158,14 @@ class GameConf:
     """Seconds a step waits for the players' moves."""
     hold: float = 300.0
     """Longest hold for one robot in a round, in seconds."""
+    lockstep: bool = False
+    """Wait for every player's move: a robot that has not answered within
+    ``step_timeout`` is asked again, as if it held the game, until it moves, or it has
+    been silent ``HOLD_SILENT_S`` (then it plays the default and is not waited for again
+    until it answers).  Every learning player's moves then do not depend on how loaded
+    the machine is, so a game played twice with the same seeds is the same game (the
+    synchronous trials use it).  Off: a move missing at ``step_timeout`` is played as
+    the default."""
     expect: int = -1
     """Learning players that must have joined before the first episode (-1: all)."""
     start_timeout: float = 120.0
@@ -355,6 +363,9 @@ class Host:
         """Player -> the robot holding it."""
         self.last_move: dict[str, float] = {}
         """Player -> monotonic time of its holder's last valid move."""
+        self.absent: set[str] = set()
+        """Players whose robot stayed silent through a hold or a lockstep wait: asked
+        with ``step_timeout`` only, until they answer again."""
         self.tally = Tally(missed={p: 0 for p in self.players}, passes={p: 0 for p in self.players})
         self.stop = _Stop()
         self.play_key = keys.all_plays(conf.trial)
@@ -450,6 +461,10 @@ class Host:
             action = self.action_of(move)
             if action is not None:
                 actions[player] = action
+        self.absent -= set(moves) | held  # answered again: waited for again
+        if conf.lockstep:
+            slow = {p for p in turn.players if p in self.owner and p not in actions}
+            held |= slow - held - self.absent
         if not held:
             return actions, 0.0
         self.tally.holds += 1
@@ -471,6 +486,8 @@ class Host:
                     still.add(player)
                 elif now - heard[player] < silent:
                     still.add(player)  # busy adopting a large result: not yet a dead robot
+                else:
+                    self.absent.add(player)  # silent too long: not waited for again
             held = still
         return actions, time.monotonic() - started
 

@@ -115,7 +115,15 @@ class RobotConf:
     heartbeat: float = 0.5
     """Seconds between status heartbeats, at most."""
     wait_timeout: float = 120.0
-    """Longest wait for a round's result after answering its gather, in seconds."""
+    """Longest wait for a round's result after answering its gather, in seconds (and,
+    with ``round_episodes``, after reaching a round's last episode)."""
+    round_episodes: int = 0
+    """Synchronous rounds: after every ``round_episodes`` episodes the robot stops
+    learning, offers its tree (state ``waiting``) and goes on only when the round's
+    result (adopt) or the coordinator's resume arrives, or after ``wait_timeout``; so
+    every robot learns exactly the episodes of its rounds, however long a round waits
+    for the slowest.  0: asynchronous, learning never pauses for a round (how many
+    episodes a robot does before a gather depends on timing)."""
     lease_ms: int = DEFAULT_LEASE_MS
     max_message_size: int = DEFAULT_MAX_MESSAGE_SIZE
     """Largest message in bytes: the session's receive limit, and the limit the encoder
@@ -167,6 +175,8 @@ class RobotConf:
             raise ConfigError(f"heartbeat must lie in (0, 60] seconds, got {self.heartbeat}")
         if not self.wait_timeout > 0:
             raise ConfigError(f"wait_timeout must be positive, got {self.wait_timeout}")
+        if self.round_episodes < 0:
+            raise ConfigError(f"round_episodes must be >= 0, got {self.round_episodes}")
         if self.game:
             keys.check_name(self.player, "player")
         elif self.player:
@@ -434,6 +444,18 @@ class Robot:
         self.state = "waiting"
         self.waiting_for = round_
         self.wait_until = time.monotonic() + self.conf.wait_timeout
+
+    def at_boundary(self) -> bool:
+        """Synchronous rounds: whether the episode just finished ends a round, and if so
+        stop learning until that round's result (the round numbered as the episodes
+        say: round k ends at episode k x ``round_episodes``)."""
+        every = self.conf.round_episodes
+        if not every or self.episode % every:
+            return False
+        self.state = "waiting"
+        self.waiting_for = self.episode // every
+        self.wait_until = time.monotonic() + self.conf.wait_timeout
+        return True
 
     def command(self, command: wire.Command) -> wire.Ack:
         """Carry out a command between episodes; the acknowledgement says how it went."""
@@ -872,15 +894,12 @@ def _serve(
                 if kind == "command" and slow:
                     time.sleep(slow)
                 if kind == "play" and game is not None:
-                    if robot.episode >= budget:
+                    # a robot waiting at its last round's end holds the game until the result
+                    if robot.episode >= budget and robot.state == "learning":
                         robot.state = "leaving"
                         continue
                     if _play(robot, game, query) and robot.state == "learning":
-                        robot.learn()
-                        if slow:
-                            time.sleep(slow)
-                        if ckpt is not None and robot.episode % conf.checkpoint_every == 0:
-                            robot.checkpoint(ckpt)
+                        _learned(robot, conf, ckpt, heart, slow)
                     continue
                 _answer(robot, kind, query, outbox, conf)
                 if kind == "tree" and robot.state == "waiting":
@@ -903,11 +922,7 @@ def _serve(
                 while not stop.requested():  # the fault: hung in its own code, no heartbeats
                     time.sleep(0.05)
                 continue
-            robot.learn()
-            if slow:
-                time.sleep(slow)
-            if ckpt is not None and robot.episode % conf.checkpoint_every == 0:
-                robot.checkpoint(ckpt)
+            _learned(robot, conf, ckpt, heart, slow)
         robot.state = "leaving"
         heart.beat(force=True)
         if ckpt is not None:
@@ -921,6 +936,19 @@ def _serve(
             undeclare(play_q)
     print(f"swarmtree agent {rid}: left after {robot.episode} episodes", file=stdout, flush=True)
     return 0
+
+
+def _learned(robot: Robot, conf: RobotConf, ckpt: Path | None, heart: _Heart, slow: float) -> None:
+    """One learning episode and what follows it: a checkpoint when one is due, and at the
+    end of a synchronous round the stop (its heartbeat at once, so the coordinator's
+    wait and a game host's hold need not wait for the next period)."""
+    robot.learn()
+    if slow:
+        time.sleep(slow)
+    if ckpt is not None and robot.episode % conf.checkpoint_every == 0:
+        robot.checkpoint(ckpt)
+    if robot.at_boundary():
+        heart.beat(force=True)
 
 
 def _play(robot: Robot, game: GameTask, query: zenoh.Query) -> bool:

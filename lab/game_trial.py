@@ -88,6 +88,13 @@ class GameTrialConf:
     robot_args: tuple[str, ...] = ()
     """Further flags for every robot."""
     progress: bool = True
+    asynchronous: bool = False
+    """Rounds that never pause the game: robots play on while a round gathers, and the host
+    plays a missing move as Pick at ``step_timeout`` (the behaviour before synchronous
+    rounds; what each robot learned then depends on timing).  Default: synchronous rounds,
+    the robots hold the game at every round's end, the host waits for every move
+    (``lockstep``), every team of every arm has a coordinator (mode ``none`` for the
+    solo arm) and the same seeds give the same games."""
     secure: Path | None = None
     """A PKI directory: every arm runs over mutual TLS with its broker's access control
     (``broker.acl``: a roster of the arm's robots, the coordinator identity its team
@@ -233,6 +240,11 @@ class GameTrial:
             + f"; {conf.episodes} episodes"
         )
         cooperating = any(mode != "none" for mode in modes.values())
+        sync = not conf.asynchronous
+        # the host plays on while an asynchronous last round runs; a synchronous one holds
+        extra = conf.round_episodes if cooperating and not sync else 0
+        pace = ["--round-episodes", str(conf.round_episodes)] if sync else []
+        pace += ["--wait-timeout", f"{conf.deadline + 300:g}"] if sync else []
         if not learning:
             scripted_game.play(
                 folder / "game",
@@ -281,7 +293,7 @@ class GameTrial:
                     "--max-cycles",
                     str(conf.max_cycles),
                     "--episodes",
-                    str(conf.episodes + (conf.round_episodes if cooperating else 0)),
+                    str(conf.episodes + extra),
                     "--seed",
                     str(conf.seed),
                     "--step-timeout",
@@ -290,6 +302,7 @@ class GameTrial:
                     str(folder / "game"),
                     "--connect",
                     endpoint,
+                    *(["--lockstep"] if sync else []),
                     *secure,
                 ),
                 folder / "logs" / "host.log",
@@ -317,12 +330,13 @@ class GameTrial:
                         "--seed",
                         str(conf.seed + i),
                         "--episodes",
-                        str(10 * conf.episodes + 1000),
+                        str(conf.episodes if sync else 10 * conf.episodes + 1000),
                         "--checkpoint-every",
                         str(conf.round_episodes),
                         "--reward-preset",
                         conf.reward_preset,
                         *_learner_flags(member),
+                        *pace,
                         *secure,
                         *conf.robot_args,
                     ),
@@ -330,8 +344,8 @@ class GameTrial:
                 )
             coordinators = []
             for team, mode in modes.items():
-                if mode == "none":
-                    continue
+                if mode == "none" and not sync:
+                    continue  # synchronous robots need one to end their rounds
                 n = sum(1 for p, _ in learning if p.startswith(f"{team}_"))
                 coordinators.append(
                     self._start(
@@ -349,7 +363,7 @@ class GameTrial:
                             "--round-episodes",
                             str(conf.round_episodes),
                             "--quorum",
-                            str(min(2, n)),
+                            str(1 if mode == "none" else min(2, n)),
                             "--deadline",
                             str(conf.deadline),
                             "--expect",

@@ -74,7 +74,19 @@ class TrialConf:
     opponents: str = "static"
     reward_preset: str = "ch4"
     seed: int = 0
-    """Robot i's seed is ``seed + i`` (the control uses the same seeds)."""
+    """Robot i's seed is ``seed + i`` (the control uses the same seeds); with ``seeds``,
+    replicate j's robots are seeded ``seed + 1000 j + i``."""
+    seeds: int = 1
+    """Replicates: each a cooperative arm and its solo control on the same robot seeds,
+    in ``OUT/s<seed + 1000 j>``.  The report's comparison is over them (the seed is
+    the unit: after a CLASS round a cooperative arm's robots share one tree, so they
+    are not independent samples)."""
+    asynchronous: bool = False
+    """Rounds that never pause learning: a robot learns on while a round waits for the
+    slowest, so how many episodes each does depends on timing (the behaviour before
+    synchronous rounds).  Default: synchronous rounds, every robot of both arms learns
+    exactly ``rounds x round_episodes`` episodes, and the same seeds give the same
+    trial."""
     name: str = "trial"
     """The trial's name on the broker (arms add ``-coop`` and ``-solo``)."""
     connect: tuple[str, ...] = ()
@@ -131,8 +143,12 @@ class TrialConf:
             )
         if self.mode == "wss" and kinds == {"utree", "sarsa"}:
             raise ConfigError("--mode wss shares one kind of knowledge: all sarsa or all trees")
+        if not 1 <= self.seeds <= 1000:
+            raise ConfigError(f"--seeds must lie in 1..1000, got {self.seeds}")
         if self.connect and self.control:
             object.__setattr__(self, "control", False)
+        if self.connect and self.seeds > 1:
+            raise ConfigError("--seeds runs robots of its own: not with --connect")
 
     def robot_members(self) -> list[str]:
         """Robot i's member."""
@@ -141,6 +157,27 @@ class TrialConf:
     def robot_ids(self) -> list[str]:
         """``r0-sands``, ``r1-smgr``, ..."""
         return [f"r{i}-{_member(m)[0]}" for i, m in enumerate(self.robot_members())]
+
+    def trial_seeds(self) -> list[int]:
+        """The seed of every replicate: ``seed``, ``seed + 1000``, ..."""
+        return [self.seed + 1000 * j for j in range(self.seeds)]
+
+    def arms(self) -> list[tuple[str, str]]:
+        """(arm, mode) of every arm of a replicate: the cooperative one, then the control."""
+        return [("coop", self.mode)] + ([("solo", "none")] if self.control else [])
+
+    @property
+    def robot_episodes(self) -> int:
+        """The most episodes a robot learns: exactly its rounds' with synchronous rounds;
+        with asynchronous ones a margin for the episodes learned while rounds wait."""
+        episodes = self.rounds * self.round_episodes
+        return episodes * 3 + 1000 if self.asynchronous else episodes
+
+    @property
+    def robot_wait(self) -> float:
+        """Seconds a robot of a synchronous round waits for its result: the round's
+        deadline for the slowest robot, then its gather, combination and push."""
+        return self.deadline + 300.0
 
     @property
     def resolved_quorum(self) -> int:
@@ -208,58 +245,113 @@ def _login_record(login: Login) -> dict[str, str]:
 
 
 class Trial:
-    """One run of ``swarmtree trial``: its arms, then the report."""
+    """One run of ``swarmtree trial``: its replicates and arms, then the reports."""
 
     def __init__(self, conf: TrialConf, stdout: IO[str]) -> None:
         self.conf = conf
         self.stdout = stdout
         self.children: list[Child] = []
+        self.bar: Progress | None = None
+        self.rounds_done = 0
 
     def say(self, text: str) -> None:
         print(text, file=self.stdout, flush=True)
 
+    def record(self) -> dict[str, Any]:
+        """The trial's configuration as the reports record it (no password)."""
+        conf = self.conf
+        return (
+            asdict(conf)
+            | {"out": str(conf.out), "secure": None if conf.secure is None else str(conf.secure)}
+            | {"login": None if conf.login is None else _login_record(conf.login)}
+        )
+
     def run(self) -> int:
-        """Both arms and the report; the exit code."""
+        """Every replicate's arms and report, then the report over them; the exit code."""
         conf = self.conf
         conf.out.mkdir(parents=True, exist_ok=True)
         if conf.secure is not None and not conf.connect:
             prepare_pki(conf.secure, conf.robot_ids())
             self.say(f"secure: mutual TLS and access control, identities in {conf.secure}")
-        arms = [("coop", conf.mode)]
-        if conf.control:
-            arms.append(("solo", "none"))
+        arms = conf.arms()
+        seeds = conf.trial_seeds()
+        total = len(seeds) * len(arms) * conf.rounds
         started = time.time()
-        for arm, mode in arms:
-            self.arm(arm, mode)
-        self.say("evaluating every robot greedily beside the exact optimum ...")
-        report = trial_report.write(
-            conf.out,
-            asdict(conf)
-            | {"out": str(conf.out), "secure": None if conf.secure is None else str(conf.secure)}
-            | {"login": None if conf.login is None else _login_record(conf.login)},
-            [a for a, _ in arms],
-            greedy_episodes=conf.greedy_episodes,
-            seconds=time.time() - started,
+        with Progress(total, "trial", "rounds", enabled=conf.progress, stream=sys.stderr) as bar:
+            self.bar = bar
+            for seed in seeds:
+                folder = conf.out / f"s{seed}"
+                seconds = {}
+                for arm, mode in arms:
+                    t0 = time.time()
+                    self.arm(folder, seed, arm, mode)
+                    seconds[arm] = time.time() - t0
+                self.say(f"s{seed}: evaluating every robot greedily beside the exact optimum ...")
+                trial_report.write(
+                    folder,
+                    self.record() | {"seed": seed},
+                    [a for a, _ in arms],
+                    greedy_episodes=conf.greedy_episodes,
+                    arm_seconds=seconds,
+                )
+        report = trial_report.write_seeds(
+            conf.out, self.record(), seeds, [a for a, _ in arms], seconds=time.time() - started
         )
         self.say(trial_report.terminal_summary(conf.out))
         self.say(f"report written to {report}")
         return 0
 
-    def arm(self, arm: str, mode: str) -> None:
-        """Broker (unless given), robots and coordinator for one arm; all stopped after."""
+    def _start_robots(self, folder: Path, trial: str, endpoint: str, seed: int) -> None:
         conf = self.conf
-        folder = conf.out / arm
-        trial = f"{conf.name}-{arm}" if not conf.connect else conf.name
-        ids = conf.robot_ids()
-        self.say(
-            f"{arm}: {len(ids)} robots ({', '.join(ids)}), mode {mode}, {conf.rounds} rounds "
-            f"of {conf.round_episodes} episodes against {conf.opponents}"
-        )
+        secure = [] if conf.secure is None else ["--secure", str(conf.secure)]
+        pace = [] if conf.asynchronous else ["--round-episodes", str(conf.round_episodes)]
+        pace += [] if conf.asynchronous else ["--wait-timeout", f"{conf.robot_wait:g}"]
+        for i, (rid, member) in enumerate(zip(conf.robot_ids(), conf.robot_members(), strict=True)):
+            criterion, threshold = _member(member)
+            learner = (
+                ["--learner", "sarsa"]
+                if criterion == "sarsa"
+                else ["--learner", "utree", "--criterion", criterion]
+                + ([] if threshold is None else ["--threshold", threshold])
+            )
+            args = launch.command(
+                "agent", "--id", rid, "--trial", trial, "--connect", endpoint,
+                "--state-dir", str(folder / "robots" / rid),
+                "--opponents", conf.opponents, "--reward-preset", conf.reward_preset,
+                "--seed", str(seed + i), "--episodes", str(conf.robot_episodes),
+                *pace, *learner, *secure, *conf.robot_args,
+            )  # fmt: skip
+            self._start(rid, args, folder / "logs" / f"{rid}.log")
+
+    def _coordinator_args(self, folder: Path, trial: str, endpoint: str, mode: str) -> list[str]:
+        conf = self.conf
         secure = [] if conf.secure is None else ["--secure", str(conf.secure)]
         login = []
         if conf.login is not None:  # absolute: the coordinator may run in another folder
             login = ["--user", conf.login.user]
             login += ["--password-file", str(conf.login.password_file.absolute())]
+        return launch.command(
+            "coordinator", "--trial", trial, "--mode", mode,
+            "--rounds", str(conf.rounds), "--round-episodes", str(conf.round_episodes),
+            "--quorum", str(1 if mode == "none" else conf.resolved_quorum),
+            "--deadline", str(conf.deadline), "--connect", endpoint, "--out", str(folder),
+            "--expect", str(conf.robots), "--stop-robots",
+            "--expertness", conf.expertness, "--weighting", conf.weighting,
+            *secure, *login,
+        )  # fmt: skip
+
+    def arm(self, replicate: Path, seed: int, arm: str, mode: str) -> None:
+        """Broker (unless given), robots and coordinator for one arm; all stopped after."""
+        conf = self.conf
+        folder = replicate / arm
+        trial = f"{conf.name}-s{seed}-{arm}" if not conf.connect else conf.name
+        ids = conf.robot_ids()
+        pace = "asynchronous" if conf.asynchronous else "synchronous"
+        self.say(
+            f"s{seed} {arm}: {len(ids)} robots ({', '.join(ids)}), mode {mode}, {conf.rounds} "
+            f"{pace} rounds of {conf.round_episodes} episodes against {conf.opponents}"
+        )
+        secure = [] if conf.secure is None else ["--secure", str(conf.secure)]
         try:
             if conf.connect:
                 endpoint = conf.connect[0]
@@ -273,82 +365,20 @@ class Trial:
                     "broker", launch.command("broker", *listen), folder / "logs" / "broker.log"
                 )
                 endpoint = launch.endpoints_of(router.wait_for_line(launch.BROKER_READY, 30))[0]
-                budget = conf.rounds * conf.round_episodes * 3 + 1000
-                for i, (rid, member) in enumerate(zip(ids, conf.robot_members(), strict=True)):
-                    criterion, threshold = _member(member)
-                    learner = (
-                        ["--learner", "sarsa"]
-                        if criterion == "sarsa"
-                        else ["--learner", "utree", "--criterion", criterion]
-                        + ([] if threshold is None else ["--threshold", threshold])
-                    )
-                    self._start(
-                        rid,
-                        launch.command(
-                            "agent",
-                            "--id",
-                            rid,
-                            "--trial",
-                            trial,
-                            "--connect",
-                            endpoint,
-                            "--state-dir",
-                            str(folder / "robots" / rid),
-                            "--opponents",
-                            conf.opponents,
-                            "--reward-preset",
-                            conf.reward_preset,
-                            "--seed",
-                            str(conf.seed + i),
-                            "--episodes",
-                            str(budget),
-                            *learner,
-                            *secure,
-                            *conf.robot_args,
-                        ),
-                        folder / "logs" / f"{rid}.log",
-                    )
-            bar = Progress(conf.rounds, arm, "rounds", enabled=conf.progress, stream=sys.stderr)
-            done = {"n": 0}
+                self._start_robots(folder, trial, endpoint, seed)
 
             def on_line(line: str) -> None:
                 if line.startswith("round "):
-                    done["n"] += 1
-                    bar.update(done["n"])
-                    self.say(f"  {arm} {line}")
+                    self.rounds_done += 1
+                    if self.bar is not None:
+                        self.bar.update(self.rounds_done)
+                    self.say(f"  s{seed} {arm} {line}")
                 elif line.startswith("  "):
-                    self.say(f"  {arm}{line}")
+                    self.say(f"  s{seed} {arm}{line}")
 
             coordinator = self._start(
                 "coordinator",
-                launch.command(
-                    "coordinator",
-                    "--trial",
-                    trial,
-                    "--mode",
-                    mode,
-                    "--rounds",
-                    str(conf.rounds),
-                    "--round-episodes",
-                    str(conf.round_episodes),
-                    "--quorum",
-                    str(1 if mode == "none" else conf.resolved_quorum),
-                    "--deadline",
-                    str(conf.deadline),
-                    "--connect",
-                    endpoint,
-                    "--out",
-                    str(folder),
-                    "--expect",
-                    str(len(ids)),
-                    "--stop-robots",
-                    "--expertness",
-                    conf.expertness,
-                    "--weighting",
-                    conf.weighting,
-                    *secure,
-                    *login,
-                ),
+                self._coordinator_args(folder, trial, endpoint, mode),
                 folder / "logs" / "coordinator.log",
                 on_line,
             )
@@ -357,7 +387,6 @@ class Trial:
                 coordinator.popen.wait(limit)
             except subprocess.TimeoutExpired:
                 raise ConfigError(f"the coordinator did not finish within {limit:g} s") from None
-            bar.close()
             if coordinator.popen.returncode != 0:
                 tail = " | ".join(coordinator.lines[-3:])
                 raise ConfigError(f"the coordinator failed (log {coordinator.log_path}): {tail}")
