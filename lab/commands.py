@@ -1,6 +1,6 @@
 """The lab's entry points: what each ``swarmtree`` lab command does, given typed arguments.
 
-``broker.cli`` parses the flags, builds the frozen configurations and calls
+``swarmtree.cli`` parses the flags, builds the frozen configurations and calls
 one function here; each prints its result and returns the exit code.
 """
 

@@ -13,12 +13,12 @@ from pathlib import Path
 
 import pytest
 
-from broker.cli import main
+from swarmtree.cli import main
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "broker.cli", *args], capture_output=True, text=True, check=False
+        [sys.executable, "-m", "swarmtree", *args], capture_output=True, text=True, check=False
     )
 
 
@@ -317,7 +317,7 @@ def test_sigint_to_a_real_utree_run_saves_the_folder(run_dir: Path) -> None:
         [
             sys.executable,
             "-m",
-            "broker.cli",
+            "swarmtree",
             "run",
             "--learner",
             "utree",

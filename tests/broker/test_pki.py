@@ -523,7 +523,7 @@ def test_the_cli_issues_identities_and_refuses_with_one_line(tmp_path: Path) -> 
 
     def cli(*args: str) -> subprocess.CompletedProcess[str]:
         return subprocess.run(
-            [sys.executable, "-m", "broker.cli", "pki", *args],
+            [sys.executable, "-m", "swarmtree", "pki", *args],
             capture_output=True,
             text=True,
             timeout=120,

@@ -413,7 +413,7 @@ def test_a_config_file_cannot_widen_listening_without_secure(
 def test_the_cli_refuses_beyond_loopback_in_one_line(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from broker import cli
+    from swarmtree import cli
 
     opened = _no_open(monkeypatch)
     assert cli.main(["broker", "--listen", "tcp/0.0.0.0:7447"]) == 1
@@ -447,7 +447,8 @@ def test_router_conf_refuses_inconsistent_security_flags(
 
 
 def test_the_security_flags_reach_router_conf(monkeypatch: pytest.MonkeyPatch) -> None:
-    from broker import cli, router, secure
+    from broker import router, secure
+    from swarmtree import cli
 
     confs: list[RouterConf] = []
     monkeypatch.setattr(router, "main", lambda conf: confs.append(conf) or 0)
@@ -462,7 +463,7 @@ def test_the_security_flags_reach_router_conf(monkeypatch: pytest.MonkeyPatch) -
 def test_the_cli_refuses_inconsistent_security_flags_in_one_line(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    from broker import cli
+    from swarmtree import cli
 
     with pytest.raises(SystemExit) as exited:
         cli.main(["broker", "--roster", "r.toml"])

@@ -73,7 +73,7 @@ def test_the_host_role_grants_the_game_and_nobody_else_may_speak_for_it() -> Non
 
 
 def test_every_role_a_roster_grants_can_be_issued(tmp_path: Path) -> None:
-    from broker.cli import main
+    from swarmtree.cli import main
 
     assert acl.ROLES == pki.ROLES and "host" in acl.ROLES
     directory = tmp_path / "pki"

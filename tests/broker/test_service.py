@@ -454,7 +454,7 @@ SLOW_RECEIVER = "{ transport: { link: { tcp: { so_rcvbuf: 4096 } } } }\n"
 def big_robots(folder: Path, episodes: int = 100) -> list[str]:
     """Checkpoints of 8 robots whose one leaf holds ~65,000 samples (a ~2.8 MB tree each)
     in ``folder/<id>``; the flags that restore them."""
-    from broker.cli import build_parser, run_config
+    from swarmtree.cli import build_parser, run_config
 
     flags = [
         "--learner", "utree", "--opponents", "static", "--capacity", CAPACITY,

@@ -95,7 +95,7 @@ class _Serial:
 
 def run_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "broker.cli", *args],
+        [sys.executable, "-m", "swarmtree", *args],
         capture_output=True,
         text=True,
         timeout=600,

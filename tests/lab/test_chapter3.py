@@ -105,7 +105,7 @@ def test_a_tiny_run_through_the_cli_writes_the_report(tmp_path: Path) -> None:
         [
             sys.executable,
             "-m",
-            "broker.cli",
+            "swarmtree",
             "reproduce",
             "chapter3",
             "--out",
@@ -139,7 +139,7 @@ def test_a_tiny_run_through_the_cli_writes_the_report(tmp_path: Path) -> None:
         [
             sys.executable,
             "-m",
-            "broker.cli",
+            "swarmtree",
             "reproduce",
             "chapter3",
             "--out",

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from broker.cli import main
 from lab import compare
+from swarmtree.cli import main
 from swarmtree.errors import ConfigError
 
 FIELDS = ["stage", *compare.CHAPTER4.columns(), "folder"]

@@ -76,7 +76,7 @@ def test_report_only_takes_the_scale_of_the_folder(
     """A study run at 3 robots x 8 rounds of 400 episodes: ``--report-only`` without the
     flags must describe that scale (it described the defaults), and contradicting flags
     are refused in one line."""
-    from broker.cli import main
+    from swarmtree.cli import main
 
     plan = cooperation.StudyPlan(
         out=tmp_path, seeds=1, robots=3, rounds=8, round_episodes=400, greedy_episodes=100

@@ -89,7 +89,7 @@ def check_report_only_from_the_command_line(out: Path, rows: list[dict[str, str]
     """Issue 9: '--report-only' without the scale flags started a full-scale sweep.
     Now the scale comes from plan.json; without it the command refuses, naming the
     flags; flags that contradict the plan are refused; no run starts either way."""
-    from broker.cli import main
+    from swarmtree.cli import main
 
     before = folders(out)
     assert (

@@ -12,7 +12,7 @@ import pytest
 
 from agents.compact.export import TASKS, export_c, export_learner, row_expression
 from agents.compact.learner import Q_MAX, CompactQ, discount
-from broker.cli import main as cli_main
+from swarmtree.cli import main as cli_main
 
 CC = shutil.which("cc")
 needs_cc = pytest.mark.skipif(
