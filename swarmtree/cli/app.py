@@ -25,9 +25,13 @@ DESCRIPTION = """\
 swarmtree: hierarchical reinforcement learning under resource constraints.
 
 Learners (flat SARSA, U-Tree state abstraction with seven splitting criteria,
-ensembles, CLASS) on the thesis's grid-football task and on Gymnasium's
-Taxi-v4, the thesis's reproductions, and (coming) robots learning together
-over Eclipse Zenoh.  Run 'swarmtree COMMAND --help' for one command's flags.
+ensembles, CLASS, Compact Q-learning) on the thesis's grid-football task, on
+Gymnasium's Taxi-v4 and on simulated Alice robots; the thesis's reproductions
+(chapters 2 to 5, and cooperation); and the service over Eclipse Zenoh, where
+robots learn together: the broker, robot processes (agent), the coordinator of
+a trial's rounds, the host of a shared game, whole trials with their solo
+control, and their security (certificates, users).  Run 'swarmtree COMMAND
+--help' for one command's flags.
 """
 
 GROUPS = (runs, trees, reproduce, service, trials, security)
