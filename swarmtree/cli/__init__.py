@@ -1,8 +1,9 @@
 """The ``swarmtree`` command line (the top layer): flags in, typed configurations out,
 one call each.
 
-One module per command group, each owning the commands in its ``COMMANDS`` tuple and
-adding each command's parser with its handler (``set_defaults(handler=...)``):
+One module per command group, each owning the commands in its ``COMMANDS`` tuple;
+its ``ADD`` maps each to the function that adds the command's parser with its handler
+(``set_defaults(handler=...)``):
 
 - ``app``: ``main`` and ``build_parser``; registers the commands, calls the chosen
   handler, turns the user's errors into one line (exit code 2; nothing is written).

@@ -35,7 +35,8 @@ control, and their security (certificates, users).  Run 'swarmtree COMMAND
 """
 
 GROUPS = (runs, trees, reproduce, service, trials, security)
-"""The command groups: each owns the commands in its ``COMMANDS``."""
+"""The command groups: each owns the commands in its ``COMMANDS`` and adds the parser
+of command ``name`` with ``ADD[name](commands)``."""
 
 LISTING = (
     "run",
@@ -70,7 +71,7 @@ def build_parser(names: Sequence[str] = LISTING) -> argparse.ArgumentParser:
     )
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in names:
-        OWNERS[name].register(commands, name)
+        OWNERS[name].ADD[name](commands)
     return parser
 
 

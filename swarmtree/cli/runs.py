@@ -176,15 +176,8 @@ ADD: dict[str, Callable[[Commands], None]] = {
     "class": add_class,
     "export": add_export,
 }
-"""How each command of this group adds its parser."""
-
+"""The commands this group owns, each with the function that adds its parser."""
 COMMANDS = tuple(ADD)
-"""The commands this group owns."""
-
-
-def register(commands: Commands, name: str) -> None:
-    """Add the parser of command ``name`` (one of ``COMMANDS``) with its handler."""
-    ADD[name](commands)
 
 
 # ---------------------------------------------------------------- handlers

@@ -63,15 +63,8 @@ def add_tree(commands: Commands) -> None:
 
 
 ADD: dict[str, Callable[[Commands], None]] = {"tree": add_tree}
-"""How each command of this group adds its parser."""
-
+"""The commands this group owns, each with the function that adds its parser."""
 COMMANDS = tuple(ADD)
-"""The commands this group owns."""
-
-
-def register(commands: Commands, name: str) -> None:
-    """Add the parser of command ``name`` (one of ``COMMANDS``) with its handler."""
-    ADD[name](commands)
 
 
 def show(args: argparse.Namespace, argv: Sequence[str]) -> int:
