@@ -260,7 +260,7 @@ class State:
 
     def to_json(self) -> str:
         """The state as JSON text."""
-        return json.dumps(self.__dict__, indent=1) + "\n"
+        return json.dumps(self.__dict__, indent=1, sort_keys=True) + "\n"
 
 
 class Stop:
@@ -789,7 +789,9 @@ class Coordinator:
                 self.event("stale", robot=snap.robot, why=why)
                 continue
             accepted[snap.robot] = snap
-        return accepted, rejected, refused
+        # by robot id, not by arrival: the round's records and the CLASS fold then do not
+        # depend on which reply came first
+        return dict(sorted(accepted.items())), dict(sorted(rejected.items())), refused
 
     def _ask(self, selector: str, participants: list[str], timeout: float) -> list[zenoh.Reply]:
         """The replies to one get, until every participant has answered (a tree on its

@@ -1,15 +1,15 @@
 """Do cooperating robots learn faster or better than the same robots alone?
 
-The thesis's claim (ch. 5) run on the service: ``swarmtree trial`` for every
-cell (opponents x mode x composition) and seed, each trial with its solo
-control, and one report over them.  A trial runs as its own ``swarmtree
-trial`` process (its command line from ``broker.launch``), into
-``OUT/<cell>/s<seed>``; a rerun skips trials whose folder holds a finished
-``summary.json``.
+The thesis's claim (ch. 5) run on the service: one ``swarmtree trial --seeds N``
+for every cell (opponents x mode x composition), each seed a cooperative arm and
+its solo control, and one report over the cells.  A cell's trial runs as its own
+process (its command line from ``broker.launch``) into ``OUT/<cell>``; a rerun
+keeps the seeds it finished before.
 
-Per trial and arm, a figure is the mean over the trial's robots; over seeds,
-the report gives each arm's mean with a 95% Student-t interval, and the
-paired difference cooperative minus solo (per seed) with its interval.
+The statistics are the trial's own (``lab.trial_report.over_seeds``): per seed
+and arm a figure is the mean over the robots; over seeds, each arm's mean with a
+95% Student-t interval, and the paired difference cooperative minus solo (per
+seed) with its interval and verdict.
 """
 
 from __future__ import annotations
@@ -17,14 +17,13 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 from broker import launch
-from lab.stats import mean_ci
+from lab import trial_report
 from swarmtree.errors import ConfigError
 from swarmtree.progress import Progress
 
@@ -86,6 +85,8 @@ class StudyPlan:
     round_episodes: int = 1000
     greedy_episodes: int = 1000
     cells: tuple[str, ...] = tuple(c.label for c in CELLS)
+    asynchronous: bool = False
+    """Run the trials with asynchronous rounds (``swarmtree trial --async``)."""
 
     def __post_init__(self) -> None:
         known = {c.label for c in CELLS}
@@ -97,8 +98,8 @@ class StudyPlan:
                 raise ConfigError(f"{name} must be at least 1")
 
 
-def trial_args(plan: StudyPlan, cell: Cell, seed: int) -> list[str]:
-    """The ``swarmtree trial`` command line of one trial."""
+def trial_args(plan: StudyPlan, cell: Cell) -> list[str]:
+    """The ``swarmtree trial`` command line of one cell: every seed of it."""
     return [
         "trial",
         "--robots", str(plan.robots),
@@ -108,19 +109,21 @@ def trial_args(plan: StudyPlan, cell: Cell, seed: int) -> list[str]:
         "--round-episodes", str(plan.round_episodes),
         "--opponents", cell.opponents,
         "--reward-preset", cell.reward_preset,
-        "--seed", str(1000 * seed),
-        "--name", f"{cell.label}-s{seed}",
+        "--seed", "0",
+        "--seeds", str(plan.seeds),
+        "--name", cell.label,
         "--greedy-episodes", str(plan.greedy_episodes),
         "--no-progress",
-        "--out", str(plan.out / cell.label / f"s{seed}"),
+        "--out", str(plan.out / cell.label),
+        *(["--async"] if plan.asynchronous else []),
         *cell.extra,
     ]  # fmt: skip
 
 
 def run(plan: StudyPlan) -> Path:
-    """Every trial not yet finished, one after the other, then the report."""
+    """Every cell (each one ``swarmtree trial`` over every seed, which keeps the seeds it
+    finished in an earlier run), one after the other, then the report."""
     cells = [c for c in CELLS if c.label in plan.cells]
-    todo = [(c, s) for s in range(plan.seeds) for c in cells]  # every cell before more seeds
     plan.out.mkdir(parents=True, exist_ok=True)
     (plan.out / "plan.json").write_text(
         json.dumps(
@@ -128,101 +131,84 @@ def run(plan: StudyPlan) -> Path:
         )
         + "\n"
     )
-    with Progress(len(todo), "trials", "trials") as bar:
-        for k, (cell, seed) in enumerate(todo):
-            folder = plan.out / cell.label / f"s{seed}"
-            if not (folder / "summary.json").exists():
-                args = launch.command(*trial_args(plan, cell, seed))
-                folder.mkdir(parents=True, exist_ok=True)
-                with (folder / "trial.log").open("w") as log:
-                    done = subprocess.run(args, stdout=log, stderr=subprocess.STDOUT, check=False)
-                if done.returncode != 0:
-                    print(
-                        f"  {cell.label} s{seed}: exit {done.returncode} (see {folder}/trial.log)",
-                        file=sys.stderr,
-                    )
+    with Progress(len(cells), "cells", "cells") as bar:
+        for k, cell in enumerate(cells):
+            folder = plan.out / cell.label
+            folder.mkdir(parents=True, exist_ok=True)
+            with (folder / "trial.log").open("a") as log:
+                args = launch.command(*trial_args(plan, cell))
+                done = subprocess.run(args, stdout=log, stderr=subprocess.STDOUT, check=False)
+            if done.returncode != 0:
+                print(
+                    f"  {cell.label}: exit {done.returncode} (see {folder}/trial.log)",
+                    file=sys.stderr,
+                )
             bar.update(k + 1)
     return write_report(plan)
 
 
-def _arm_value(summary: dict[str, Any], arm: str, key: str) -> float | None:
-    body = summary.get("arms", {}).get(arm)
-    if not body:
-        return None
-    value = body["means"].get(key, {}).get("mean")
-    return float(value) if isinstance(value, int | float) and value == value else None
-
-
-def _ci(values: Sequence[float], digits: int) -> str:
-    if not values:
-        return "-"
-    mean, lo, hi = mean_ci(values)
-    if len(values) == 1:
-        return f"{mean:.{digits}f}"
-    return f"{mean:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
-
-
 def write_report(plan: StudyPlan) -> Path:
-    """``OUT/report.md`` and ``OUT/summary.json`` over every finished trial."""
+    """``OUT/report.md`` and ``OUT/summary.json`` over every cell's trial (its figures over
+    seeds, as ``swarmtree trial`` reports them: ``lab.trial_report.over_seeds``)."""
     rows: dict[str, Any] = {}
     lines = ["# Cooperating robots beside the same robots alone, on the service\n"]
     a = lines.append
+    pace = "asynchronous" if plan.asynchronous else "synchronous"
     a(
         f"Generated {datetime.now(UTC):%Y-%m-%d %H:%M} UTC by `swarmtree reproduce cooperation "
         f"--out {plan.out} --seeds {plan.seeds} --robots {plan.robots} --rounds {plan.rounds} "
         f"--round-episodes {plan.round_episodes} --greedy-episodes {plan.greedy_episodes}"
+        + (" --async" if plan.asynchronous else "")
         + ("" if len(plan.cells) == len(CELLS) else f" --cells {','.join(plan.cells)}")
         + "`.\n"
     )
     a(
-        f"Each trial: {plan.robots} robot processes on one broker, {plan.rounds} rounds of "
-        f"{plan.round_episodes} episodes (a round waits until every robot has done them), "
-        "then the same robots, seeds and episodes alone (the solo control: rounds that only "
-        f"gather). Robot i of the trial with seed s is seeded 1000 s + i in both arms. Figures "
-        f"per trial and arm are means over its robots: the last 10% of each robot's learning "
-        f"episodes (learning continuing), and {plan.greedy_episodes} greedy episodes of its "
-        "final learner (learning off). Over seeds: mean [95% Student-t interval]; "
-        "coop - solo is the per-seed paired difference.\n"
+        f"Each cell is one `swarmtree trial --seeds {plan.seeds}`: per seed, {plan.robots} "
+        f"robot processes on one broker, {plan.rounds} {pace} rounds of "
+        f"{plan.round_episodes} episodes, then the same robots, seeds and episodes alone (the "
+        "solo control: rounds that only gather). Robot i of seed s is seeded s + i in both "
+        "arms (seeds 0, 1000, 2000, ...). A seed's figure for an arm is the mean over its "
+        f"robots: the last 10% of each robot's learning episodes (learning continuing), and "
+        f"{plan.greedy_episodes} greedy episodes of its final learner (learning off). Over "
+        "seeds: mean [95% Student-t interval; for actions clipped at 1, marked †]; coop - solo "
+        "is paired by seed, and the verdict says whether its interval excludes 0.\n"
     )
     for cell in [c for c in CELLS if c.label in plan.cells]:
-        summaries = []
-        for seed in range(plan.seeds):
-            path = plan.out / cell.label / f"s{seed}" / "summary.json"
-            if path.exists():
-                summaries.append(json.loads(path.read_text()))
+        path = plan.out / cell.label / "summary.json"
         a(f"## {cell.label}\n")
+        summary = json.loads(path.read_text()) if path.exists() else None
+        seeds = len(summary["seeds"]) if summary else 0
         a(
             f"{cell.mode} over robots {', '.join(cell.members)} (cycled) against {cell.opponents} "
-            f"({cell.reward_preset} rewards); {len(summaries)} of {plan.seeds} seeds finished.\n"
+            f"({cell.reward_preset} rewards); {seeds} of {plan.seeds} seeds finished.\n"
         )
-        if not summaries:
+        if not summary:
             continue
-        a("| figure | coop | solo | coop - solo | better |")
-        a("| --- | --- | --- | --- | --- |")
+        a("| figure | coop | solo | coop - solo | coop / solo | verdict |")
+        a("| --- | --- | --- | --- | --- | --- |")
         cell_rows = {}
-        for key, label, direction in FIGURES:
-            coop = [v for s in summaries if (v := _arm_value(s, "coop", key)) is not None]
-            solo = [v for s in summaries if (v := _arm_value(s, "solo", key)) is not None]
-            pairs = [
-                (c, s)
-                for summary in summaries
-                if (c := _arm_value(summary, "coop", key)) is not None
-                and (s := _arm_value(summary, "solo", key)) is not None
-            ]
-            diff = [c - s for c, s in pairs]
-            digits = 3 if "reward" in key else 2
-            verdict = "-"
-            if len(diff) >= 2:
-                _, lo, hi = mean_ci(diff)
-                good = (hi < 0) if direction == "lower" else (lo > 0)
-                bad = (lo > 0) if direction == "lower" else (hi < 0)
-                verdict = "coop" if good else "solo" if bad else "no significant difference"
-            cells = (label, _ci(coop, digits), _ci(solo, digits), _ci(diff, digits), verdict)
-            a("| " + " | ".join(cells) + " |")
-            cell_rows[key] = {"coop": coop, "solo": solo, "diff": diff, "verdict": verdict}
+        for key, label, _, digits in trial_report.FIGURES:
+            row = summary["figures"][key]
+            pair = row["paired"]
+            diff = ratio = "-"
+            if pair["n"]:
+                lo, hi = pair["ci95"]
+                diff = f"{pair['difference']:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+            if "ratio" in pair:
+                rl, rh = pair["ratio_ci95"]
+                ratio = f"{pair['ratio']:.3f} [{rl:.3f}, {rh:.3f}]"
+            coop = trial_report.interval_text(row["coop"], digits)
+            solo = trial_report.interval_text(row["solo"], digits)
+            a(f"| {label} | {coop} | {solo} | {diff} | {ratio} | {pair['verdict']} |")
+            cell_rows[key] = {
+                "coop": row["coop"]["values"],
+                "solo": row["solo"]["values"],
+                "paired": pair,
+                "verdict": pair["verdict"],
+            }
         rows[cell.label] = cell_rows
         a("")
-    a("The trials' own reports (every robot, every round, the plots) are in their folders.\n")
+    a("Each cell's trial report (every seed, robot and round, the plots) is in its folder.\n")
     report = plan.out / "report.md"
     report.write_text("\n".join(lines) + "\n")
     (plan.out / "summary.json").write_text(json.dumps(rows, indent=2) + "\n")

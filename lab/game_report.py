@@ -169,18 +169,18 @@ def _markdown(
         f"episodes; rewards {conf.get('reward_preset')}; field {conf.get('field_size')}; "
         f"at most {conf.get('max_cycles')} steps an episode; host seed {conf.get('seed')}, "
         f"robot i seed {conf.get('seed')} + i; members {conf.get('members') or 'default'}. "
-        f"Every arm is its own hosted game with the same seeds and episodes. "
-        f"Wall time {seconds / 60:.1f} min.",
+        "Every arm is its own hosted game with the same seeds and episodes "
+        + ("(asynchronous rounds)." if conf.get("asynchronous") else "(synchronous rounds)."),
         "",
         "## Outcome",
         "",
         "| arm | episodes | blue wins | red wins | no goal | blue wins, last round (95% CI) "
-        "| mean steps | blue passes/ep | red passes/ep | missed moves | held s |",
-        "| --- | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: |",
+        "| mean steps | blue passes/ep | red passes/ep | missed moves |",
+        "| --- | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: |",
     ]
     for arm, s in arms.items():
         if not s.get("episodes"):
-            lines.append(f"| {arm} | 0 | | | | | | | | | |")
+            lines.append(f"| {arm} | 0 | | | | | | | | |")
             continue
         last = s["blue_last"]
         lines.append(
@@ -188,7 +188,7 @@ def _markdown(
             f"{_pct(s['no_goal_share'])} | {_pct(last['mean'])} "
             f"[{_pct(last['ci95'][0])}, {_pct(last['ci95'][1])}] | {s['mean_steps']:.1f} | "
             f"{s['passes_blue_per_episode']:.2f} | {s['passes_red_per_episode']:.2f} | "
-            f"{s['missed']} | {s['held_s']:.1f} |"
+            f"{s['missed']} |"
         )
     lines += ["", "## Score ratio per round (share of episodes won)", ""]
     n_rounds = max((len(s.get("blue_per_round", [])) for s in arms.values()), default=0)
@@ -235,10 +235,23 @@ def _markdown(
         "",
         "A goal counts for the team whose target it is (an own goal counts for the other "
         "team); the scorer column names the player who carried the ball in.  Missed moves "
-        "were played as Pick by the host; held seconds are the time the game waited for a "
-        "robot in a round.",
+        "were played as Pick by the host.",
         "",
+        "## Time",
+        "",
+        f"The whole game trial took {seconds / 60:.1f} min.  Held seconds are the time a "
+        "game waited for robots in a round (and, in lockstep, for slow moves).",
+        "",
+        "| arm | seconds | held s |",
+        "| --- | ---: | ---: |",
     ]
+    for arm, s in arms.items():
+        wall = s.get("seconds")
+        lines.append(
+            f"| {arm} | {'-' if wall is None else f'{float(wall):.1f}'} | "
+            f"{float(s.get('held_s', 0.0)):.1f} |"
+        )
+    lines.append("")
     return "\n".join(lines)
 
 

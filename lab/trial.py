@@ -28,7 +28,9 @@ then writes ``OUT/report.md``, ``OUT/summary.json`` and the plots.
 from __future__ import annotations
 
 import contextlib
+import json
 import math
+import shutil
 import signal
 import subprocess
 import sys
@@ -239,6 +241,11 @@ def write_roster(path: Path, trial: str, robots: Sequence[str], host: str | None
     return path
 
 
+def _plain(value: Any) -> Any:
+    """``value`` as it reads back from JSON (tuples as lists)."""
+    return json.loads(json.dumps(value, default=str))
+
+
 def _login_record(login: Login) -> dict[str, str]:
     """What the report records of a login: the user and the file, never the password."""
     return {"user": login.user, "password_file": str(login.password_file)}
@@ -266,8 +273,19 @@ class Trial:
             | {"login": None if conf.login is None else _login_record(conf.login)}
         )
 
+    def finished(self, folder: Path, seed: int) -> bool:
+        """Whether ``folder`` holds replicate ``seed`` of this very trial, finished."""
+        try:
+            done = json.loads((folder / "summary.json").read_text())["config"]
+        except (OSError, ValueError, KeyError, TypeError):
+            return False
+        mine = self.record() | {"seed": seed}
+        ignored = {"out", "progress", "seeds", "secure", "login"}  # where, not what
+        return all(done.get(k) == _plain(v) for k, v in mine.items() if k not in ignored)
+
     def run(self) -> int:
-        """Every replicate's arms and report, then the report over them; the exit code."""
+        """Every replicate's arms and report (a replicate finished in an earlier run with the
+        same configuration is kept), then the report over them; the exit code."""
         conf = self.conf
         conf.out.mkdir(parents=True, exist_ok=True)
         if conf.secure is not None and not conf.connect:
@@ -281,6 +299,13 @@ class Trial:
             self.bar = bar
             for seed in seeds:
                 folder = conf.out / f"s{seed}"
+                if self.finished(folder, seed):
+                    self.say(f"s{seed}: finished in an earlier run with this configuration, kept")
+                    self.rounds_done += len(arms) * conf.rounds
+                    bar.update(self.rounds_done)
+                    continue
+                if folder.exists():  # unfinished: its robots' checkpoints must not resume
+                    shutil.rmtree(folder)
                 seconds = {}
                 for arm, mode in arms:
                     t0 = time.time()

@@ -409,7 +409,7 @@ def over_seeds(summaries: dict[str, dict[str, Any]], arms: list[str]) -> dict[st
     return table
 
 
-def _interval(body: dict[str, Any], digits: int) -> str:
+def interval_text(body: dict[str, Any], digits: int) -> str:
     if not body["values"]:
         return "-"
     if len(body["values"]) == 1:
@@ -520,8 +520,8 @@ def _seeds_markdown(
     a("| --- | --- | --- | --- | --- | --- |")
     for key, label, _, digits in FIGURES:
         row = table[key]
-        coop = _interval(row["coop"], digits) if "coop" in row else "-"
-        solo = _interval(row["solo"], digits) if "solo" in row else "-"
+        coop = interval_text(row["coop"], digits) if "coop" in row else "-"
+        solo = interval_text(row["solo"], digits) if "solo" in row else "-"
         pair = row.get("paired")
         diff = ratio = verdict = "-"
         if pair is not None and pair["n"]:
@@ -623,8 +623,9 @@ def terminal_summary(out: Path) -> str:
         t = table["tail_actions_mean"].get(arm)
         if g is None or t is None:
             continue
+        greedy, learning = interval_text(g, 2), interval_text(t, 2)
         lines.append(
-            f"  {arm}: greedy actions {_interval(g, 2)}, learning actions {_interval(t, 2)} "
+            f"  {arm}: greedy actions {greedy}, learning actions {learning} "
             f"({n} seed{'s' if n != 1 else ''})"
         )
     for key, label, _, digits in FIGURES[::2]:

@@ -226,6 +226,15 @@ def _add_cooperation(chapters: Commands) -> None:
         help="comma-separated cells; default all: " + ",".join(c.label for c in CELLS),
     )
     coop.add_argument(
+        "--async",
+        dest="asynchronous",
+        action="store_const",
+        const=True,
+        default=None,
+        help="run the trials with asynchronous rounds (swarmtree trial --async); default "
+        "synchronous",
+    )
+    coop.add_argument(
         "--report-only", action="store_true", help="write the report from the trials finished"
     )
 
@@ -477,7 +486,9 @@ def cooperation(args: argparse.Namespace, argv: Sequence[str]) -> int:
     from lab import chapter4 as ch4
     from lab import cooperation as coop
 
-    plan_fields = ("seeds", "robots", "rounds", "round_episodes", "greedy_episodes", "cells")
+    plan_fields = (
+        "seeds", "robots", "rounds", "round_episodes", "greedy_episodes", "cells", "asynchronous",
+    )  # fmt: skip
     flags = {k: getattr(args, k) for k in plan_fields if getattr(args, k) is not None}
     known = {k: v for k, v in field_defaults(coop.StudyPlan).items() if k in plan_fields}
     scale = ch4.resolve_scale(args.out, flags, args.report_only, known)

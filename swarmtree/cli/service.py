@@ -246,6 +246,15 @@ def add_agent(commands: Commands) -> None:
         f"default {rc.wait_timeout:g}",
     )
     agent.add_argument(
+        "--round-episodes",
+        type=nonnegative_int,
+        default=rc.round_episodes,
+        metavar="N",
+        help="synchronous rounds: stop learning after every N episodes, offer the tree and "
+        "wait (at most --wait-timeout) for the round's result; 0, the default: learn on "
+        "while rounds run",
+    )
+    agent.add_argument(
         "--max-message-size",
         type=positive_int,
         default=DEFAULT_MAX_MESSAGE_SIZE,
@@ -307,6 +316,7 @@ def run_agent(args: argparse.Namespace, argv: Sequence[str]) -> int:
             checkpoint_every=args.checkpoint_every,
             heartbeat=args.heartbeat,
             wait_timeout=args.wait_timeout,
+            round_episodes=args.round_episodes,
             max_message_size=args.max_message_size,
             config_file=args.config,
             secure=args.secure,
@@ -526,6 +536,12 @@ def add_game(commands: Commands) -> None:
         help=f"longest hold for a robot in a round; default {gc['hold']:g}",
     )
     game.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="wait for every player's move (a slow robot holds the game, a silent one is "
+        "waited for at most a few seconds), so the same seeds play the same game",
+    )
+    game.add_argument(
         "--expect",
         type=int,
         default=gc["expect"],
@@ -666,6 +682,7 @@ def run_game(args: argparse.Namespace, argv: Sequence[str]) -> int:
             seed=args.seed,
             step_timeout=args.step_timeout,
             hold=args.hold,
+            lockstep=args.lockstep,
             expect=args.expect,
             start_timeout=args.start_timeout,
             out=args.out,

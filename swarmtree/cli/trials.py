@@ -155,6 +155,23 @@ def _add_task_flags(trial: argparse.ArgumentParser, tc: dict[str, Any], gt: dict
         "--seed", type=seed, default=tc["seed"], help="robot i gets seed + i; default 0"
     )
     trial.add_argument(
+        "--seeds",
+        type=positive_int,
+        default=tc["seeds"],
+        help="replicates, each a cooperative arm and its solo control (robot i of "
+        "replicate j seeded seed + 1000 j + i); the report compares the arms over them; "
+        f"default {tc['seeds']} (not with --game)",
+    )
+    trial.add_argument(
+        "--async",
+        dest="asynchronous",
+        action="store_true",
+        help="rounds that never pause learning: robots learn on while a round waits for the "
+        "slowest, so how many episodes each does depends on timing (default: synchronous "
+        "rounds, every robot learns exactly rounds x round-episodes episodes and the same "
+        "seeds give the same trial)",
+    )
+    trial.add_argument(
         "--name", default=tc["name"], help=f"the trial's name on the broker; default {tc['name']}"
     )
     trial.add_argument(
@@ -232,6 +249,8 @@ def run_trial(args: argparse.Namespace, argv: Sequence[str]) -> int:
             opponents=args.opponents,
             reward_preset=args.reward_preset or tc.reward_preset,
             seed=args.seed,
+            seeds=args.seeds,
+            asynchronous=args.asynchronous,
             name=args.name,
             connect=tuple(args.connect or ()),
             control=not args.no_control,
@@ -259,6 +278,8 @@ def _game_trial(args: argparse.Namespace) -> int:
             "--user and --connect are not for --game: a game trial starts a broker of its own"
             " for each arm (use --secure DIR for mutual TLS and access control)"
         )
+    if args.seeds != 1:
+        raise ConfigError("--seeds is not for --game yet: run one game trial per --seed")
     name = args.name if args.name != "trial" else "game"
     out = args.out or Path("trials") / f"{name}-{datetime.now():%Y%m%d-%H%M%S}"
     gt = game_trial.GameTrialConf(out=out)
@@ -281,6 +302,7 @@ def _game_trial(args: argparse.Namespace) -> int:
             seed=args.seed,
             name=name,
             arms=tuple(arms),
+            asynchronous=args.asynchronous,
             robot_args=tuple(shlex.split(args.robot_args)),
             progress=not args.no_progress,
             secure=args.secure,

@@ -19,7 +19,9 @@ import contextlib
 import csv
 import os
 import re
+import signal
 import socket
+import subprocess
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -208,6 +210,8 @@ def coordinator_args(endpoint: str, trial: str, out: Path, *extra: str) -> list[
     )
 
 
+round_line = launch.round_line
+"""The coordinator's line at the end of round ``r``."""
 ROUND_LINE = launch.ROUND_LINE
 """The line the coordinator prints when a round closes."""
 
@@ -281,3 +285,55 @@ class Heartbeats:
     def close(self) -> None:
         """Stop listening."""
         self._sub.undeclare()  # type: ignore[no-untyped-call]
+
+
+# ---------------------------------------------------------------- whole trials
+
+
+def descendants(root: int) -> set[int]:
+    """The pids of ``root``'s living descendants (from /proc)."""
+    parents: dict[int, int] = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            stat = Path(f"/proc/{entry}/stat").read_text()
+        except OSError:
+            continue
+        parents[int(entry)] = int(stat.rpartition(")")[2].split()[1])
+    found: set[int] = set()
+    frontier = {root}
+    while frontier:
+        frontier = {pid for pid, parent in parents.items() if parent in frontier} - found
+        found |= frontier
+    return found
+
+
+def run_trial(args: list[str], timeout: float) -> tuple[int, str, str, set[int]]:
+    """Run a ``swarmtree trial`` process to its end (or stop it and all it started at
+    ``timeout``); its exit code, output and every descendant seen while it ran."""
+    children: set[int] = set()
+    with subprocess.Popen(
+        args, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    ) as trial:
+        deadline = time.monotonic() + timeout
+        while trial.poll() is None and time.monotonic() < deadline:
+            children |= descendants(trial.pid)
+            time.sleep(0.05)
+        _stop_tree(trial, children)
+        stdout, stderr = trial.communicate(timeout=30)
+    return trial.returncode, stdout, stderr, children
+
+
+def _stop_tree(trial: subprocess.Popen[str], children: set[int]) -> None:
+    """A trial still running at the test's deadline: SIGTERM (it stops what it started),
+    then SIGKILL to it and to every descendant seen, so a failed test leaves nothing."""
+    if trial.poll() is None:
+        trial.terminate()
+        try:
+            trial.wait(60)
+        except subprocess.TimeoutExpired:
+            trial.kill()
+        for pid in children:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)

@@ -28,8 +28,8 @@ from tests.broker.service import (
     process,
     read_episodes,
     read_jsonl,
+    run_trial,
 )
-from tests.broker.test_service_cli import run_trial
 
 pytestmark = pytest.mark.integration
 

@@ -36,8 +36,9 @@ from tests.broker.service import (
     pid_exists,
     process,
     read_jsonl,
+    run_trial,
 )
-from tests.broker.test_service_cli import one_error_line, run_trial, swarmtree
+from tests.broker.test_service_cli import one_error_line, swarmtree
 
 pytestmark = pytest.mark.integration
 
@@ -219,13 +220,13 @@ def test_a_tiny_secure_trial_finishes_and_leaves_no_process(tmp_path: Path) -> N
     assert code == 0, (stdout, stderr)
     assert (out / "report.md").exists()
     # Every round gathered both trees and pushed the result, through the access control.
-    rounds = read_jsonl(out / "coop" / "rounds.jsonl")
+    rounds = read_jsonl(out / "s0" / "coop" / "rounds.jsonl")
     assert [line["round"] for line in rounds] == [1, 2], rounds
     assert [line["status"] for line in rounds] == ["merged", "merged"], rounds
     assert all(len(line["participants"]) == 2 and not line["missing"] for line in rounds), rounds
-    log = (out / "coop" / "logs" / "broker.log").read_text()
+    log = (out / "s0" / "coop" / "logs" / "broker.log").read_text()
     assert re.search(r"listening on tls/127\.0\.0\.1:\d+", log), log
-    robots = acl.read_roster(out / "coop" / "roster.toml").ids("robot")
+    robots = acl.read_roster(out / "s0" / "coop" / "roster.toml").ids("robot")
     for role, ident in [("broker", "broker"), ("coordinator", "coordinator")] + [
         ("robot", robot) for robot in robots
     ]:

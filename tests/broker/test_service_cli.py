@@ -12,9 +12,7 @@ import contextlib
 import json
 import os
 import re
-import signal
 import subprocess
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -27,6 +25,7 @@ from tests.broker.service import (
     free_port,
     pid_exists,
     port_is_free,
+    run_trial,
     start_agents,
 )
 
@@ -138,25 +137,6 @@ def test_an_unreachable_broker_fails_in_one_line_naming_it(command: list[str]) -
     assert f"cannot reach the broker at {nowhere}" in line, line
 
 
-def _descendants(root: int) -> set[int]:
-    """The pids of ``root``'s living descendants (from /proc)."""
-    parents: dict[int, int] = {}
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            stat = Path(f"/proc/{entry}/stat").read_text()
-        except OSError:
-            continue
-        parents[int(entry)] = int(stat.rpartition(")")[2].split()[1])
-    found: set[int] = set()
-    frontier = {root}
-    while frontier:
-        frontier = {pid for pid, parent in parents.items() if parent in frontier} - found
-        found |= frontier
-    return found
-
-
 @pytest.mark.slow
 def test_a_tiny_trial_finishes_reports_and_leaves_no_process(tmp_path: Path) -> None:
     out = tmp_path / "trial"
@@ -174,7 +154,7 @@ def test_a_tiny_trial_finishes_reports_and_leaves_no_process(tmp_path: Path) -> 
     alive = {pid for pid in children if pid_exists(pid)}
     assert not alive, {pid: Path(f"/proc/{pid}/cmdline").read_bytes() for pid in alive}
     for arm in ("coop", "solo"):
-        log = (out / arm / "logs" / "broker.log").read_text()
+        log = (out / "s0" / arm / "logs" / "broker.log").read_text()
         port = int(re.search(r"listening on tcp/127\.0\.0\.1:(\d+)", log)[1])  # type: ignore[index]
         assert port_is_free(port), f"the {arm} broker's port {port} is still bound"
     mine = [
@@ -183,36 +163,6 @@ def test_a_tiny_trial_finishes_reports_and_leaves_no_process(tmp_path: Path) -> 
         if str(out).encode() in _cmdline(pid)
     ]
     assert not mine, mine
-
-
-def run_trial(args: list[str], timeout: float) -> tuple[int, str, str, set[int]]:
-    """Run a ``swarmtree trial`` process to its end (or stop it and all it started at
-    ``timeout``); its exit code, output and every descendant seen while it ran."""
-    children: set[int] = set()
-    with subprocess.Popen(
-        args, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    ) as trial:
-        deadline = time.monotonic() + timeout
-        while trial.poll() is None and time.monotonic() < deadline:
-            children |= _descendants(trial.pid)
-            time.sleep(0.05)
-        _stop_tree(trial, children)
-        stdout, stderr = trial.communicate(timeout=30)
-    return trial.returncode, stdout, stderr, children
-
-
-def _stop_tree(trial: subprocess.Popen[str], children: set[int]) -> None:
-    """A trial still running at the test's deadline: SIGTERM (it stops what it started),
-    then SIGKILL to it and to every descendant seen, so a failed test leaves nothing."""
-    if trial.poll() is None:
-        trial.terminate()
-        try:
-            trial.wait(60)
-        except subprocess.TimeoutExpired:
-            trial.kill()
-        for pid in children:
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(pid, signal.SIGKILL)
 
 
 def _cmdline(pid: int) -> bytes:

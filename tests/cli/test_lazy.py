@@ -53,6 +53,13 @@ def test_a_robot_process_loads_no_lab_module() -> None:
     names = imported("agent", "--help")
     assert "broker.robot" in names  # the check looks where the robot's modules are
     assert packages(names, "lab") == []
+    # of the environments, only football's rules (its flags' choices); no PettingZoo
+    assert sorted(n for n in names if n.startswith("env.")) == [
+        "env.football",
+        "env.football.game",
+        "env.football.rules",
+    ]
+    assert "pettingzoo" not in names and "gymnasium" not in names
 
 
 @pytest.mark.integration

@@ -7,47 +7,56 @@ from pathlib import Path
 
 import pytest
 
-from lab import cooperation
+from lab import cooperation, trial_report
 
 
-def fake_summary(coop: float, solo: float) -> dict[str, object]:
+def fake_replicate(out: Path, seed: int, coop: float, solo: float) -> None:
+    """A finished replicate of a trial: every figure ``coop`` in one arm, ``solo`` in the
+    other (means over its robots)."""
+
     def arm(value: float) -> dict[str, object]:
-        means = {
-            key: {"mean": value, "ci95": [value, value], "n": 4}
-            for key, _, _ in cooperation.FIGURES
-        }
-        return {"robots": {}, "rounds": [], "means": means}
+        means = {key: {"mean": value, "n": 4} for key, *_ in trial_report.FIGURES}
+        return {"robots": {"r0": {"episodes": 100}}, "rounds": [], "means": means}
 
-    return {"arms": {"coop": arm(coop), "solo": arm(solo)}}
+    folder = out / f"s{seed}"
+    folder.mkdir(parents=True)
+    summary = {"arms": {"coop": arm(coop), "solo": arm(solo)}, "timing": {}}
+    (folder / "summary.json").write_text(json.dumps(summary))
+
+
+def cell_trial(out: Path, pairs: list[tuple[float, float]]) -> None:
+    """A cell's trial over seeds 0, 1000, ... from fake replicates."""
+    for k, (c, s) in enumerate(pairs):
+        fake_replicate(out, 1000 * k, c, s)
+    conf = {"opponents": "intelligent", "robots": 4, "members": ["sands"], "mode": "class"}
+    seeds = [1000 * k for k in range(len(pairs))]
+    trial_report.write_seeds(out, conf, seeds, ["coop", "solo"], seconds=1.0)
 
 
 def test_the_report_pairs_seeds_and_says_which_arm_is_better(tmp_path: Path) -> None:
     """Greedy actions 20/21/19 cooperative against 40/45/38 solo: the paired difference
-    -21.00 has an interval below zero (lower is better for actions), so coop wins; on
-    reward (higher is better) the same numbers make solo the better arm."""
+    -21.00 has an interval below zero (lower is better for actions), so coop is better;
+    on reward (higher is better) the same numbers make it worse."""
     plan = cooperation.StudyPlan(out=tmp_path, seeds=3, cells=("offender-class-hetero",))
-    for seed, (c, s) in enumerate([(20.0, 40.0), (21.0, 45.0), (19.0, 38.0)]):
-        folder = tmp_path / "offender-class-hetero" / f"s{seed}"
-        folder.mkdir(parents=True)
-        (folder / "summary.json").write_text(json.dumps(fake_summary(c, s)))
+    cell_trial(tmp_path / "offender-class-hetero", [(20.0, 40.0), (21.0, 45.0), (19.0, 38.0)])
     text = cooperation.write_report(plan).read_text()
     rows = {
         line.split(" | ")[0].strip("| "): line
         for line in text.splitlines()
         if line.startswith("| ")
     }
-    assert "-21.00 [" in rows["greedy actions"] and rows["greedy actions"].endswith("| coop |")
-    assert rows["greedy reward"].endswith("| solo |")
+    assert "-21.00 [" in rows["greedy actions"] and rows["greedy actions"].endswith("| better |")
+    assert rows["greedy reward"].endswith("| worse |")
     assert "3 of 3 seeds finished" in text
+    trial = (tmp_path / "offender-class-hetero" / "report.md").read_text()
+    assert "greedy actions: coop - solo = -21.00 [" in trial and "cooperation better" in trial
 
 
 def test_one_seed_is_no_verdict(tmp_path: Path) -> None:
     plan = cooperation.StudyPlan(out=tmp_path, seeds=2, cells=("offender-wss-sarsa",))
-    folder = tmp_path / "offender-wss-sarsa" / "s0"
-    folder.mkdir(parents=True)
-    (folder / "summary.json").write_text(json.dumps(fake_summary(1.0, 2.0)))
+    cell_trial(tmp_path / "offender-wss-sarsa", [(1.0, 2.0)])
     text = cooperation.write_report(plan).read_text()
-    assert "1 of 2 seeds finished" in text and "| - |" in text
+    assert "1 of 2 seeds finished" in text and "| too few seeds |" in text
 
 
 @pytest.mark.integration
@@ -64,6 +73,8 @@ def test_a_tiny_study_runs_its_trials_and_reports(tmp_path: Path) -> None:
     )
     report = cooperation.run(plan).read_text()
     summary = json.loads((tmp_path / "offender-wss-sarsa" / "s0" / "summary.json").read_text())
+    cell = json.loads((tmp_path / "offender-wss-sarsa" / "summary.json").read_text())
+    assert cell["seeds"] == ["s0"]
     assert set(summary["arms"]) == {"coop", "solo"}
     assert "## offender-wss-sarsa" in report and "1 of 1 seeds finished" in report
     rounds = summary["arms"]["coop"]["rounds"]
@@ -87,7 +98,7 @@ def test_report_only_takes_the_scale_of_the_folder(
     assert main(["reproduce", "cooperation", "--out", str(tmp_path), "--report-only"]) == 0
     text = (tmp_path / "report.md").read_text()
     assert "--seeds 1 --robots 3 --rounds 8 --round-episodes 400" in text
-    assert "3 robot processes" in text and "8 rounds of 400 episodes" in text
+    assert "3 robot processes" in text and "8 synchronous rounds of 400 episodes" in text
     capsys.readouterr()
     args = ["reproduce", "cooperation", "--out", str(tmp_path), "--report-only", "--robots", "4"]
     with pytest.raises(SystemExit) as refused:
