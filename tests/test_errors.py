@@ -11,7 +11,7 @@ from swarmtree.errors import SwarmtreeError
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("agents", "env", "lab", "broker", "swarmtree")
-CONTROL_FLOW = {"lab.jobs.JobsInterrupted"}
+CONTROL_FLOW = {"lab.jobs.JobsInterrupted", "lab.chaos._Interrupted"}
 """Raised to stop work, not about bad input."""
 
 

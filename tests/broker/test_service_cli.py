@@ -189,9 +189,11 @@ def test_a_tiny_game_trial_reports_three_arms_and_leaves_no_process(tmp_path: Pa
     rounds = arms["coop"]["rounds"]["blue"]
     assert rounds["merged"] == 2
     assert rounds["participants"] == [["blue_0-sands", "blue_1-sands"]] * 2
-    assert arms["solo"]["rounds"] == {}
+    # the solo arm's coordinator only ends its robots' synchronous rounds: gathers, no merge
+    solo = arms["solo"]["rounds"]["blue"]
+    assert (solo["rounds"], solo["merged"]) == (2, 0), solo
     assert (out / "report.md").exists() and (out / "score_per_round.png").exists()
-    # per hosted arm a broker, a host, two robots (and a coordinator in coop): all gone
+    # per hosted arm a broker, a host, two robots and a coordinator: all gone
     assert len(children) >= 9, children
     alive = {pid for pid in children if pid_exists(pid)}
     assert not alive, {pid: Path(f"/proc/{pid}/cmdline").read_bytes() for pid in alive}
