@@ -302,6 +302,9 @@ class Coordinator:
         self.stale = 0
         self.stop = Stop()
         self.paused_s = 0.0
+        self.released: dict[str, int] = {}
+        """Robot -> the version at which this coordinator last gathered it or told it to go
+        on: a robot waiting with a newer version stopped at a round's end since."""
         self.state = self._load_state()
 
     # ------------------------------------------------------------ files
@@ -639,10 +642,15 @@ class Coordinator:
             waiting = [p for p in participants if self._waiting(p)]
             if waiting:
                 self.push(r, {p: self._resume(r) for p in waiting})
+            for p in waiting:
+                beat = self.robots[p].status
+                if beat is not None:
+                    self.released[p] = beat.version
             self._close(r, line, "quorum_lost", participants, missing, {}, stale_before)
             return
         t1 = time.monotonic()
         snaps, rejected, refused = self.gather(r, participants)
+        self.released.update({p: snap.version for p, snap in snaps.items()})
         self.drain()  # a robot lost during the gather is lost, not late
         for robot in participants:
             if robot in snaps:
@@ -737,9 +745,16 @@ class Coordinator:
 
     def _done(self, robot: str) -> bool:
         seen = self.robots[robot]
-        return (
-            seen.status is not None and seen.status.episode >= seen.base + self.conf.round_episodes
-        )
+        status = seen.status
+        if status is None:
+            return False
+        if status.episode >= seen.base + self.conf.round_episodes:
+            return True
+        # A robot of synchronous rounds stopped at its round's end with learning this
+        # coordinator has not gathered yet: it was late for the last round and waits for
+        # that round's result, which will never come; it takes part in this one instead
+        # (its stale heartbeat from before an adopt has the version already gathered).
+        return status.state == "waiting" and status.version > self.released.get(robot, -1)
 
     def gather(
         self, r: int, participants: list[str]

@@ -75,3 +75,28 @@ def test_control_asynchronous_rounds_let_the_fast_robot_learn_past_the_rounds_en
 ) -> None:
     episodes = gathered_episodes(tmp_path)
     assert episodes[1]["fast"] > EPISODES, episodes
+
+
+def test_a_robot_late_for_a_round_joins_a_later_one_at_its_rounds_end(tmp_path: Path) -> None:
+    """The straggler sleeps 2 s after each episode: it misses the first rounds' 8 s
+    deadlines, reaches the end of its first round (10 episodes) after about 20 s and
+    waits there for the result of a round that closed without it.  The coordinator
+    takes it into the round under way (with its 10 episodes) rather than leaving it to
+    its wait timeout (300 s, longer than this test may take)."""
+    out = tmp_path / "coordinator"
+    flags = ("--round-episodes", str(EPISODES), "--wait-timeout", "300")
+    with contextlib.ExitStack() as stack:
+        _, endpoint = stack.enter_context(broker())
+        start_agents(
+            stack, endpoint, "late", tmp_path / "robots", ["fast", "slow"],
+            extra={"slow": ["--fault", "slow:2"]}, common=flags,
+        )  # fmt: skip
+        args = ["--mode", "none", "--rounds", "4", "--round-episodes", str(EPISODES)]
+        args += ["--quorum", "1", "--expect", "2", "--deadline", "8", "--stop-robots"]
+        with process(coordinator_args(endpoint, "late", out, *args)) as c:
+            c.wait_for_line(round_line(4), 4 * ROUND_S)
+    rounds = read_jsonl(out / "rounds.jsonl")
+    assert rounds[0]["missing"] == {"slow": "late"}, rounds[0]
+    joined = [line for line in rounds if "slow" in line["participants"]]
+    assert joined, rounds
+    assert joined[0]["episodes"]["slow"] == EPISODES  # gathered at its round's end
