@@ -33,7 +33,7 @@ PROGRAM = "swarmtree"
 """The module ``python -m`` runs: the ``swarmtree`` command line."""
 
 BROKER_READY = re.compile(r"^swarmtree broker listening on (?P<endpoints>\S+(?: \S+)*)$")
-"""The broker's ready line (``broker.router``); ``endpoints`` as it listens on them."""
+"""The broker's ready line (``broker.broker``); ``endpoints`` as it listens on them."""
 
 ROUND_LINE = re.compile(r"^round (?P<round>\d+)/(?P<rounds>\d+): (?P<status>\S+),")
 """The coordinator's line at the end of each round (``broker.coordinator``)."""
@@ -81,7 +81,7 @@ def endpoints_of(match: re.Match[str] | None) -> list[str]:
 
 def agent_ready(robot: str | None = None, trial: str | None = None) -> re.Pattern[str]:
     """The line a robot prints once its session is open and it has declared itself
-    (``broker.robot``): of ``robot`` (any robot if None) in ``trial`` (any if None).
+    (``broker.agent``): of ``robot`` (any robot if None) in ``trial`` (any if None).
 
     Examples
     --------

@@ -258,9 +258,9 @@ def _added(
 
 
 def test_control_an_import_up_a_layer_is_found(edges: list[Edge]) -> None:
-    bad = [Edge("broker.robot", "lab.runner", 1)]
+    bad = [Edge("broker.agent", "lab.runner", 1)]
     assert _added(layer_violations, edges, bad) == {
-        "broker.robot:1 (layer 3, broker) imports lab.runner (layer 4, lab)"
+        "broker.agent:1 (layer 3, broker) imports lab.runner (layer 4, lab)"
     }
 
 
@@ -275,7 +275,7 @@ def test_control_an_import_under_type_checking_or_in_a_function_counts() -> None
         "if TYPE_CHECKING:\n    from lab.runner import train\n"
         "def f():\n    import lab.jobs\n"
     )
-    found = list(edges_of("broker.robot", source, {"lab.runner", "lab.jobs", "broker.robot"}))
+    found = list(edges_of("broker.agent", source, {"lab.runner", "lab.jobs", "broker.agent"}))
     assert [(e.imported, e.line) for e in found] == [("lab.runner", 3), ("lab.jobs", 5)]
     assert len(layer_violations(found)) == 2
 

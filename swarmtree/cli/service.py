@@ -33,7 +33,7 @@ from swarmtree.cli.flags import (
 from swarmtree.cli.learner import add_run_flags, run_config
 
 if TYPE_CHECKING:
-    from broker.robot import RobotConf
+    from broker.agent import RobotConf
     from swarmtree.cli.flags import Commands
 
 BROKER_HELP = """\
@@ -183,12 +183,12 @@ def _add_broker_access(parser: argparse.ArgumentParser) -> None:
 
 def run_broker(args: argparse.Namespace, argv: Sequence[str]) -> int:
     """``swarmtree broker``: the router, until SIGINT or SIGTERM."""
-    from broker import router, secure
+    from broker import broker, secure
     from broker.config import DEFAULT_LISTEN
 
     default_listen = secure.DEFAULT_LISTEN if args.secure else DEFAULT_LISTEN
-    return router.main(
-        router.RouterConf(
+    return broker.main(
+        broker.BrokerConf(
             listen=tuple(args.listen) if args.listen else default_listen,
             config_file=args.config,
             lease_ms=args.lease,
@@ -208,8 +208,8 @@ def run_broker(args: argparse.Namespace, argv: Sequence[str]) -> int:
 
 def add_agent(commands: Commands) -> None:
     """``swarmtree agent --id ID --trial TRIAL``: the process's flags, then the learner's."""
+    from broker.agent import RobotConf
     from broker.config import DEFAULT_MAX_MESSAGE_SIZE
-    from broker.robot import RobotConf
 
     rc = RobotConf(robot="x", trial="x")
     agent = sub(commands, "agent", "run one learning robot", AGENT_HELP, run_agent)
@@ -304,10 +304,10 @@ def _add_agent_game_flags(agent: argparse.ArgumentParser, rc: RobotConf) -> None
 
 def run_agent(args: argparse.Namespace, argv: Sequence[str]) -> int:
     """``swarmtree agent``: one robot process, until it is stopped or done."""
-    from broker import robot
+    from broker import agent
 
-    return robot.main(
-        robot.RobotConf(
+    return agent.main(
+        agent.RobotConf(
             robot=args.id,
             trial=args.trial,
             run=run_config(args, robot=True),

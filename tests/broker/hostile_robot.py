@@ -2,7 +2,7 @@
 
 ``python -m tests.broker.hostile_robot --id h1 --trial T --connect tls/... --secure DIR
 --attack ATTACK[,ATTACK...]`` opens a client session with the robot's identity (as
-``broker/robot.py`` does), declares the robot's liveliness token, publishes status
+``broker/agent.py`` does), declares the robot's liveliness token, publishes status
 heartbeats claiming a fast learner (the coordinator counts it as live and ready for
 any round), answers the tree queries on its own tree key and acknowledges every
 command (an adopt too, without adopting anything).
@@ -44,7 +44,7 @@ from agents.sarsa import Sarsa
 from agents.utree.learner import UTree
 from agents.utree.tree import Tree
 from broker import keys, pki, wire
-from broker.robot import RewardTap, parameters
+from broker.agent import RewardTap, parameters
 from broker.session import open_client, undeclare
 from swarmtree.errors import SwarmtreeError
 from swarmtree.run.config import RunConfig, streams

@@ -2,8 +2,8 @@
 
 The roster parser and the built rules are checked as data.  The
 ``integration`` tests open the router's session in this process from the
-settings the broker process builds (``broker.router.settings_of`` of a
-``RouterConf`` with ``secure`` and ``roster``), listening on
+settings the broker process builds (``broker.broker.settings_of`` of a
+``BrokerConf`` with ``secure`` and ``roster``), listening on
 ``tls/127.0.0.1:<free port>``, and client sessions holding certificates made
 in the test's temporary directory: robots ``a`` and ``b``, the coordinator
 ``c1`` and the reader ``op``.  Every wait is bounded and every session closed.
@@ -58,8 +58,8 @@ import pytest
 import zenoh
 
 from broker import acl, config, keys, pki, secure
+from broker.broker import BrokerConf, settings_of
 from broker.pki import Identity
-from broker.router import RouterConf, settings_of
 from swarmtree.errors import ConfigError
 from tests.broker.service import LISTENING, cli_args, free_port, process, wait_until
 
@@ -264,7 +264,7 @@ def test_the_broker_builds_tls_with_the_rosters_access_control(tmp_path: Path) -
     pki.init_ca(directory)
     pki.issue(directory, role="broker", id="b1")
     roster_file = _write(tmp_path, ROSTER)
-    conf = RouterConf(
+    conf = BrokerConf(
         listen=("tls/127.0.0.1:0",), secure=directory, secure_id="b1", roster=roster_file
     )
     settings = settings_of(conf)
@@ -272,10 +272,10 @@ def test_the_broker_builds_tls_with_the_rosters_access_control(tmp_path: Path) -
     assert settings["transport"]["link"]["protocols"] == ["tls"]
     assert settings["transport"]["link"]["tls"]["enable_mtls"] is True
     with pytest.raises(ConfigError, match="is not a TLS endpoint"):
-        settings_of(RouterConf(secure=directory, secure_id="b1", roster=roster_file))
+        settings_of(BrokerConf(secure=directory, secure_id="b1", roster=roster_file))
     with pytest.raises(ConfigError, match=r"broker-b9\.pem"):
         settings_of(
-            RouterConf(
+            BrokerConf(
                 listen=("tls/127.0.0.1:0",), secure=directory, secure_id="b9", roster=roster_file
             )
         )
@@ -371,7 +371,7 @@ class Broker:
 def broker(lab: Lab, request: pytest.FixtureRequest) -> Iterator[Broker]:
     """A secure router built as the broker process builds it, with the tests' rules."""
     listen = f"tls/127.0.0.1:{free_port()}"
-    conf = RouterConf(listen=(listen,), secure=lab.directory, secure_id="b1", roster=lab.roster)
+    conf = BrokerConf(listen=(listen,), secure=lab.directory, secure_id="b1", roster=lab.roster)
     settings = settings_of(conf)
     settings["access_control"] = with_test_rules(settings["access_control"], request.param)
     running = Broker(listen, request.param, [], threading.Lock())

@@ -10,7 +10,7 @@ import pytest
 import zenoh
 
 from broker import config, json5
-from broker.router import RouterConf, settings_of
+from broker.broker import BrokerConf, settings_of
 from swarmtree.errors import ConfigError
 
 DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
@@ -73,7 +73,7 @@ def test_router_settings_refuse(arguments: dict[str, Any]) -> None:
     with pytest.raises(ConfigError):
         config.router_settings(**arguments)
     with pytest.raises(ConfigError):
-        RouterConf(**arguments)
+        BrokerConf(**arguments)
 
 
 def _read(conf: zenoh.Config, key: str) -> Any:
@@ -129,7 +129,7 @@ def test_a_config_file_wins_over_the_built_settings(tmp_path: Path) -> None:
     path.write_text(
         "// a user's file\n{transport: {link: {tx: {lease: 10000,},},}, /* back to default */}\n"
     )
-    settings = settings_of(RouterConf(listen=("tcp/127.0.0.1:0",), config_file=path))
+    settings = settings_of(BrokerConf(listen=("tcp/127.0.0.1:0",), config_file=path))
     assert settings["transport"]["link"]["tx"]["lease"] == 10000
     assert settings["listen"]["endpoints"] == ["tcp/127.0.0.1:0"]
 
@@ -147,13 +147,13 @@ def test_a_bad_config_file_is_refused_naming_the_file(tmp_path: Path, text: str,
     path = tmp_path / "bad.json5"
     path.write_text(text)
     with pytest.raises(ConfigError, match=says) as caught:
-        settings_of(RouterConf(config_file=path))
+        settings_of(BrokerConf(config_file=path))
     assert str(path) in str(caught.value)
 
 
 def test_a_missing_config_file_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="cannot read the Zenoh configuration"):
-        settings_of(RouterConf(config_file=tmp_path / "absent.json5"))
+        settings_of(BrokerConf(config_file=tmp_path / "absent.json5"))
 
 
 JSON5_CASES = [

@@ -48,7 +48,7 @@ def robot_modules(tmp_path: Path, *flags: str) -> set[str]:
 
 def test_a_football_robot_loads_no_lab_and_no_other_environment(tmp_path: Path) -> None:
     names = robot_modules(tmp_path, "--learner", "utree", "--opponents", "offender")
-    assert "broker.robot" in names and "agents.utree.learner" in names  # the check sees them
+    assert "broker.agent" in names and "agents.utree.learner" in names  # the check sees them
     assert sorted(n for n in names if n == "lab" or n.startswith("lab.")) == []
     envs = sorted(n for n in names if n.startswith("env."))
     assert envs == ["env.football", "env.football.game", "env.football.rules"]

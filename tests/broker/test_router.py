@@ -23,7 +23,7 @@ import pytest
 import zenoh
 
 from broker import keys
-from broker.router import RouterConf, main
+from broker.broker import BrokerConf, main
 from swarmtree.errors import ConfigError
 from tests.broker.service import (
     LISTENING,
@@ -129,7 +129,7 @@ def test_main_refuses_a_config_file_of_another_mode(tmp_path: Path) -> None:
     path = tmp_path / "peer.json5"
     path.write_text("{mode: 'peer', // not a router\n}")
     out, err = io.StringIO(), io.StringIO()
-    assert main(RouterConf(config_file=path), stdout=out, stderr=err) == 1
+    assert main(BrokerConf(config_file=path), stdout=out, stderr=err) == 1
     assert out.getvalue() == ""
     assert err.getvalue() == (
         f"swarmtree broker: {path} sets mode 'peer': the broker runs only as 'router'\n"
@@ -361,7 +361,7 @@ def test_beyond_loopback_without_secure_is_refused_before_any_socket(
 ) -> None:
     opened = _no_open(monkeypatch)
     out, err = io.StringIO(), io.StringIO()
-    assert main(RouterConf(listen=(endpoint,)), stdout=out, stderr=err) == 1
+    assert main(BrokerConf(listen=(endpoint,)), stdout=out, stderr=err) == 1
     assert opened == []  # refused before the session (and so any socket) was opened
     assert out.getvalue() == ""
     lines = err.getvalue().splitlines()
@@ -375,7 +375,7 @@ def test_insecure_warns_and_then_opens(monkeypatch: pytest.MonkeyPatch) -> None:
     err = io.StringIO()
     endpoint = "tcp/0.0.0.0:7447"
     with pytest.raises(_Opened):
-        main(RouterConf(listen=(endpoint,), insecure=True), stdout=io.StringIO(), stderr=err)
+        main(BrokerConf(listen=(endpoint,), insecure=True), stdout=io.StringIO(), stderr=err)
     assert len(opened) == 1
     assert json.loads(opened[0].get_json("listen/endpoints")) == [endpoint]
     assert err.getvalue() == (
@@ -393,7 +393,7 @@ def test_loopback_needs_neither_secure_nor_insecure(
     opened = _no_open(monkeypatch)
     err = io.StringIO()
     with pytest.raises(_Opened):
-        main(RouterConf(listen=(endpoint,)), stdout=io.StringIO(), stderr=err)
+        main(BrokerConf(listen=(endpoint,)), stdout=io.StringIO(), stderr=err)
     assert len(opened) == 1
     assert err.getvalue() == ""
 
@@ -405,7 +405,7 @@ def test_a_config_file_cannot_widen_listening_without_secure(
     path = tmp_path / "wide.json5"
     path.write_text("{listen: {endpoints: ['tcp/0.0.0.0:7447']}}")
     err = io.StringIO()
-    assert main(RouterConf(config_file=path), stdout=io.StringIO(), stderr=err) == 1
+    assert main(BrokerConf(config_file=path), stdout=io.StringIO(), stderr=err) == 1
     assert opened == []
     assert "refusing to listen on tcp/0.0.0.0:7447 without --secure" in err.getvalue()
 
@@ -443,15 +443,15 @@ def test_router_conf_refuses_inconsistent_security_flags(
     arguments: dict[str, Any], says: str
 ) -> None:
     with pytest.raises(ConfigError, match=re.escape(says)):
-        RouterConf(**arguments)
+        BrokerConf(**arguments)
 
 
-def test_the_security_flags_reach_router_conf(monkeypatch: pytest.MonkeyPatch) -> None:
-    from broker import router, secure
+def test_the_security_flags_reach_broker_conf(monkeypatch: pytest.MonkeyPatch) -> None:
+    from broker import broker, secure
     from swarmtree import cli
 
-    confs: list[RouterConf] = []
-    monkeypatch.setattr(router, "main", lambda conf: confs.append(conf) or 0)
+    confs: list[BrokerConf] = []
+    monkeypatch.setattr(broker, "main", lambda conf: confs.append(conf) or 0)
     assert cli.main(["broker", "--secure", "pki", "--id", "b1", "--roster", "r.toml"]) == 0
     assert cli.main(["broker", "--insecure"]) == 0
     conf = confs[0]

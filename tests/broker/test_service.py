@@ -25,7 +25,7 @@ import pytest
 import zenoh
 
 from broker import keys, wire
-from broker.robot import CHECKPOINT, Robot, RobotConf
+from broker.agent import CHECKPOINT, Robot, RobotConf
 from tests.broker.service import (
     Heartbeats,
     Process,

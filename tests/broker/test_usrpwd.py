@@ -28,7 +28,7 @@ import pytest
 import zenoh
 
 from broker import acl, keys, usrpwd
-from broker.router import RouterConf, check_exposure, settings_of
+from broker.broker import BrokerConf, check_exposure, settings_of
 from broker.session import BrokerRefused, BrokerUnreachable, open_client
 from swarmtree.errors import ConfigError
 from tests.broker.service import (
@@ -159,7 +159,7 @@ def test_the_acl_by_user_name_has_the_same_rules_as_by_certificate() -> None:
 
 def test_the_broker_settings_hold_the_users_file_and_the_acl_by_user_name(tmp_path: Path) -> None:
     lab = _users_dir(tmp_path)
-    conf = RouterConf(
+    conf = BrokerConf(
         listen=("tcp/127.0.0.1:0",), users=lab / "users.txt", roster=lab / "roster.toml"
     )
     settings = settings_of(conf)
@@ -188,18 +188,18 @@ def test_the_broker_refuses_users_with_a_wrong_companion(
         "roster": tmp_path / "roster.toml",
     }
     with pytest.raises(ConfigError, match=re.escape(message)):
-        RouterConf(**(given | kwargs))  # type: ignore[arg-type]
+        BrokerConf(**(given | kwargs))  # type: ignore[arg-type]
 
 
 def test_a_users_broker_beyond_loopback_still_needs_insecure(tmp_path: Path) -> None:
     lab = _users_dir(tmp_path)
     files = {"users": lab / "users.txt", "roster": lab / "roster.toml"}
-    exposed = RouterConf(listen=("tcp/0.0.0.0:0",), **files)  # type: ignore[arg-type]
+    exposed = BrokerConf(listen=("tcp/0.0.0.0:0",), **files)  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match=r"with --users alone: .* give --insecure"):
         check_exposure(exposed, settings_of(exposed))
-    allowed = RouterConf(listen=("tcp/0.0.0.0:0",), insecure=True, **files)  # type: ignore[arg-type]
+    allowed = BrokerConf(listen=("tcp/0.0.0.0:0",), insecure=True, **files)  # type: ignore[arg-type]
     assert check_exposure(allowed, settings_of(allowed)) == ["tcp/0.0.0.0:0"]
-    local = RouterConf(listen=("tcp/127.0.0.1:0",), **files)  # type: ignore[arg-type]
+    local = BrokerConf(listen=("tcp/127.0.0.1:0",), **files)  # type: ignore[arg-type]
     assert check_exposure(local, settings_of(local)) == []
 
 

@@ -51,7 +51,7 @@ def packages(names: set[str], *tops: str) -> list[str]:
 @pytest.mark.integration
 def test_a_robot_process_loads_no_lab_module() -> None:
     names = imported("agent", "--help")
-    assert "broker.robot" in names  # the check looks where the robot's modules are
+    assert "broker.agent" in names  # the check looks where the robot's modules are
     assert packages(names, "lab") == []
     # of the environments, only football's rules (its flags' choices); no PettingZoo
     assert sorted(n for n in names if n.startswith("env.")) == [

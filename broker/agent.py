@@ -1,4 +1,4 @@
-"""A learning robot as a process: it learns episode after episode and serves its tree.
+"""The agent (``swarmtree agent``): a learning robot as a process, serving its tree.
 
 One robot is one process with one Zenoh session (``main`` opens and closes it).
 The *learner loop* (the main thread) owns every piece of state: it runs

@@ -43,7 +43,7 @@ declared, the same words are logged for every message kind, after a line
 "caching permissions for ..."; those are verdicts computed ahead, not denials.
 
 It runs as ``swarmtree broker`` (``swarmtree --help`` lists its flags); the
-command line calls ``main`` with a ``RouterConf``.
+command line calls ``main`` with a ``BrokerConf``.
 """
 
 from __future__ import annotations
@@ -85,7 +85,7 @@ ADMIN_TIMEOUT_S = 2.0
 
 
 @dataclasses.dataclass(frozen=True)
-class RouterConf:
+class BrokerConf:
     """Configuration of the broker process."""
 
     listen: tuple[str, ...] = DEFAULT_LISTEN
@@ -204,7 +204,7 @@ def peer_settings(peers: Sequence[str], *, secure: bool = False) -> dict[str, An
     }
 
 
-def settings_of(conf: RouterConf) -> dict[str, Any]:
+def settings_of(conf: BrokerConf) -> dict[str, Any]:
     """The router's Zenoh settings: built from ``conf``, its file laid over them.
 
     With ``conf.secure`` they are ``broker.secure.router_settings`` of the
@@ -285,7 +285,7 @@ def is_exposed(endpoint: str) -> bool:
     return any(not ipaddress.ip_address(str(info[4][0])).is_loopback for info in found)
 
 
-def check_exposure(conf: RouterConf, settings: dict[str, Any]) -> list[str]:
+def check_exposure(conf: BrokerConf, settings: dict[str, Any]) -> list[str]:
     """The endpoints of ``settings`` served in the clear beyond loopback ([] with ``secure``).
 
     Raises
@@ -367,7 +367,7 @@ def _stop_signals() -> Iterator[Callable[[], int]]:
         sender.close()
 
 
-def main(conf: RouterConf, *, stdout: TextIO | None = None, stderr: TextIO | None = None) -> int:
+def main(conf: BrokerConf, *, stdout: TextIO | None = None, stderr: TextIO | None = None) -> int:
     """Run the broker until SIGINT or SIGTERM; return the process's exit code.
 
     Parameters
