@@ -48,6 +48,7 @@ class Progress:
         self.interval = interval
         self.log_interval = log_interval
         self.done = initial
+        self.initial = initial
         self.postfix: dict[str, Any] = {}
         self.started = time.monotonic()
         self._next = 0.0
@@ -106,8 +107,14 @@ class Progress:
         elapsed = (now if now is not None else time.monotonic()) - self.started
         share = f" ({100 * self.done / self.total:.0f}%)" if self.total else ""
         extra = "".join(f", {k} {v}" for k, v in self.postfix.items())
+        left = ""
+        if self.initial < self.done < self.total and elapsed > 0:
+            # at the pace of this run so far (units done before it started took no time)
+            rate = (self.done - self.initial) / elapsed
+            left = f", about {_duration((self.total - self.done) / rate)} left"
         return (
-            f"{self.label}: {self.done:,}/{self.total:,} {self.unit}{share}{extra}, {elapsed:.0f} s"
+            f"{self.label}: {self.done:,}/{self.total:,} {self.unit}{share}{extra}, "
+            f"{elapsed:.0f} s{left}"
         )
 
     def close(self) -> None:
@@ -122,3 +129,18 @@ class Progress:
             self.stream.write(self.line() + "\n")
             self.stream.flush()
         self._next = -1.0
+
+
+def _duration(seconds: float) -> str:
+    """A time left, rounded as a reader wants it.
+
+    Examples
+    --------
+    >>> _duration(42.4), _duration(605.0), _duration(7300.0)
+    ('42 s', '10 min', '2.0 h')
+    """
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
