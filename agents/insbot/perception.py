@@ -298,7 +298,7 @@ class NeighbourLog:
         # over a robot's records then run over whole rows of memory.
         self._ids = np.full((size, n), -1, dtype=np.int64)
         self._sides = np.zeros((size, n), dtype=np.int64)
-        self._times = np.full((size, n), -np.inf)
+        self._times = np.full((size, n), -np.inf, dtype=np.float64)
 
     @property
     def ids(self) -> IntArray:

@@ -59,7 +59,11 @@ def block_rows(
     # Row k of a segment is its start plus k: subtract, from a running count of all
     # the rows before, the count before the segment began.
     before = np.cumsum(counts) - counts
-    return np.repeat(starts - before, counts) + np.arange(int(counts.sum()), dtype=np.int64)
+    # Annotated: numpy's stubs give np.repeat's result no dtype, so the sum is Any (mypy 2.5).
+    rows: NDArray[np.int64] = np.repeat(starts - before, counts) + np.arange(
+        int(counts.sum()), dtype=np.int64
+    )
+    return rows
 
 
 def reverse_index(nodes: NDArray[np.int64], blocks: NDArray[np.int64]) -> dict[int, dict[int, int]]:
