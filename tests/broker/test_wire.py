@@ -1129,7 +1129,11 @@ def test_fuzzed_payloads_decode_to_valid_snapshots_or_raise_wire_error() -> None
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore", RuntimeWarning)  # overflow in mutated values
         for n, (name, data) in enumerate(corpus(bases, 10_500)):
-            started = time.perf_counter()
+            # CPU time of this thread, not wall time: a loaded machine stretches the
+            # latter (1.26 s seen), while a payload that makes the decoder work (a huge
+            # allocation, a deep walk) costs CPU whatever the load.  Wall times of these
+            # decodes: benchmarks/wire_decode.py.
+            started = time.thread_time()
             snap: wire.Snapshot | None = None
             refusal = ""
             try:
@@ -1140,7 +1144,7 @@ def test_fuzzed_payloads_decode_to_valid_snapshots_or_raise_wire_error() -> None
                 failures.append(f"{n} {name}: {type(error).__name__}: {error}")
                 continue
             finally:
-                slowest = max(slowest, time.perf_counter() - started)
+                slowest = max(slowest, time.thread_time() - started)
             failures += tree_disagreement(n, name, data, snap, refusal)
             if snap is None:
                 outcomes[name, "refused"] += 1
@@ -1152,10 +1156,10 @@ def test_fuzzed_payloads_decode_to_valid_snapshots_or_raise_wire_error() -> None
                 failures.append(f"{n} {name} decoded but is not valid: {error!r}")
     decoded = sum(v for (_, how), v in outcomes.items() if how == "decoded")
     print(f"\nfuzz: {sum(outcomes.values())} payloads, {decoded} decoded (all valid),")
-    print(f"slowest decode {slowest * 1000:.0f} ms;", dict(sorted(outcomes.items())))
+    print(f"slowest decode {slowest * 1000:.0f} ms of CPU;", dict(sorted(outcomes.items())))
     assert not failures, "\n".join(failures[:20])
     assert sum(outcomes.values()) >= 10_000
-    assert slowest < 1.0
+    assert slowest < 1.0, f"a decode took {slowest:.2f} s of CPU"
     assert all(outcomes[name, "refused"] > 100 for name in ("raw", "payload", "semantic"))
 
 
