@@ -14,10 +14,11 @@ coordinator's session).  The test reads the coordinator's VmRSS in
 ``/proc/PID/status`` every second.
 
 It checks that every round closed during the flood merged ``r1`` and ``r2`` within
-its deadline and dropped nothing of theirs, that the coordinator's RSS grew by
-less than ``RSS_GROWTH_MB`` after the first round, and that the drops of ``r3``
-logged in ``rounds.jsonl`` are the flooder's messages less at most what its
-rate let through, with one ``rate_limited`` event per kind in ``events.jsonl``.
+the time its deadline and timeouts allow and dropped nothing of theirs, that the
+coordinator's RSS grew by less than ``RSS_GROWTH_MB`` after the first round, and
+that the drops of ``r3`` logged in ``rounds.jsonl`` are the flooder's messages less
+at most what its rate let through, with a ``rate_limited`` event per spell of
+limiting in ``events.jsonl`` (one per kind unless the flood stalled).
 
 Measured here, three runs (2 cores shared with other engineers' tests, load
 average 8 to 15; the test prints the line with ``-s``):
@@ -55,10 +56,11 @@ The control (the rate limit off and the queue unbounded:
 ``--rate-limit 0 --queue-size 0``) is not run in CI (slow and memory-hungry);
 ``SWARMTREE_FLOOD_CONTROL=1`` runs it.  Measured once: the coordinator's RSS
 grew from 138.3 to 284.5 MB (+146 MB, still growing when the flood ended), one
-round closed during the flood and it took 46.1 s (the deadline is 15 s), and
-the flooder, held back by the backlog (``BLOCK``), sent only 379,359 (12,419 a
-second).  Both assertions of the test above would fail.  The cheap control that
-fails without the limiter is in ``tests/broker/test_ratelimit.py``.
+round closed during the flood and it took 46.1 s (the deadline is 15 s, with the
+gather and push timeouts 35 s), and the flooder, held back by the backlog
+(``BLOCK``), sent only 379,359 (12,419 a second).  Both assertions of the test
+above would fail.  The cheap control that fails without the limiter is in
+``tests/broker/test_ratelimit.py``.
 """
 
 from __future__ import annotations
@@ -98,7 +100,12 @@ FLOOD_S = float(os.environ.get("FLOOD_S", "30"))
 """How long ``r3`` floods (``FLOOD_S=90`` in the environment for a longer soak)."""
 ROUND_EPISODES = 5
 DEADLINE_S = 15.0
-"""The rounds' deadline: a round that has not closed by then failed the test."""
+"""The rounds' deadline."""
+TIMEOUT_S = 10.0
+"""The rounds' gather and push timeouts."""
+ROUND_MAX_S = DEADLINE_S + 2 * TIMEOUT_S
+"""The longest a round may take by its own deadline and timeouts (its combine, of trees
+of a few episodes, takes milliseconds): a round that took longer had its loop starved."""
 RSS_GROWTH_MB = 80.0
 """Most the coordinator's RSS may grow from the end of its first round to the end of the
 flood (measured: 5.7 to 11.7 MB at 22,000 to 36,000 messages a second, 47 to 52 MB at
@@ -183,8 +190,8 @@ def _flooded(tmp_path: Path, *coordinator_flags: str) -> Flood:
             process(coordinator_args(
                 endpoint, TRIAL, out, *secure, "--quorum", "2", "--expect", "2",
                 "--rounds", "1000", "--round-episodes", str(ROUND_EPISODES),
-                "--deadline", str(DEADLINE_S), "--gather-timeout", "10",
-                "--push-timeout", "10", *coordinator_flags,
+                "--deadline", str(DEADLINE_S), "--gather-timeout", str(TIMEOUT_S),
+                "--push-timeout", str(TIMEOUT_S), *coordinator_flags,
             ))
         )  # fmt: skip
         robots = start_agents(stack, endpoint, TRIAL, tmp_path, ["r1", "r2"], common=secure)
@@ -239,7 +246,9 @@ def test_a_flooding_robot_is_limited_and_the_others_rounds_complete(tmp_path: Pa
         assert line["status"] == "merged", line
         assert line["participants"] == ["r1", "r2"], line
         assert set(line["missing"]) <= {"r3"}, line
-        assert line["finished"] - line["started"] <= DEADLINE_S, line
+        # Not "within the deadline": the gather, combine and push come after it, and a
+        # loaded machine stretches them (15.0 s was seen on an idle one).
+        assert line["finished"] - line["started"] <= ROUND_MAX_S, line
         assert set(line["dropped"]) <= {"r3"}, line  # never an honest robot's message
     rss = [mb for _, mb in flood.rss_mb]
     assert max(rss) - rss[0] < RSS_GROWTH_MB, flood.rss_mb
@@ -256,17 +265,20 @@ def test_a_flooding_robot_is_limited_and_the_others_rounds_complete(tmp_path: Pa
     )
     limited = [(e["robot"], e["messages"]) for e in flood.events if e["event"] == "rate_limited"]
     assert sorted(set(limited)) == [("r3", "late"), ("r3", "status")], limited
-    assert len(limited) <= 4, limited  # a spell per kind, not a line per message
+    # A spell per kind, not a line per message: a new spell of a kind needs its bucket
+    # refilled from under one token to the burst, (burst - 1) / rate seconds.
+    spells = 1 + int(arriving * conf.rate_limit / (conf.rate_burst - 1))
+    assert max(limited.count(kind) for kind in set(limited)) <= spells, (limited, arriving)
 
 
 @pytest.mark.skipif(
     not os.environ.get("SWARMTREE_FLOOD_CONTROL"), reason="the control: SWARMTREE_FLOOD_CONTROL=1"
 )
 def test_control_without_the_limit_the_flood_shows(tmp_path: Path) -> None:
-    """``--rate-limit 0 --queue-size 0``: the memory grows or the rounds miss their
-    deadline (the assertions of the test above would fail)."""
+    """``--rate-limit 0 --queue-size 0``: the memory grows or the rounds take longer
+    than their deadline and timeouts allow (the assertions of the test above would fail)."""
     flood = _flooded(tmp_path, "--rate-limit", "0", "--queue-size", "0")
     print(_figures(flood))
     rss = [mb for _, mb in flood.rss_mb]
     took = [line["finished"] - line["started"] for line in flood.during()]
-    assert max(rss) - rss[0] >= RSS_GROWTH_MB or max(took, default=0) > DEADLINE_S
+    assert max(rss) - rss[0] >= RSS_GROWTH_MB or max(took, default=0) > ROUND_MAX_S

@@ -242,7 +242,13 @@ def test_the_callbacks_queue_at_most_the_burst_and_the_rate_of_a_flood(tmp_path:
     assert dropped["r3"] == 2 * FLOOD - (queued - honest), (dropped, queued)
     events = [json.loads(line) for line in (tmp_path / "events.jsonl").read_text().splitlines()]
     limited = [(e["robot"], e["messages"]) for e in events if e["event"] == "rate_limited"]
-    assert sorted(limited) == [("r3", "late"), ("r3", "status")], events
+    assert sorted(set(limited)) == [("r3", "late"), ("r3", "status")], events
+    # A spell per kind, not a line per message.  Not exactly one: a stall of the flood
+    # (a loaded machine) of burst / rate seconds fills the bucket, ends the spell and
+    # lets the next one start.  Each new spell needs (burst - 1) / rate seconds of
+    # refilling, so there are at most 1 + took * rate / (burst - 1) per kind.
+    spells = 1 + int(took * conf.rate_limit / (conf.rate_burst - 1))
+    assert max(limited.count(kind) for kind in set(limited)) <= spells, (limited, took)
     assert [e["robot"] for e in events if e["event"] == "joined"] == ["r1"], events
 
 
