@@ -423,8 +423,10 @@ class Inbox:
             return list(self._items)
 
 
-def _replies(session: zenoh.Session, key: str, payload: bytes = b"") -> list[tuple[str, bytes]]:
-    got = session.get(key, payload=payload, timeout=GET_TIMEOUT_S)
+def _replies(
+    session: zenoh.Session, key: str, payload: bytes = b"", timeout: float = GET_TIMEOUT_S
+) -> list[tuple[str, bytes]]:
+    got = session.get(key, payload=payload, timeout=timeout)
     return [(str(r.ok.key_expr), r.ok.payload.to_bytes()) for r in got if r.ok is not None]
 
 
@@ -529,7 +531,9 @@ def test_a_robot_sending_a_coordinator_command_is_not_delivered(lab: Lab, broker
         # command then reaches b; b would have received a's before it.
         put(robot, keys.status_key(TRIAL, "a"), b"after the command")
         assert wait_until(lambda: bool(heard.items()), BOUND_S)
-        assert _replies(coordinator, command, b"c1") == [(command, b"ack")]
+        # Asked once (a retry would be a second command): a get that is answered ends with
+        # its answer, so the long timeout costs nothing and holds on a loaded machine.
+        assert _replies(coordinator, command, b"c1", timeout=BOUND_S) == [(command, b"ack")]
         assert commanded.items()[before:] == [b"c1"]
 
 
@@ -571,7 +575,8 @@ def test_a_reader_may_ask_trees_but_not_send_commands(lab: Lab, broker: Broker) 
         before = len(received.items())
         assert _replies(reader, command, b"command") == []
         # The reader's next get reaches b after its command would have.
-        assert _replies(reader, keys.all_trees(TRIAL), b"tree") == [(tree, b"tree of b")]
+        trees = _replies(reader, keys.all_trees(TRIAL), b"tree", timeout=BOUND_S)
+        assert trees == [(tree, b"tree of b")]
         assert received.items()[before:] == [b"tree"]
 
 

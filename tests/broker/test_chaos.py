@@ -19,7 +19,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -228,11 +227,11 @@ def test_a_short_chaos_soak_keeps_every_invariant(tmp_path: Path) -> None:
         min_gap=0.5, max_gap=2.0, mode="wss",
     )  # fmt: skip
     print(f"chaos soak seed {SEED}")
-    started = time.monotonic()
     outcome = chaos.run_soak(conf, say=print)
     summary = chaos.evaluate(conf, outcome)
     print(chaos.table(summary))
-    assert time.monotonic() - started < 300
+    # No wall-clock bound here: the soak stops itself past conf.timeout, and then its
+    # invariant "trial finished" fails.
     assert summary["failures"] == {}, summary["failures"]
     assert summary["passed"] == list(chaos.INVARIANTS)
     # The chaos did happen and hit the rounds: robots were killed and restarted, lost by

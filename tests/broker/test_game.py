@@ -40,6 +40,10 @@ HOST_READY = re.compile(r"^swarmtree game g1: ")
 GAME_S = 240.0
 """Longest a test game may take on a loaded machine."""
 ROBOT = ("--learner", "sarsa", "--checkpoint-every", "5", "--epsilon", "0.2")
+LIVE_STEP = ("--step-timeout", "10")
+"""For games whose live robots must miss no move: a loaded machine may hold a robot's
+answer past the default 0.5 s.  It costs nothing: the host waits only for the robots that
+have not answered, and a killed robot's query ends at once."""
 
 
 def host_args(endpoint: str, out: Path, *extra: str) -> list[str]:
@@ -105,7 +109,7 @@ def game(
 def test_a_hosted_2v2_game_is_played_by_its_robot_processes(tmp_path: Path) -> None:
     players = {"rb0": "blue_0", "rb1": "blue_1"}
     flags = ("--team-size", "2,2", "--scripted", "red_0=static,red_1=static")
-    flags += ("--episodes", "30", "--max-cycles", "200", "--seed", "5")
+    flags += ("--episodes", "30", "--max-cycles", "200", "--seed", "5", *LIVE_STEP)
     with game(tmp_path, flags, players) as (_, host, robots):
         assert host.wait(GAME_S) == 0, host.stderr()
         out = tmp_path / "game"
@@ -132,7 +136,7 @@ def test_a_killed_player_is_replaced_by_the_default_and_rejoins_from_its_checkpo
 ) -> None:
     players = {"rb0": "blue_0", "rb1": "blue_1"}
     flags = ("--team-size", "2,1", "--scripted", "red_0=static")
-    flags += ("--episodes", "60", "--max-cycles", "150", "--step-timeout", "0.5")
+    flags += ("--episodes", "60", "--max-cycles", "150", *LIVE_STEP)
     out = tmp_path / "game"
     with game(tmp_path, flags, players) as (endpoint, host, robots):
         # blue_1 checkpoints every 5 episodes: kill it once it has one, mid-game

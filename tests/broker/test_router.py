@@ -23,6 +23,7 @@ import pytest
 import zenoh
 
 from broker import keys
+from broker.config import DEFAULT_LEASE_MS
 from broker.router import RouterConf, main
 from swarmtree.errors import ConfigError
 from tests.broker.service import (
@@ -139,9 +140,12 @@ def test_get_without_a_queryable_ends_at_once_and_a_held_query_times_out(
     endpoint: str,
 ) -> None:
     with client_session(endpoint) as robot, client_session(endpoint) as coordinator:
+        # No queryable: the get ends at once, not at its timeout (a bound that holds on a
+        # loaded machine, where "at once" can take a second).
+        timeout = 20.0
         started = time.monotonic()
-        assert list(coordinator.get(keys.tree_key(TRIAL, "nobody"), timeout=3.0)) == []
-        assert time.monotonic() - started < 2.0  # no queryable: the get ends at once
+        assert list(coordinator.get(keys.tree_key(TRIAL, "nobody"), timeout=timeout)) == []
+        assert time.monotonic() - started < timeout
 
         held: list[zenoh.Query] = []  # a queryable that never replies
         robot.declare_queryable(keys.command_key(TRIAL, "slow"), held.append)
@@ -190,7 +194,9 @@ def test_a_killed_robots_token_vanishes_at_once(endpoint: str) -> None:
             assert wait_until(lambda: len(events) == 2, timeout=GET_TIMEOUT_S)
         assert [kind for kind, _ in events] == [zenoh.SampleKind.PUT, zenoh.SampleKind.DELETE]
         # Its TCP connection closes with it: no lease to wait for (measured: a few ms).
-        assert events[1][1] - killed < 1.0
+        # The lease would end it no sooner than 3/4 of a lease after the kill (keep-alives
+        # go every quarter lease): a bound that tells the two apart on a loaded machine.
+        assert events[1][1] - killed < 0.75 * DEFAULT_LEASE_MS / 1000
 
 
 def _until_matched(session: zenoh.Session, key: str) -> None:

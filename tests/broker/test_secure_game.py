@@ -101,7 +101,9 @@ def test_a_secure_game_is_played_only_by_a_host_the_roster_names_as_host(
             "game", "--trial", TRIAL, "--connect", endpoint, *secure, "--team-size", "1,1",
             "--scripted", "red_0=static", "--episodes", str(EPISODES), "--max-cycles", "60",
             "--start-timeout", "30" if host_role == "host" else "8",
-            "--out", str(tmp_path / "game"),
+            # the robot must miss no move: room for a loaded machine (a live robot
+            # answers in milliseconds; the host waits for no one who has answered)
+            "--step-timeout", "10", "--out", str(tmp_path / "game"),
         )  # fmt: skip
         with process(host_args, HOST_READY, timeout=3 * READY_TIMEOUT_S) as host:
             robot_args = cli_args(

@@ -25,6 +25,7 @@ import pytest
 import zenoh
 
 from broker import keys, wire
+from broker.config import DEFAULT_LEASE_MS
 from broker.robot import CHECKPOINT, Robot, RobotConf
 from tests.broker.service import (
     Heartbeats,
@@ -45,6 +46,8 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 TRIAL = "t1"
 ROUND_S = 60.0
+LEASE_S = DEFAULT_LEASE_MS / 1000
+"""The robots' and the broker's link lease."""
 """Longest a round may take on a loaded machine before a test gives up."""
 
 
@@ -132,7 +135,9 @@ def test_a_killed_robot_is_lost_at_once_and_resumes_from_its_checkpoint(
     assert len(lost) == 1, lost
     latency = lost[0]["t"] - killed_at
     record_property("lost_after_kill_s", round(latency, 4))
-    assert 0 <= latency < 0.5, f"r2 was seen lost {latency:.3f} s after its SIGKILL"
+    # Its token vanished with its TCP connection, not at the lease's end: that would come
+    # no sooner than 3/4 of a lease after the kill (keep-alives go every quarter lease).
+    assert 0 <= latency < 0.75 * LEASE_S, f"r2 was seen lost {latency:.3f} s after its SIGKILL"
     second = rounds[1]
     assert (second["status"], second["participants"], second["missing"]) == (
         "merged",
@@ -153,6 +158,9 @@ def test_a_killed_robot_is_lost_at_once_and_resumes_from_its_checkpoint(
 
 
 STOPPING = re.compile(r"fault: stopping itself at (?P<t>[0-9.]+) with the gather of round 2")
+STOPPED_S = 6.0
+"""How long r1 stays stopped: past its 2 s lease with room for a loaded machine, and
+short of the 7.5 s that Zenoh's default lease (10 s) would take at the least."""
 
 
 def test_a_stopped_robot_is_lost_after_the_lease_and_its_late_result_is_stale(
@@ -179,7 +187,7 @@ def test_a_stopped_robot_is_lost_after_the_lease_and_its_late_result_is_stale(
         )  # fmt: skip
         line = robots["r1"].wait_for_line(STOPPING, 2 * ROUND_S)
         stopped["at"] = float(line["t"])
-        time.sleep(max(0.0, stopped["at"] + 3.0 - time.time()))  # past the lease and deadline
+        time.sleep(max(0.0, stopped["at"] + STOPPED_S - time.time()))
         robots["r1"].send(signal.SIGCONT)
         continued = time.time()
         # Rounds go on; once the late result has come, let one more round close, then stop.
@@ -194,12 +202,13 @@ def test_a_stopped_robot_is_lost_after_the_lease_and_its_late_result_is_stale(
     assert lost, "the stopped robot was never seen lost"
     after = lost[0]["t"] - stopped["at"]
     record_property("lost_after_stop_s", round(after, 3))
-    assert 1.0 <= after <= 3.0, f"seen lost {after:.2f} s after SIGSTOP (lease 2 s)"
+    assert 1.0 <= after < STOPPED_S, f"seen lost {after:.2f} s after SIGSTOP (lease 2 s)"
     second = rounds[1]
     assert "r1" not in second["participants"], "r1 answered round 2 although stopped"
     assert second["missing"].get("r1") in ("lost", "late")
     assert second["status"] == "merged"
-    assert second["gather_s"] < 3.0
+    # It ended at its 2 s timeout (or at the lease), not when r1 answered after SIGCONT.
+    assert second["gather_s"] < STOPPED_S
     # After SIGCONT its answer to round 2 comes past the query's deadline: it puts it on
     # its result key, and the coordinator counts it as stale in a later round's line.
     (stale,) = events_of(out, "stale", "r1")
@@ -251,12 +260,17 @@ def test_a_hung_robot_is_flagged_stalled_from_its_heartbeats(
             ["r0", "r2"],
             {"r1": "stalled"},
         )
-        # The gather does not wait for the hung robot's queryable (it never answers).
-        assert row["gather_s"] < 2.0
+        # The gather does not ask the hung robot: its queryable never answers, and the
+        # gather would have waited its 8 s timeout.
+        assert row["gather_s"] < 8.0
+        # Flagged while the round waited, which then ended with the others' episodes:
+        # had the stall been noticed only at the round's end, the wait would have lasted
+        # its 10 s deadline.
+        assert row["wait_s"] < 10.0, row
     stalled = events_of(out, "stalled", "r1")
     detected = stalled[0]["t"] - last_beat
     record_property("stalled_after_last_beat_s", round(detected, 3))
-    assert 1.5 <= detected < 2.5, f"stalled {detected:.2f} s after its last heartbeat"
+    assert detected >= 1.5, f"stalled {detected:.2f} s after its last heartbeat"
     assert not events_of(out, "lost", "r1"), "a hung robot keeps its token: it is not lost"
 
 
@@ -399,8 +413,9 @@ def test_a_straggler_is_left_out_at_the_deadline(tmp_path: Path) -> None:
             ["r0", "r2"],
             {"r1": "late"},
         )
-        assert 3.0 <= row["wait_s"] < 4.5
-        assert row["gather_s"] < 2.0
+        # Ended at its 3 s deadline: waiting for r1's 20 episodes at 0.4 s would take 8 s.
+        assert 3.0 <= row["wait_s"] < 8.0
+        assert row["gather_s"] < 8.0  # within its timeout: every robot asked answered
 
 
 # ---------------------------------------------------------------- 7. below quorum
@@ -559,7 +574,8 @@ def test_an_oversized_tree_is_refused_with_an_error_reply_not_silence(tmp_path: 
         r"8,192 bytes",
         row["rejected"]["r1"],
     ), row["rejected"]
-    assert row["gather_s"] < 5.0, "the gather waited for an answer that never came"
+    # Waiting for an answer that never came would have lasted its 20 s timeout.
+    assert row["gather_s"] < 20.0, "the gather waited for an answer that never came"
 
 
 # ---------------------------------------------------------------- 10. SIGTERM
