@@ -216,9 +216,12 @@ def test_a_stopped_robot_is_lost_after_the_lease_and_its_late_result_is_stale(
     record_property("stale_after_cont_s", round(stale["t"] - continued, 3))
     assert sum(row["stale_rejected"] for row in rounds) == 1, rounds
     (late,) = [row for row in rounds if row["stale_rejected"]]
-    # Counted by the round in which it arrived, or by the next one if it came between two.
+    # Counted by the first round that drained the coordinator's queue after it arrived:
+    # the one under way, or the next if it came after that one's wait (the gather,
+    # combine and push drain nothing; a loaded machine once put it 4 ms before the
+    # round's close).  Either way it arrived after the round before began.
     before = [row for row in rounds if row["round"] == late["round"] - 1]
-    assert late["round"] > 2 and before[0]["finished"] <= stale["t"] <= late["finished"]
+    assert late["round"] > 2 and before[0]["started"] <= stale["t"] <= late["finished"]
     assert [row["round"] for row in rounds] == list(range(1, len(rounds) + 1))
 
 
