@@ -632,12 +632,13 @@ def _open_log(conf: RobotConf, robot_episodes: int) -> IO[str] | None:
     if robot_episodes and path.exists():
         with path.open() as stream:
             rows = stream.read().splitlines()[1 : robot_episodes + 1]
-    stream = path.open("w", newline="")
-    stream.write(",".join(COLUMNS) + "\n")
-    for row in rows:
-        stream.write(row + "\n")
-    stream.flush()
-    return stream
+    # Cut into a new file that replaces the old one: rewriting the log in place lost
+    # every row of a robot killed mid-rewrite (a chaos soak's r3 restarted at 1276).
+    cut = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with cut.open("w", newline="") as out:
+        out.write("".join(f"{line}\n" for line in [",".join(COLUMNS), *rows]))
+    os.replace(cut, path)
+    return path.open("a", newline="")
 
 
 def main(conf: RobotConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys.stderr) -> int:
