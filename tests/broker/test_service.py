@@ -46,9 +46,9 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 TRIAL = "t1"
 ROUND_S = 60.0
+"""Longest a round may take on a loaded machine before a test gives up."""
 LEASE_S = DEFAULT_LEASE_MS / 1000
 """The robots' and the broker's link lease."""
-"""Longest a round may take on a loaded machine before a test gives up."""
 
 
 def round_line(r: int) -> re.Pattern[str]:
