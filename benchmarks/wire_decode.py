@@ -38,8 +38,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from agents.loop import run_episode
 from agents.utree.learner import UTreeConfig
 from broker import wire
-from lab.config import RunConfig
 from swarmtree.errors import WireError
+from swarmtree.run.config import RunConfig
 
 LEARNERS: dict[str, tuple[int, dict[str, Any]]] = {
     "sarsa": (30, {}),
