@@ -1,11 +1,22 @@
 """Per-leaf transition samples T = (s, a, r, s', done), biased or unbiased.
 
-All leaves share one set of arrays; each leaf owns a *block* of ``capacity``
-rows.  The biased store (U-Tree as in the literature) treats a block as one
-list: when it is full, a uniformly random old sample is replaced.  The
-unbiased store (thesis sec. 4.4.3) divides a block into one segment per
+All leaves share one set of row arrays; each leaf owns a *block* of at most
+``capacity`` samples.  The biased store (U-Tree as in the literature) treats a
+block as one list: when it is full, a uniformly random old sample is replaced.
+The unbiased store (thesis sec. 4.4.3) divides a block into one segment per
 action: a new sample replaces a random old one of its own action, so greedy
 actions cannot crowd the exploratory ones out.
+
+Rows are reserved as samples arrive, not at capacity (issue 25: a 2,000-leaf
+tree held 116 MiB of rows for 12 MiB of samples).  Each segment of a block
+owns a contiguous run of rows, its *room*, anywhere in the arrays; a segment
+that fills its room moves to a run twice as long (up to its capacity) at the
+end of the arrays, and the runs left behind are reclaimed by compacting when
+they make up a quarter of the arrays.  Row indices (``rows``, ``rows_of``)
+therefore hold only until the next ``add``, ``split`` or ``load_block``.
+Which samples a block holds, their order, and which one a full block replaces
+are what they were with rows reserved at capacity
+(``agents.utree.samples_reference``, tested equal).
 
 Besides the transition, a row caches ``next_leaf``, the leaf that ``s'`` fell
 in when the sample was stored (or was last valued).  Trees only grow, so the
@@ -31,10 +42,31 @@ from agents.utree.tree import distinct
 _ROW_ARRAYS = ("obs", "next_obs", "action", "reward", "done", "next_leaf")
 
 
+def run_rows(starts: NDArray[np.int64], counts: NDArray[np.int64]) -> NDArray[np.int64]:
+    """The rows of runs that begin at ``starts`` and hold ``counts`` rows, run by run.
+
+    Examples
+    --------
+    >>> run_rows(np.array([8, 2, 5]), np.array([2, 0, 1]))
+    array([8, 9, 5])
+    """
+    counts = np.asarray(counts, dtype=np.int64).reshape(-1)
+    starts = np.asarray(starts, dtype=np.int64).reshape(-1)
+    # Row k of a run is its start plus k: subtract, from a running count of all the
+    # rows before, the count before the run began.
+    before = np.cumsum(counts) - counts
+    rows: NDArray[np.int64] = np.repeat(starts - before, counts) + np.arange(
+        int(counts.sum()), dtype=np.int64
+    )
+    return rows
+
+
 def block_rows(
     blocks: NDArray[np.int64], fill: NDArray[np.int64], capacity: int, per_segment: int
 ) -> NDArray[np.int64]:
-    """Row indices of the samples of many blocks at once, block by block, segment by segment.
+    """Row indices of the samples of many blocks at once, block by block, segment by segment,
+    in a store whose block b's segment s begins at row ``b * capacity + s * per_segment``
+    (``agents.utree.samples_reference``'s layout).
 
     Parameters
     ----------
@@ -51,15 +83,11 @@ def block_rows(
     array([ 8, 10, 11,  2])
     """
     segments = fill.shape[1]
-    counts = np.asarray(fill, dtype=np.int64).reshape(-1)
     starts = (
         np.asarray(blocks, dtype=np.int64)[:, None] * capacity
         + np.arange(segments, dtype=np.int64) * per_segment
-    ).reshape(-1)
-    # Row k of a segment is its start plus k: subtract, from a running count of all
-    # the rows before, the count before the segment began.
-    before = np.cumsum(counts) - counts
-    return np.repeat(starts - before, counts) + np.arange(int(counts.sum()), dtype=np.int64)
+    )
+    return run_rows(starts, fill)
 
 
 def reverse_index(nodes: NDArray[np.int64], blocks: NDArray[np.int64]) -> dict[int, dict[int, int]]:
@@ -145,6 +173,10 @@ def check_arrays(
     return fill
 
 
+MIN_ROWS = 64
+"""Rows a store reserves before its first sample."""
+
+
 class SampleStore:
     """Sample blocks for the leaves of one tree.
 
@@ -157,6 +189,16 @@ class SampleStore:
     unbiased
         One segment of ``capacity / n_actions`` per action (thesis: 60) if
         True, one list of ``capacity`` if False.
+    track_refs
+        Keep ``refs``, the reverse index of the cached next leaves.
+
+    Examples
+    --------
+    >>> store = SampleStore(2, 2, capacity=4)
+    >>> block = store.allocate()
+    >>> store.add(block, (0.0, 1.0), 1, 0.5, (1.0, 1.0), False, 0, np.random.default_rng(0))
+    >>> store.size(block), store.obs[store.rows(block)].tolist()
+    (1, [[0.0, 1.0]])
     """
 
     def __init__(
@@ -182,10 +224,24 @@ class SampleStore:
         self.track_refs = track_refs
         self.refs: dict[int, dict[int, int]] = {}
         """node -> {block: non-terminal samples of the block whose next_leaf is node}."""
-        self._allocate_arrays(4)
+        self._allocate_blocks(4)
+        self._allocate_rows(MIN_ROWS)
+        self.top = 0
+        """Rows in use or left behind: every run lies below ``top``."""
+        self.waste = 0
+        """Rows below ``top`` that no segment owns any more."""
 
-    def _allocate_arrays(self, blocks: int) -> None:
-        rows = blocks * self.capacity
+    # ------------------------------------------------------------ the arrays
+
+    def _allocate_blocks(self, blocks: int) -> None:
+        self.fill = np.zeros((blocks, self.segments), dtype=np.int64)
+        self.added = np.zeros(blocks, dtype=np.int64)
+        self.start = np.zeros((blocks, self.segments), dtype=np.int64)
+        """First row of each block's segment."""
+        self.room = np.zeros((blocks, self.segments), dtype=np.int64)
+        """Rows each block's segment owns from ``start`` on (at most ``per_segment``)."""
+
+    def _allocate_rows(self, rows: int) -> None:
         d = self.n_features
         self.obs = np.zeros((rows, d))
         self.next_obs = np.zeros((rows, d))
@@ -193,14 +249,93 @@ class SampleStore:
         self.reward = np.zeros(rows)
         self.done = np.zeros(rows, dtype=bool)
         self.next_leaf = np.zeros(rows, dtype=np.int64)
-        self.fill = np.zeros((blocks, self.segments), dtype=np.int64)
-        self.added = np.zeros(blocks, dtype=np.int64)
+        self.owner = np.full(rows, -1, dtype=np.int64)
+        """The block each row belongs to (-1: none)."""
 
-    def _grow(self) -> None:
-        old = {name: getattr(self, name) for name in (*_ROW_ARRAYS, "fill", "added")}
-        self._allocate_arrays(2 * len(old["added"]))
+    def _grow_blocks(self) -> None:
+        old = {name: getattr(self, name) for name in ("fill", "added", "start", "room")}
+        self._allocate_blocks(2 * len(old["added"]))
         for name, array in old.items():
             getattr(self, name)[: len(array)] = array
+
+    def _reserve(self, rows: int) -> int:
+        """The first of ``rows`` new rows at the end of the arrays (which may move: every
+        run keeps its block and segment, not its rows)."""
+        size = len(self.owner)
+        if self.top + rows > size:
+            if 4 * self.waste >= size:
+                self._compact(max(size, MIN_ROWS, 2 * (self.top - self.waste + rows)))
+            if self.top + rows > len(self.owner):
+                self._resize(max(2 * len(self.owner), self.top + rows))
+        first = self.top
+        self.top += rows
+        return first
+
+    def _resize(self, rows: int) -> None:
+        old = {name: getattr(self, name) for name in (*_ROW_ARRAYS, "owner")}
+        self._allocate_rows(rows)
+        for name, array in old.items():
+            getattr(self, name)[: self.top] = array[: self.top]
+
+    def _compact(self, rows: int) -> None:
+        """Move every run to the front, block by block, segment by segment, into arrays
+        of ``rows`` rows (at least the rooms of all runs)."""
+        room = self.room[: self.n_blocks].reshape(-1)
+        fill = self.fill[: self.n_blocks].reshape(-1)
+        old_start = self.start[: self.n_blocks].reshape(-1)
+        new_start = np.cumsum(room) - room
+        src = run_rows(old_start, fill)
+        dst = run_rows(new_start, fill)
+        old = {name: getattr(self, name) for name in (*_ROW_ARRAYS, "owner")}
+        self._allocate_rows(max(rows, int(room.sum())))
+        for name, array in old.items():
+            getattr(self, name)[dst] = array[src]
+        blocks = np.repeat(np.arange(self.n_blocks), self.segments)
+        self.owner[: int(room.sum())] = np.repeat(blocks, room)
+        self.start[: self.n_blocks] = new_start.reshape(self.n_blocks, self.segments)
+        self.top = int(room.sum())
+        self.waste = 0
+
+    def _place(self, block: int, segment: int, room: int) -> int:
+        """Give ``block``'s (empty) ``segment`` a run of ``room`` rows; its start."""
+        held = int(self.room[block, segment])
+        if held:  # a run the segment had: left behind
+            start = int(self.start[block, segment])
+            self.owner[start : start + held] = -1
+            self.waste += held
+        first = self._reserve(room) if room else 0
+        self.start[block, segment] = first
+        self.room[block, segment] = room
+        self.owner[first : first + room] = block
+        return first
+
+    def _widen(self, block: int, segment: int) -> None:
+        """Double a full run's room (up to ``per_segment``), moving it to the end."""
+        room = int(self.room[block, segment])
+        wider = min(self.per_segment, max(1, 2 * room))
+        start = int(self.start[block, segment])
+        if room and start + room == self.top and start + wider <= len(self.owner):
+            self.top = start + wider  # the last run grows where it is
+        else:
+            first = self._reserve(wider)
+            start = int(self.start[block, segment])  # reserving may have compacted
+            held = np.arange(start, start + room)
+            target = np.arange(first, first + room)
+            for name in _ROW_ARRAYS:
+                array = getattr(self, name)
+                array[target] = array[held]
+            self.owner[held] = -1
+            self.waste += room
+            self.start[block, segment] = start = first
+        self.owner[start : start + wider] = block
+        self.room[block, segment] = wider
+
+    def nbytes(self) -> int:
+        """Bytes held by the store's arrays."""
+        names = (*_ROW_ARRAYS, "owner", "fill", "added", "start", "room")
+        return sum(getattr(self, name).nbytes for name in names)
+
+    # ------------------------------------------------------------ blocks
 
     def allocate(self) -> int:
         """A new, empty block."""
@@ -208,18 +343,41 @@ class SampleStore:
             block = self.free.pop()
         else:
             if self.n_blocks == len(self.added):
-                self._grow()
+                self._grow_blocks()
             block = self.n_blocks
             self.n_blocks += 1
-        self.fill[block] = 0
+        self._drop_runs(block)
         self.added[block] = 0
         return block
 
+    def _drop_runs(self, block: int) -> None:
+        held = self.room[block]
+        if held.any():
+            self.waste += int(held.sum())
+            for start, room in zip(self.start[block].tolist(), held.tolist(), strict=True):
+                self.owner[start : start + room] = -1
+        self.fill[block] = 0
+        self.room[block] = 0
+        self.start[block] = 0
+
     def release(self, block: int) -> None:
         """Give ``block`` back (its leaf was split)."""
-        self.fill[block] = 0
+        self._drop_runs(block)
         self.added[block] = 0
         self.free.append(block)
+
+    def clear(self) -> None:
+        """Forget every block (the arrays stay for the next ones)."""
+        self.free.clear()
+        self.n_blocks = 0
+        self.refs = {}
+        self.fill[:] = 0
+        self.added[:] = 0
+        self.start[:] = 0
+        self.room[:] = 0
+        self.owner[:] = -1
+        self.top = 0
+        self.waste = 0
 
     def add(
         self,
@@ -236,12 +394,13 @@ class SampleStore:
         segment = action if self.unbiased else 0
         n = int(self.fill[block, segment])
         if n < self.per_segment:
-            slot = n
+            if n == self.room[block, segment]:
+                self._widen(block, segment)
+            row = int(self.start[block, segment]) + n
             self.fill[block, segment] = n + 1
-            row = block * self.capacity + segment * self.per_segment + slot
         else:
             slot = int(rng.random() * self.per_segment)
-            row = block * self.capacity + segment * self.per_segment + slot
+            row = int(self.start[block, segment]) + slot
             if self.track_refs and not self.done[row]:
                 self._unref(int(self.next_leaf[row]), block, 1)
         if self.track_refs and not done:
@@ -253,6 +412,19 @@ class SampleStore:
         self.done[row] = done
         self.next_leaf[row] = next_leaf
         self.added[block] += 1
+
+    def _fill_segment(
+        self, block: int, segment: int, columns: dict[str, NDArray[np.generic]]
+    ) -> NDArray[np.int64]:
+        """Put ``columns`` (one array per row array, in order) into ``block``'s empty
+        ``segment``, a run of exactly their length; their rows."""
+        count = len(columns["action"])
+        first = self._place(block, segment, count)
+        target = np.arange(first, first + count)
+        for name in _ROW_ARRAYS:
+            getattr(self, name)[target] = columns[name]
+        self.fill[block, segment] = count
+        return target
 
     def load_block(
         self,
@@ -268,22 +440,80 @@ class SampleStore:
         """Fill an empty ``block`` with these samples; a list over capacity keeps a
         uniformly random subset (in the given order)."""
         segment = action if self.unbiased else np.zeros(len(action), dtype=np.int64)
+        given = {
+            "obs": obs,
+            "next_obs": next_obs,
+            "action": action,
+            "reward": reward,
+            "done": done,
+            "next_leaf": next_leaf,
+        }
         for seg in range(self.segments):
             mine = np.flatnonzero(segment == seg)
             if len(mine) > self.per_segment:
                 mine = np.sort(rng.choice(mine, size=self.per_segment, replace=False))
-            start = block * self.capacity + seg * self.per_segment
-            target = np.arange(start, start + len(mine))
-            self.obs[target] = obs[mine]
-            self.next_obs[target] = next_obs[mine]
-            self.action[target] = action[mine]
-            self.reward[target] = reward[mine]
-            self.done[target] = done[mine]
-            self.next_leaf[target] = next_leaf[mine]
-            self.fill[block, seg] = len(mine)
+            target = self._fill_segment(
+                block, seg, {name: np.asarray(v)[mine] for name, v in given.items()}
+            )
             if self.track_refs:
                 self._ref_rows(target, block)
         self.added[block] = int(self.fill[block].sum())
+
+    def load_blocks(
+        self,
+        group: NDArray[np.int64],
+        n_groups: int,
+        obs: NDArray[np.float64],
+        next_obs: NDArray[np.float64],
+        action: NDArray[np.int64],
+        reward: NDArray[np.float64],
+        done: NDArray[np.bool_],
+        next_leaf: NDArray[np.int64],
+        rng: np.random.Generator,
+    ) -> NDArray[np.int64]:
+        """One new block for each group ``0 .. n_groups - 1``, filled with the samples of
+        that group; the blocks.
+
+        What ``allocate`` and ``load_block`` do group by group, at once: the same
+        blocks, the same samples in the same order, and a list over capacity keeps
+        the same random subset (drawn group by group, segment by segment).
+        """
+        blocks = np.array([self.allocate() for _ in range(n_groups)], dtype=np.int64)
+        segment = action if self.unbiased else np.zeros(len(action), dtype=np.int64)
+        key = np.asarray(group, dtype=np.int64) * self.segments + segment
+        order = np.argsort(key, kind="stable")  # by group and segment, then as given
+        counts = np.bincount(key, minlength=n_groups * self.segments)
+        ends = np.cumsum(counts)
+        keep = np.ones(len(key), dtype=bool)
+        for pair in np.flatnonzero(counts > self.per_segment).tolist():
+            mine = order[ends[pair] - counts[pair] : ends[pair]]
+            keep[mine] = False
+            keep[rng.choice(mine, size=self.per_segment, replace=False)] = True
+        kept = order[keep[order]]
+        room = np.minimum(counts, self.per_segment)
+        first = self._reserve(int(room.sum()))
+        starts = first + np.cumsum(room) - room
+        self.start[blocks] = starts.reshape(n_groups, self.segments)
+        self.room[blocks] = self.fill[blocks] = room.reshape(n_groups, self.segments)
+        self.added[blocks] = self.fill[blocks].sum(axis=1)
+        last = first + len(kept)
+        self.owner[first:last] = np.repeat(np.repeat(blocks, self.segments), room)
+        for name, values in (
+            ("obs", obs),
+            ("next_obs", next_obs),
+            ("action", action),
+            ("reward", reward),
+            ("done", done),
+            ("next_leaf", next_leaf),
+        ):
+            getattr(self, name)[first:last] = np.take(values, kept, axis=0)
+        rows = np.arange(first, last)
+        if self.track_refs:
+            live = rows[~self.done[rows]]
+            fresh = reverse_index(self.next_leaf[live], self.owner[live])
+            for node, entry in fresh.items():  # the blocks are new: no entry holds them
+                self.refs.setdefault(node, {}).update(entry)
+        return blocks
 
     def size(self, block: int) -> int:
         """Samples held by ``block``."""
@@ -291,17 +521,15 @@ class SampleStore:
 
     def rows(self, block: int) -> NDArray[np.int64]:
         """Row indices of the samples in ``block``, segment by segment."""
-        base = block * self.capacity
-        fill = self.fill[block]
         if self.segments == 1:
-            return np.arange(base, base + fill[0])
-        starts = base + np.arange(self.segments) * self.per_segment
-        return np.concatenate([np.arange(s, s + n) for s, n in zip(starts, fill, strict=True)])
+            start = int(self.start[block, 0])
+            return np.arange(start, start + int(self.fill[block, 0]))
+        return run_rows(self.start[block], self.fill[block])
 
     def rows_of(self, blocks: NDArray[np.int64]) -> NDArray[np.int64]:
         """Row indices of the samples of ``blocks``, block by block (``rows`` of each, joined)."""
         blocks = np.asarray(blocks, dtype=np.int64)
-        return block_rows(blocks, self.fill[blocks], self.capacity, self.per_segment)
+        return run_rows(self.start[blocks], self.fill[blocks])
 
     def split(self, block: int, go_left: NDArray[np.bool_]) -> tuple[int, int]:
         """Move ``block``'s samples into two new blocks by ``go_left`` (over ``rows``).
@@ -309,24 +537,22 @@ class SampleStore:
         Relative order within each segment is kept.  The old block is released.
         """
         rows = self.rows(block)
+        # Copied out first: placing the children may move every run.
+        held = {name: getattr(self, name)[rows] for name in _ROW_ARRAYS}
+        segment = np.repeat(np.arange(self.segments), self.fill[block])
         children = []
         for mask in (go_left, ~go_left):
             child = self.allocate()
-            chosen = rows[mask]
-            segment = (chosen - block * self.capacity) // self.per_segment
             for seg in range(self.segments):
-                mine = chosen[segment == seg]
-                start = child * self.capacity + seg * self.per_segment
-                target = np.arange(start, start + len(mine))
-                for name in _ROW_ARRAYS:
-                    array = getattr(self, name)
-                    array[target] = array[mine]
-                self.fill[child, seg] = len(mine)
+                mine = mask & (segment == seg)
+                target = self._fill_segment(
+                    child, seg, {name: column[mine] for name, column in held.items()}
+                )
                 if self.track_refs:
                     self._ref_rows(target, child)
             children.append(child)
         if self.track_refs:
-            self._unref_rows(rows, block)
+            self._unref_counts(held["done"], held["next_leaf"], block)
         self.release(block)
         return children[0], children[1]
 
@@ -359,13 +585,19 @@ class SampleStore:
             self._ref(node, block, count)
 
     def _unref_rows(self, rows: NDArray[np.int64], block: int) -> None:
-        for node, count in zip(*self._counts(rows), strict=True):
+        self._unref_counts(self.done[rows], self.next_leaf[rows], block)
+
+    def _unref_counts(
+        self, done: NDArray[np.bool_], next_leaf: NDArray[np.int64], block: int
+    ) -> None:
+        nodes, counts = np.unique(next_leaf[~done], return_counts=True)
+        for node, count in zip(nodes.tolist(), counts.tolist(), strict=True):
             self._unref(node, block, count)
 
     def retarget(self, rows: NDArray[np.int64], next_leaf: NDArray[np.int64]) -> None:
         """Set the cached ``next_leaf`` of ``rows`` (keeping ``refs`` in step)."""
         if self.track_refs:
-            blocks = rows // self.capacity
+            blocks = self.owner[rows]
             for block in np.unique(blocks).tolist():
                 self._unref_rows(rows[blocks == block], block)
         self.next_leaf[rows] = next_leaf
@@ -377,7 +609,7 @@ class SampleStore:
         """``refs`` computed afresh from the rows (what ``refs`` must equal)."""
         rows = self.rows_of(np.arange(self.n_blocks))
         live = rows[~self.done[rows]]
-        return reverse_index(self.next_leaf[live], live // self.capacity)
+        return reverse_index(self.next_leaf[live], self.owner[live])
 
     # ------------------------------------------------------------ arrays
 
@@ -385,7 +617,8 @@ class SampleStore:
         """The store as arrays: per-block fill and counters, and the held rows.
 
         ``samples=False``: the same blocks holding no sample (no row copied), what a
-        tree shown or sent without its samples needs.
+        tree shown or sent without its samples needs.  The arrays do not depend on
+        where the rows lie (the same samples give the same arrays).
         """
         if not samples:
             empty: dict[str, NDArray[np.generic]] = {
@@ -407,17 +640,24 @@ class SampleStore:
 
     def load(self, arrays: dict[str, NDArray[np.generic]]) -> None:
         """Replace the contents by ``arrays()`` output; ``ValueError`` if inconsistent
-        (``check_arrays``)."""
+        (``check_arrays``).  Each segment gets a run of exactly its samples."""
         fill = check_arrays(
             arrays, self.n_features, self.n_actions, self.unbiased, self.per_segment
         )
         blocks = len(fill)
-        self._allocate_arrays(max(4, blocks))
+        total = int(fill.sum())
+        self._allocate_blocks(max(4, blocks))
+        self._allocate_rows(max(MIN_ROWS, total))
         self.n_blocks = blocks
         self.free = np.asarray(arrays["free"], dtype=np.int64).tolist()
         self.fill[:blocks] = fill
+        self.room[:blocks] = fill
+        runs = fill.reshape(-1)
+        self.start[:blocks] = (np.cumsum(runs) - runs).reshape(fill.shape)
         self.added[:blocks] = np.asarray(arrays["added"], dtype=np.int64)
-        rows = self.rows_of(np.arange(blocks))
+        self.owner[:total] = np.repeat(np.arange(blocks), fill.sum(axis=1))
+        self.top = total
+        self.waste = 0
         for name in _ROW_ARRAYS:
-            getattr(self, name)[rows] = arrays[name]
+            getattr(self, name)[:total] = arrays[name]
         self.refs = self.refs_from_rows() if self.track_refs else {}
