@@ -135,6 +135,53 @@ def weighting(name: str) -> Callable[..., FloatArray]:
     return WEIGHTINGS[name]
 
 
+def _first_rows_average(e: FloatArray) -> FloatArray:
+    return np.full(e.shape, 1.0 / e.shape[1])
+
+
+def _first_rows_all(e: FloatArray) -> FloatArray:
+    low = e.min(axis=1, keepdims=True)
+    values = np.where(low < 0, e - low, e)
+    total = values.sum(axis=1, keepdims=True)
+    out: FloatArray = np.where(
+        total > 0, values / np.where(total > 0, total, 1.0), 1.0 / e.shape[1]
+    )
+    return out
+
+
+def _first_rows_experts(e: FloatArray) -> FloatArray:
+    a = 0.5  # weights_experts' default alpha, which merge uses
+    gain = np.where(e > e[:, :1], e - e[:, :1], 0.0)
+    total = gain.sum(axis=1, keepdims=True)
+    out = np.where(total > 0, a * gain / np.where(total > 0, total, 1.0), 0.0)
+    out[:, 0] = np.where(total[:, 0] > 0, 1.0 - a, 1.0)
+    return out
+
+
+FIRST_ROWS: dict[str, Callable[[FloatArray], FloatArray]] = {
+    "average": _first_rows_average,
+    "all": _first_rows_all,
+    "experts": _first_rows_experts,
+}
+"""Vectorised ``weighting(name)(e)[0]`` (default alpha) for many learner groups at once."""
+
+
+def first_rows(name: str, e: ArrayLike) -> FloatArray:
+    """Row 0 of the weighting ``name`` for each row of ``e`` ``(groups, n)`` at once.
+
+    ``first_rows(name, e)[k]`` is ``weighting(name)(e[k])[0]`` (default alpha), the
+    same floats: a merge weighs each of its leaves' two sources so.
+    ``ValueError`` names the valid weightings.
+
+    Examples
+    --------
+    >>> first_rows("all", [[1.0, 3.0], [0.0, 0.0]]).tolist()
+    [[0.25, 0.75], [0.5, 0.5]]
+    """
+    weighting(name)
+    return FIRST_ROWS[name](np.atleast_2d(np.asarray(e, dtype=np.float64)))
+
+
 def share(q: Sequence[ArrayLike] | FloatArray, weights: ArrayLike) -> FloatArray:
     """``Q_i' = sum_j W_ij Q_j`` for stacked values ``q`` of shape ``(n, ...)``.
 

@@ -10,7 +10,7 @@ two kinds of trees:
 
 fits the exponent k of time ~ L^k (target: at most 2.5; the thesis's
 Algorithm 2 is O(L^4), its Figure 5.11), and times a direct implementation of
-Algorithm 2 (``tests/agents/classtree/reference.py``) beside ours at small L.
+Algorithm 2 (``agents/classtree/reference.py``) beside ours at small L.
 """
 
 from __future__ import annotations
@@ -100,10 +100,10 @@ def scaling(sizes: list[int]) -> None:
             t2 = time.perf_counter()
             lo, hi = node_boxes(tree)
             leaves = tree.leaves()
-            memo, _ = solve(lo[leaves], hi[leaves], tree.q[leaves], mass[leaves], "similarity")
+            found = solve(lo[leaves], hi[leaves], tree.q[leaves], mass[leaves], "similarity")
             times.append(t1 - t0)
             print(
-                f"| {kind} | {tree.n_leaves:,} | {len(memo):,} | {t1 - t0:.2f} | {t2 - t1:.3f} | "
+                f"| {kind} | {tree.n_leaves:,} | {len(found):,} | {t1 - t0:.2f} | {t2 - t1:.3f} | "
                 f"{tree.depth()} -> {balanced.depth()} |"
             )
         fits[kind] = _fit(
@@ -130,9 +130,9 @@ def against_algorithm2(sizes: list[int]) -> None:
         t0 = time.perf_counter()
         reference = algorithm2(lo[leaves], hi[leaves], q, mass, "similarity")
         t1 = time.perf_counter()
-        memo, root = solve(lo[leaves], hi[leaves], q, mass, "similarity")
+        found = solve(lo[leaves], hi[leaves], q, mass, "similarity")
         t2 = time.perf_counter()
-        same = reference[0] == memo[root].similarity
+        same = reference[0] == found.similarity[0]
         theirs.append(t1 - t0)
         ours.append(t2 - t1)
         print(

@@ -20,12 +20,16 @@ The thesis combines boxes bottom-up over all pairs of sub-results, O(L^4)
 (its Figure 5.11).  Here a memoised search starts from the root box: a box's
 valid cuts are the coordinates, on each feature, that no leaf inside it
 straddles; each cut's two sides are solved once (memo by box) and the best
-cut is kept.  Only boxes reachable by valid cuts are visited, and a box's
-cuts are found by one sort per feature.  The walk uses an explicit stack.
+cut is kept.  Only boxes reachable by valid cuts are visited.  The search and
+the rebuilding of the tree are compiled loops (``agents.classtree.kernels``);
+``agents.classtree.reference_pipeline`` keeps the numpy implementation they
+replaced (issue 25), and the tests hold them to the same trees.
 
 ``mass`` is the number of samples per leaf (the thesis estimates
 ``P(S_i | S)`` by sample fractions); leaves without samples weigh zero in
-their ancestors' values.
+their ancestors' values.  Masses are counts: with integral masses every cost
+is an exact sum, so ties between cuts are decided the same whatever the order
+of the additions.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.classtree import compiled
 from agents.classtree.boxes import node_boxes
 from agents.utree.tree import Tree
 
@@ -43,152 +48,101 @@ IntArray = NDArray[np.int64]
 FACTORS = ("depth", "similarity")
 
 
-@dataclass
-class _Solved:
-    cut: tuple[int, float] | None  # None: a single leaf
-    left: tuple[bytes, bytes] | None
-    right: tuple[bytes, bytes] | None
-    similarity: int
-    cost: float
-    mass: float
-    qsum: FloatArray  # mass-weighted sum of the leaves' values
-    count: int  # leaves covered
-    usum: FloatArray  # plain sum of the leaves' values
-    act: int = -1
-    """The greedy action of the box's values (eq. 5.1; see the module docstring)."""
+@dataclass(frozen=True)
+class Search:
+    """Every box the search visited (box 0 is the root) and the best sub-tree over it.
 
-    def __post_init__(self) -> None:
-        self.act = int(np.argmax(self.qsum if self.mass > 0 else self.usum))
-
-    def greedy(self) -> int:
-        """The greedy action of the box's values."""
-        return self.act
-
-
-def _key(lo: FloatArray, hi: FloatArray) -> tuple[bytes, bytes]:
-    return lo.tobytes(), hi.tobytes()
-
-
-SMALL_BOX = 48
-"""Boxes of at most this many leaves find their cuts by one comparison of every leaf
-with every other (m x m x d booleans); larger ones sort each feature once."""
-
-
-def _cuts(
-    lo: FloatArray, hi: FloatArray, members: IntArray, box_lo: FloatArray, box_hi: FloatArray
-) -> list[tuple[int, float]]:
-    """Every (feature, coordinate) that splits the box without cutting a leaf, by feature,
-    then coordinate.
-
-    A leaf's upper edge ``a`` on feature f cuts the box cleanly when it lies strictly
-    inside the box, some leaves start below it (``0 < k < m``), and none of those
-    reaches past it.  All features and all candidate edges at once.
+    A box's ``cut`` indexes the cut arrays (-1: a box of one leaf); a cut is
+    ``x_feature <= value`` with the boxes ``left`` and ``right`` on its sides.
     """
-    low, high = lo[members], hi[members]  # (m, d)
-    m, d = low.shape
-    inside = (box_lo < high) & (high < box_hi)
-    if m <= SMALL_BOX:
-        below = low[None, :, :] < high[:, None, :]  # (candidate i, leaf j, feature)
-        k = below.sum(axis=1)
-        reach = np.where(below, high[None, :, :], -np.inf).max(axis=1)
-    else:
-        order = np.argsort(low, axis=0, kind="stable")
-        sorted_lo = np.take_along_axis(low, order, axis=0)
-        running = np.maximum.accumulate(np.take_along_axis(high, order, axis=0), axis=0)
-        k = np.empty((m, d), dtype=np.int64)
-        for f in range(d):
-            k[:, f] = np.searchsorted(sorted_lo[:, f], high[:, f], side="left")
-        reach = np.take_along_axis(running, np.maximum(k - 1, 0), axis=0)
-    ok = inside & (k > 0) & (k < m) & (reach <= high)
-    rows, features = np.nonzero(ok)
-    if rows.size == 0:
-        return []
-    values = high[rows, features]
-    ordered = np.lexsort((values, features))
-    f_sorted, v_sorted = features[ordered], values[ordered]
-    keep = np.ones(len(ordered), dtype=bool)
-    keep[1:] = (f_sorted[1:] != f_sorted[:-1]) | (v_sorted[1:] != v_sorted[:-1])
-    return list(zip(f_sorted[keep].tolist(), v_sorted[keep].tolist(), strict=True))
+
+    count: IntArray
+    """Leaves in each box."""
+    start: IntArray
+    """Where each box's leaves (indices, ascending) begin in ``members``."""
+    members: IntArray
+    cut: IntArray
+    """The best cut of each box, -1 for a single leaf."""
+    similarity: IntArray
+    """Internal nodes whose children agree, in the best sub-tree of each box."""
+    cost: FloatArray
+    """Its ``sum_leaves mass * depth`` (depth below the box)."""
+    greedy: IntArray
+    """Each box's greedy action (eq. 5.1; see the module docstring)."""
+    cut_feature: IntArray
+    cut_value: FloatArray
+    cut_left: IntArray
+    cut_right: IntArray
+
+    def __len__(self) -> int:
+        return len(self.count)
 
 
-def solve(
-    lo: FloatArray, hi: FloatArray, q: FloatArray, mass: FloatArray, factor: str
-) -> tuple[dict[tuple[bytes, bytes], _Solved], tuple[bytes, bytes]]:
-    """The memo of best sub-trees over the leaves' boxes, and the root's key."""
+def coordinate_ranks(lo: FloatArray, hi: FloatArray) -> tuple[IntArray, IntArray, list[FloatArray]]:
+    """The leaves' box edges as ranks among each feature's distinct edges, and those edges.
+
+    Ranks compare as the coordinates do, so the search can work on integers.
+
+    Examples
+    --------
+    >>> lo = np.array([[-np.inf], [0.5]]); hi = np.array([[0.5], [np.inf]])
+    >>> r_lo, r_hi, values = coordinate_ranks(lo, hi)
+    >>> r_lo.ravel().tolist(), r_hi.ravel().tolist(), values[0].tolist()
+    ([0, 1], [1, 2], [-inf, 0.5, inf])
+    """
+    n, d = lo.shape
+    rank_lo = np.empty((n, d), dtype=np.int64)
+    rank_hi = np.empty((n, d), dtype=np.int64)
+    values = []
+    for f in range(d):
+        edges = np.unique(np.concatenate([lo[:, f], hi[:, f]]))
+        rank_lo[:, f] = np.searchsorted(edges, lo[:, f])
+        rank_hi[:, f] = np.searchsorted(edges, hi[:, f])
+        values.append(edges)
+    return rank_lo, rank_hi, values
+
+
+def solve(lo: FloatArray, hi: FloatArray, q: FloatArray, mass: FloatArray, factor: str) -> Search:
+    """The best sub-tree over every box reachable from the leaves' bounding box.
+
+    ``lo``, ``hi``: the leaves' boxes ``(n, d)``; ``q`` their values, ``mass``
+    their samples.  ``ValueError`` for an unknown factor, or leaves that do not
+    tile their box.
+    """
     if factor not in FACTORS:
         raise ValueError(f"unknown balance factor {factor!r}; valid: {', '.join(FACTORS)}")
     n = len(lo)
     weight = mass if mass.sum() > 0 else np.ones(n)
+    weight = np.ascontiguousarray(weight, dtype=np.float64)
+    q = np.ascontiguousarray(q, dtype=np.float64)
     weighted = q * weight[:, None]
-    root_lo = lo.min(axis=0)
-    root_hi = hi.max(axis=0)
-    memo: dict[tuple[bytes, bytes], _Solved] = {}
-    root = _key(root_lo, root_hi)
-    similarity_first = factor == "similarity"
-    Pending = list[tuple[int, float, tuple[bytes, bytes], tuple[bytes, bytes]]]
-    # Stack entries: (box lo, box hi, member leaves, the cuts with their children's keys, or
-    # None when first seen).  A box is pushed again below its children, so it is solved after.
-    stack: list[tuple[FloatArray, FloatArray, IntArray, Pending | None]] = [
-        (root_lo, root_hi, np.arange(n), None)
-    ]
-    while stack:
-        box_lo, box_hi, members, cuts = stack.pop()
-        key = _key(box_lo, box_hi)
-        if key in memo:
-            continue
-        if len(members) == 1:
-            leaf = int(members[0])
-            memo[key] = _Solved(
-                None, None, None, 0, 0.0, float(weight[leaf]), weighted[leaf], 1, q[leaf]
-            )
-            continue
-        if cuts is None:
-            found = _cuts(lo, hi, members, box_lo, box_hi)
-            if not found:
-                raise ValueError("the leaves do not tile their box: not a tree's partition")
-            pending: Pending = []
-            stack.append((box_lo, box_hi, members, pending))
-            for f, a in found:
-                l_hi, r_lo = box_hi.copy(), box_lo.copy()
-                l_hi[f], r_lo[f] = a, a
-                lk, rk = (key[0], l_hi.tobytes()), (r_lo.tobytes(), key[1])
-                pending.append((f, a, lk, rk))
-                if lk not in memo:
-                    stack.append((box_lo, l_hi, members[hi[members, f] <= a], None))
-                if rk not in memo:
-                    stack.append((r_lo, box_hi, members[lo[members, f] >= a], None))
-            continue
-        # Every sub-tree over this box has the same mass and values (they depend only on
-        # the leaves covered), so only similarity and cost differ between the cuts.
-        box_mass = float(weight[members].sum())
-        best = None
-        best_similarity, best_cost = -1, np.inf
-        for f, a, lk, rk in cuts:
-            ls, rs = memo[lk], memo[rk]
-            cost = ls.cost + rs.cost + box_mass
-            similarity = ls.similarity + rs.similarity + (ls.act == rs.act)
-            if best is None:
-                better = True
-            elif similarity_first and similarity != best_similarity:
-                better = similarity > best_similarity
-            else:
-                better = cost < best_cost - 1e-12
-            if better:
-                best, best_similarity, best_cost = (f, a, lk, rk), similarity, cost
-        assert best is not None
-        f, a, lk, rk = best
-        memo[key] = _Solved(
-            (f, a),
-            lk,
-            rk,
-            best_similarity,
-            best_cost,
-            box_mass,
-            weighted[members].sum(axis=0),
-            len(members),
-            q[members].sum(axis=0),
-        )
-    return memo, root
+    kernels = compiled()
+    rank_lo, rank_hi, values = coordinate_ranks(lo, hi)
+    (_, count, start, members, cut_start, cut_count, cut_feature, cut_rank, left, right, ok) = (
+        kernels.search(rank_lo, rank_hi)
+    )
+    if not ok:
+        raise ValueError("the leaves do not tile their box: not a tree's partition")
+    best, similarity, cost, greedy = kernels.score(
+        count,
+        start,
+        members,
+        cut_start,
+        cut_count,
+        left,
+        right,
+        weight,
+        weighted,
+        q,
+        factor == "similarity",
+    )
+    cut_value = np.empty(len(cut_feature))
+    for f, edges in enumerate(values):
+        on_f = cut_feature == f
+        cut_value[on_f] = edges[cut_rank[on_f]]
+    return Search(
+        count, start, members, best, similarity, cost, greedy, cut_feature, cut_value, left, right
+    )
 
 
 def balance(tree: Tree, mass: FloatArray, factor: str = "similarity") -> tuple[Tree, IntArray]:
@@ -201,50 +155,52 @@ def balance(tree: Tree, mass: FloatArray, factor: str = "similarity") -> tuple[T
     """
     leaves = tree.leaves()
     lo_all, hi_all = node_boxes(tree)
-    lo, hi = lo_all[leaves], hi_all[leaves]
-    leaf_mass = mass[leaves].astype(np.float64)
-    memo, root = solve(lo, hi, tree.q[leaves], leaf_mass, factor)
-    # Map each solved leaf box back to its leaf.
-    leaf_of = {_key(lo[i], hi[i]): i for i in range(len(leaves))}
-    out = Tree(tree.n_features, tree.n_actions, capacity=max(64, tree.n_nodes))
+    mass = np.asarray(mass, dtype=np.float64)
+    found = solve(lo_all[leaves], hi_all[leaves], tree.q[leaves], mass[leaves], factor)
+    kernels = compiled()
+    n = 2 * len(leaves) - 1
+    feature, threshold, left, right, parent, holds = kernels.build(
+        found.cut,
+        found.cut_feature,
+        found.cut_value,
+        found.cut_left,
+        found.cut_right,
+        found.start,
+        found.members,
+        n,
+    )
+    q = np.zeros((n, tree.n_actions))
+    visits = np.zeros((n, tree.n_actions), dtype=np.int64)
+    history = np.zeros((n, tree.history.shape[1]))
     mapping = np.full(tree.n_nodes, -1, dtype=np.int64)
-    node_of_key: list[tuple[int, tuple[bytes, bytes]]] = [(0, root)]
-    order: list[tuple[int, list[int]]] = []  # (new node, its leaves) to fill values bottom-up
-    while node_of_key:
-        node, key = node_of_key.pop()
-        solved = memo[key]
-        if solved.cut is None:
-            i = leaf_of[key]
-            old = int(leaves[i])
-            out.q[node], out.visits[node], out.history[node] = (
-                tree.q[old],
-                tree.visits[old],
-                tree.history[old],
-            )
-            mapping[old] = node
-            continue
-        f, a = solved.cut
-        left, right = out.split(node, f, a)
-        assert solved.left is not None and solved.right is not None
-        node_of_key.append((right, solved.right))
-        node_of_key.append((left, solved.left))
-        order.append((node, [left, right]))
-    mass_of = np.zeros(out.n_nodes)
-    count_of = np.zeros(out.n_nodes)
-    qsum = np.zeros((out.n_nodes, tree.n_actions))
-    usum = np.zeros((out.n_nodes, tree.n_actions))
-    for old, new in enumerate(mapping):
-        if new >= 0:
-            mass_of[new], count_of[new] = mass[old], 1.0
-            qsum[new], usum[new] = tree.q[old] * mass[old], tree.q[old]
-    for node, (left, right) in reversed(order):  # children before parents
-        mass_of[node] = mass_of[left] + mass_of[right]
-        count_of[node] = count_of[left] + count_of[right]
-        qsum[node] = qsum[left] + qsum[right]
-        usum[node] = usum[left] + usum[right]
-        out.q[node] = (
-            qsum[node] / mass_of[node] if mass_of[node] > 0 else usum[node] / count_of[node]
-        )
-        out.visits[node] = out.visits[left] + out.visits[right]
-        out.history[node] = out.history[left] + out.history[right]
+    m = tree.n_nodes
+    kernels.fill(
+        feature,
+        left,
+        right,
+        holds,
+        leaves,
+        tree.q[:m],
+        tree.visits[:m],
+        tree.history[:m],
+        mass,
+        q,
+        visits,
+        history,
+        mapping,
+    )
+    out = Tree.from_arrays(
+        tree.n_features,
+        tree.n_actions,
+        {
+            "feature": feature,
+            "threshold": threshold,
+            "left": left,
+            "right": right,
+            "parent": parent,
+            "q": q,
+            "visits": visits,
+            "history": history,
+        },
+    )
     return out, mapping

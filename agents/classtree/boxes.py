@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.classtree import compiled
 from agents.utree.tree import Tree
 
 FloatArray = NDArray[np.float64]
@@ -20,21 +21,12 @@ def node_boxes(tree: Tree) -> tuple[FloatArray, FloatArray]:
     """``(lo, hi)`` of every node, each ``(n_nodes, n_features)``.
 
     Children have larger ids than their parents, so one forward pass fills
-    them (no recursion).
+    them (no recursion; a compiled loop, ``agents.classtree.kernels``).
     """
-    n, d = tree.n_nodes, tree.n_features
-    lo = np.full((n, d), -np.inf)
-    hi = np.full((n, d), np.inf)
-    feature, threshold, left = tree.feature, tree.threshold, tree.left
-    for node in range(n):
-        f = int(feature[node])
-        if f < 0:
-            continue
-        a, lc, rc = float(threshold[node]), int(left[node]), int(tree.right[node])
-        lo[lc], hi[lc] = lo[node], hi[node]
-        lo[rc], hi[rc] = lo[node], hi[node]
-        hi[lc, f] = min(hi[node, f], a)
-        lo[rc, f] = max(lo[node, f], a)
+    n = tree.n_nodes
+    lo, hi = compiled().node_boxes(
+        tree.feature[:n], tree.threshold[:n], tree.left[:n], tree.right[:n], tree.n_features
+    )
     return lo, hi
 
 

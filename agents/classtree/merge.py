@@ -4,7 +4,8 @@
 below each leaf L of T1 the splits of T2 that cut L's box, in T2's pre-order
 (a split of T2 that does not cut the box leads on into the one child of T2
 that overlaps it).  This is what Algorithm 1 builds by inserting T2's nodes
-into T1 one by one; it is not commutative, the partition is.
+into T1 one by one; it is not commutative, the partition is.  The walk is a
+compiled loop (``agents.classtree.kernels``).
 
 Every leaf of T3 is the intersection of one leaf of each input; its action
 values blend theirs by weighted strategy sharing with *leaf expertness*
@@ -23,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents import sharing
+from agents.classtree import compiled
 from agents.classtree.boxes import node_boxes
 from agents.utree.tree import Tree
 
@@ -42,40 +44,62 @@ def overlay(t1: Tree, t2: Tree) -> MergeResult:
     """The merged structure (values still those of T1's leaves)."""
     if (t1.n_features, t1.n_actions) != (t2.n_features, t2.n_actions):
         raise ValueError("trees over different features or actions cannot be merged")
-    out = Tree.from_arrays(t1.n_features, t1.n_actions, t1.arrays())
     lo, hi = node_boxes(t1)
-    boxes: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = [
-        (lo[n], hi[n]) for n in range(t1.n_nodes)
-    ]
-    source1 = list(range(t1.n_nodes))
-    source2 = [-1] * t1.n_nodes
-    for leaf in t1.leaves().tolist():
-        stack = [(leaf, 0)]
-        while stack:
-            node, other = stack.pop()
-            if t2.is_leaf(other):
-                source2[node] = other
-                continue
-            f, a = int(t2.feature[other]), float(t2.threshold[other])
-            box_lo, box_hi = boxes[node]
-            if box_lo[f] < a < box_hi[f]:  # splittable: insert T2's split here
-                left, right = out.split(node, f, a)
-                left_hi, right_lo = box_hi.copy(), box_lo.copy()
-                left_hi[f], right_lo[f] = a, a
-                boxes += [(box_lo, left_hi), (right_lo, box_hi)]
-                source1 += [leaf, leaf]
-                source2 += [-1, -1]
-                # right first, so that the left subtree is built first (pre-order)
-                stack.append((right, int(t2.right[other])))
-                stack.append((left, int(t2.left[other])))
-            elif a >= box_hi[f]:
-                stack.append((node, int(t2.left[other])))
-            else:
-                stack.append((node, int(t2.right[other])))
-    for node in range(t1.n_nodes):
-        if not t1.is_leaf(node):
-            source1[node] = -1
-    return MergeResult(out, np.array(source1, dtype=np.int64), np.array(source2, dtype=np.int64))
+    n1, n2 = t1.n_nodes, t2.n_nodes
+    n, node, feature, threshold, source1, source2 = compiled().overlay(
+        t1.feature[:n1],
+        t1.threshold[:n1],
+        t1.left[:n1],
+        t1.right[:n1],
+        lo,
+        hi,
+        t2.feature[:n2],
+        t2.threshold[:n2],
+        t2.left[:n2],
+        t2.right[:n2],
+    )
+    arrays = {name: np.resize(a, (n, *a.shape[1:])) for name, a in t1.arrays().items()}
+    added = np.arange(n1, n, dtype=np.int64)
+    for name, fill in (("feature", -1), ("threshold", 0.0), ("left", -1), ("right", -1)):
+        arrays[name][n1:] = fill
+    for name in ("q", "visits", "history"):
+        arrays[name][n1:] = 0
+    arrays["feature"][node] = feature
+    arrays["threshold"][node] = threshold
+    arrays["left"][node] = added[0::2]
+    arrays["right"][node] = added[1::2]
+    arrays["parent"][added] = np.repeat(node, 2)
+    # Tree.split gives both children their parent's values; parents come first.
+    compiled().copy_down(arrays["parent"], arrays["q"], n1)
+    return MergeResult(Tree.from_arrays(t1.n_features, t1.n_actions, arrays), source1, source2)
+
+
+def blend(
+    t1: Tree,
+    t2: Tree,
+    result: MergeResult,
+    share1: NDArray[np.float64] | None = None,
+    share2: NDArray[np.float64] | None = None,
+    expertness: str = "absolute",
+    weighting: str = "all",
+) -> MergeResult:
+    """``result`` (an ``overlay(t1, t2)``) with its leaf values, visits and history set
+    (``merge``); the overlay's tree is changed in place and returned."""
+    tree = result.tree
+    leaves = tree.leaves()
+    s1 = result.source1[leaves]
+    s2 = result.source2[leaves]
+    e1 = sharing.expertness(expertness, t1.history[s1])
+    e2 = sharing.expertness(expertness, t2.history[s2])
+    w = sharing.first_rows(weighting, np.column_stack([e1, e2]))
+    tree.q[leaves] = w[:, :1] * t1.q[s1] + w[:, 1:] * t2.q[s2]
+    f1 = np.ones(len(leaves)) if share1 is None else share1[leaves]
+    f2 = np.ones(len(leaves)) if share2 is None else share2[leaves]
+    tree.visits[leaves] = np.round(
+        f1[:, None] * t1.visits[s1] + f2[:, None] * t2.visits[s2]
+    ).astype(np.int64)
+    tree.history[leaves] = f1[:, None] * t1.history[s1] + f2[:, None] * t2.history[s2]
+    return result
 
 
 def merge(
@@ -92,21 +116,5 @@ def merge(
     in T3-leaf ``n`` (likewise ``share2``); they split visits and history.
     Without them, shares are 1 (each T3 leaf gets its input leaves' full record).
     """
-    weigh = sharing.weighting(weighting)
-    result = overlay(t1, t2)
-    tree = result.tree
-    leaves = tree.leaves()
-    s1 = result.source1[leaves]
-    s2 = result.source2[leaves]
-    e1 = sharing.expertness(expertness, t1.history[s1])
-    e2 = sharing.expertness(expertness, t2.history[s2])
-    for k, leaf in enumerate(leaves.tolist()):
-        w = weigh(np.array([e1[k], e2[k]]))[0]
-        tree.q[leaf] = w[0] * t1.q[s1[k]] + w[1] * t2.q[s2[k]]
-    f1 = np.ones(len(leaves)) if share1 is None else share1[leaves]
-    f2 = np.ones(len(leaves)) if share2 is None else share2[leaves]
-    tree.visits[leaves] = np.round(
-        f1[:, None] * t1.visits[s1] + f2[:, None] * t2.visits[s2]
-    ).astype(np.int64)
-    tree.history[leaves] = f1[:, None] * t1.history[s1] + f2[:, None] * t2.history[s2]
-    return result
+    sharing.weighting(weighting)  # an unknown weighting fails before any work
+    return blend(t1, t2, overlay(t1, t2), share1, share2, expertness, weighting)

@@ -6,6 +6,12 @@ result.  The samples of both learners are pooled: they weigh the leaves (eq.
 and become the sample lists of the resulting learner, which continues from
 the first input's configuration, exploration rate and episode count, so it
 can go on learning (``swarmtree run --resume``).
+
+The samples are sent down each tree once: a balanced tree's masses are its
+input's, moved along ``balance``'s leaf mapping, and a pruned tree's are
+``prune``'s sums, so each fold descends only the merged tree.  The result is
+the one the pre-issue-25 pipeline (``agents.classtree.reference_pipeline``)
+gives, sample for sample.
 """
 
 from __future__ import annotations
@@ -17,13 +23,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.classtree import compiled
 from agents.classtree.balance import balance
-from agents.classtree.merge import merge
-from agents.classtree.prune import prune
+from agents.classtree.merge import blend, overlay
+from agents.classtree.prune import prune_mapped
 from agents.utree.learner import UTree
 from agents.utree.tree import Tree
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 
 @dataclass(frozen=True)
@@ -64,53 +72,92 @@ class ClassResult:
 
 
 def pooled_samples(learners: Sequence[UTree]) -> Samples:
-    """Every stored sample of the learners, tagged with its origin (0, 1, ...)."""
-    parts = []
-    for origin, learner in enumerate(learners):
-        store = learner.store
-        rows = np.concatenate(
-            [store.rows(int(b)) for b in np.asarray(learner.block_of) if b >= 0]
-            or [np.zeros(0, dtype=np.int64)]
-        )
-        parts.append(
-            (
-                store.obs[rows],
-                store.next_obs[rows],
-                store.action[rows],
-                store.reward[rows],
-                store.done[rows],
-                np.full(len(rows), origin),
-            )
-        )
-    return Samples(*(np.concatenate(column) for column in zip(*parts, strict=True)))
+    """Every stored sample of the learners, tagged with its origin (0, 1, ...): each
+    learner's blocks in the order of its leaves, each block segment by segment."""
+    rows = []
+    for learner in learners:
+        blocks = np.asarray(learner.block_of, dtype=np.int64)
+        rows.append(learner.store.rows_of(blocks[blocks >= 0]))
+    total = sum(len(r) for r in rows)
+    d = learners[0].n_features if learners else 0
+    out = Samples(
+        np.empty((total, d)),
+        np.empty((total, d)),
+        np.empty(total, dtype=np.int64),
+        np.empty(total),
+        np.empty(total, dtype=bool),
+        np.repeat(np.arange(len(learners)), [len(r) for r in rows]),
+    )
+    at = 0
+    for learner, mine in zip(learners, rows, strict=True):
+        store, part = learner.store, slice(at, at + len(mine))
+        for name in ("obs", "next_obs", "action", "reward", "done"):
+            # gathered straight into the pooled column (take copies rows of 2-D
+            # arrays twice as fast as indexing)
+            np.take(getattr(store, name), mine, axis=0, out=getattr(out, name)[part])
+        at += len(mine)
+    return out
+
+
+def descend(tree: Tree, obs: FloatArray) -> IntArray:
+    """``tree.leaves_of(obs)`` as a compiled loop (the same leaves)."""
+    n = tree.n_nodes
+    leaves: IntArray = compiled().leaves_of(
+        tree.feature[:n], tree.threshold[:n], tree.left[:n], tree.right[:n], obs
+    )
+    return leaves
 
 
 def leaf_mass(tree: Tree, obs: FloatArray) -> FloatArray:
     """Samples per node (leaves only; internal nodes 0)."""
-    return np.bincount(tree.leaves_of(obs), minlength=tree.n_nodes).astype(np.float64)
+    return np.bincount(descend(tree, obs), minlength=tree.n_nodes).astype(np.float64)
+
+
+def balanced_pruned(tree: Tree, mass: FloatArray, factor: str) -> tuple[Tree, FloatArray, IntArray]:
+    """Balance by ``factor``, then prune; the pruned tree, its masses, and for each
+    leaf of ``tree`` the leaf of the pruned tree that holds its box.
+
+    ``mass``: the samples in each leaf of ``tree`` (``leaf_mass``).  The balanced
+    tree's leaves are the same boxes, so their masses move along the mapping.
+    """
+    balanced, mapping = balance(tree, mass, factor)
+    leaves = tree.leaves()
+    moved = np.zeros(balanced.n_nodes)
+    moved[mapping[leaves]] = mass[leaves]
+    pruned, pruned_mass, held = prune_mapped(balanced, moved)
+    leaf_map = np.full(tree.n_nodes, -1, dtype=np.int64)
+    leaf_map[leaves] = held[mapping[leaves]]
+    return pruned, pruned_mass, leaf_map
 
 
 def balance_and_prune(tree: Tree, obs: FloatArray, factor: str = "similarity") -> Tree:
-    """Balance by ``factor``, then prune."""
-    balanced, _ = balance(tree, leaf_mass(tree, obs), factor)
-    pruned, _ = prune(balanced, leaf_mass(balanced, obs))
-    return pruned
+    """Balance by ``factor``, then prune (leaves weighed by the samples ``obs``)."""
+    return balanced_pruned(tree, leaf_mass(tree, obs), factor)[0]
 
 
-def _shares(merged: Tree, source: NDArray[np.int64], base: Tree, obs: FloatArray) -> FloatArray:
-    """Fraction of each base leaf's samples inside each merged leaf (even split if none)."""
+def shares(
+    merged: Tree, source: IntArray, in_merged: FloatArray, in_base: FloatArray
+) -> FloatArray:
+    """Fraction of each base leaf's samples inside each merged leaf (even split if none).
+
+    ``source``: the base leaf of each merged node; ``in_merged``, ``in_base``: the
+    samples in each node of the merged and the base tree.
+    """
     leaves = merged.leaves()
-    in_merged = np.bincount(merged.leaves_of(obs), minlength=merged.n_nodes).astype(float)
-    in_base = np.bincount(base.leaves_of(obs), minlength=base.n_nodes).astype(float)
-    pieces = np.bincount(source[leaves], minlength=base.n_nodes).astype(float)
-    out = np.zeros(merged.n_nodes)
     src = source[leaves]
+    pieces = np.bincount(src, minlength=len(in_base)).astype(float)
+    out = np.zeros(merged.n_nodes)
     out[leaves] = np.where(
         in_base[src] > 0,
         in_merged[leaves] / np.maximum(in_base[src], 1.0),
         1.0 / np.maximum(pieces[src], 1.0),
     )
     return out
+
+
+def _shares(merged: Tree, source: NDArray[np.int64], base: Tree, obs: FloatArray) -> FloatArray:
+    """Fraction of each base leaf's samples inside each merged leaf (even split if none)."""
+    return shares(merged, source, leaf_mass(merged, obs), leaf_mass(base, obs))
 
 
 def run_class(
@@ -168,59 +215,81 @@ def class_many(
     if len(shapes) != 1:
         raise ValueError("the learners see different features or actions")
     samples = pooled_samples(learners)
-    own = [samples.where(samples.origin == k) for k in range(len(learners))]
-    trees = [balance_and_prune(t.tree, own[k].obs, factor) for k, t in enumerate(learners)]
+    # the pooled samples come origin by origin: input k's are rows begin[k]:end[k]
+    end = np.searchsorted(samples.origin, np.arange(1, len(learners) + 1)).tolist()
+    begin = [0, *end[:-1]]
+    inputs = [
+        balanced_pruned(t.tree, leaf_mass(t.tree, samples.obs[begin[k] : end[k]]), factor)
+        for k, t in enumerate(learners)
+    ]
     stages: dict[str, Any] = {
         "inputs": [t.size for t in learners],
-        "inputs_pruned": [t.n_leaves for t in trees],
+        "inputs_pruned": [t.n_leaves for t, _, _ in inputs],
         "folds": [],
     }
-    folded, folded_obs = trees[0], own[0].obs
+    folded, folded_mass, _ = inputs[0]
     merged_leaves = folded.n_leaves
+    leaf = np.zeros(0, dtype=np.int64)
     for k in range(1, len(learners)):
-        overlaid = merge(folded, trees[k], expertness=expertness, weighting=weighting)
-        share1 = _shares(overlaid.tree, overlaid.source1, folded, folded_obs)
-        share2 = _shares(overlaid.tree, overlaid.source2, trees[k], own[k].obs)
-        merged = merge(
-            folded, trees[k], share1, share2, expertness=expertness, weighting=weighting
-        ).tree
+        tree, mass, _ = inputs[k]
+        overlaid = overlay(folded, tree)
+        n = overlaid.tree.n_nodes
+        leaf = descend(overlaid.tree, samples.obs[: end[k]])  # those folded in, and k's
+        in_folded = np.bincount(leaf[: begin[k]], minlength=n).astype(np.float64)
+        in_own = np.bincount(leaf[begin[k] :], minlength=n).astype(np.float64)
+        share1 = shares(overlaid.tree, overlaid.source1, in_folded, folded_mass)
+        share2 = shares(overlaid.tree, overlaid.source2, in_own, mass)
+        merged = blend(folded, tree, overlaid, share1, share2, expertness, weighting).tree
         merged_leaves = merged.n_leaves
-        folded_obs = np.concatenate([folded_obs, own[k].obs])
-        folded = balance_and_prune(merged, folded_obs, factor)
+        folded, folded_mass, leaf_map = balanced_pruned(merged, in_folded + in_own, factor)
+        leaf = leaf_map[leaf]  # each sample's leaf, now in the folded tree
         stages["folds"].append(folded.n_leaves)
     stages["merged"] = merged_leaves
     stages["merged_pruned"] = folded.n_leaves
-    return ClassResult(_learner(learners[0], folded, samples, np.random.default_rng(seed)), stages)
+    where = (leaf, descend(folded, samples.next_obs))
+    learner = _learner(learners[0], folded, samples, np.random.default_rng(seed), where)
+    return ClassResult(learner, stages)
 
 
-def _learner(template: UTree, tree: Tree, samples: Samples, rng: np.random.Generator) -> UTree:
-    """A U-Tree with ``tree``, the pooled samples in its leaves, ``template``'s settings."""
+def _learner(
+    template: UTree,
+    tree: Tree,
+    samples: Samples,
+    rng: np.random.Generator,
+    where: tuple[IntArray, IntArray] | None = None,
+) -> UTree:
+    """A U-Tree with ``tree``, the pooled samples in its leaves, ``template``'s settings.
+
+    ``where``: the leaves of the samples' observations and next observations, if
+    known (``tree.leaves_of`` finds them otherwise).  Each leaf, ascending, gets a
+    new block; a list over capacity keeps a random subset drawn from ``rng``.
+    """
     learner = UTree(template.n_features, template.n_actions, template.config, rng, template.sarsa)
     learner.tree = tree
     learner.epsilon = template.epsilon
     learner.episodes = template.episodes
     learner.splits = tree.n_nodes // 2
+    if where is None:
+        where = (tree.leaves_of(samples.obs), tree.leaves_of(samples.next_obs))
+    leaf, next_leaf = where
+    next_leaf = np.where(samples.done, 0, next_leaf)
     store = learner.store
-    store.free.clear()
-    store.n_blocks = 0
-    where = tree.leaves_of(samples.obs)
-    next_leaf = np.where(samples.done, 0, tree.leaves_of(samples.next_obs))
-    block_of = [-1] * tree.n_nodes
-    for leaf in tree.leaves().tolist():
-        block = store.allocate()
-        block_of[leaf] = block
-        mine = np.flatnonzero(where == leaf)
-        store.load_block(
-            block,
-            samples.obs[mine],
-            samples.next_obs[mine],
-            samples.action[mine],
-            samples.reward[mine],
-            samples.done[mine],
-            next_leaf[mine],
-            rng,
-        )
-    learner.block_of = block_of
+    store.clear()
+    leaves = tree.leaves()
+    blocks = store.load_blocks(
+        np.searchsorted(leaves, leaf),
+        len(leaves),
+        samples.obs,
+        samples.next_obs,
+        samples.action,
+        samples.reward,
+        samples.done,
+        next_leaf,
+        rng,
+    )
+    block_of = np.full(tree.n_nodes, -1, dtype=np.int64)
+    block_of[leaves] = blocks
+    learner.block_of = block_of.tolist()
     learner.reindex()
-    learner.dirty = set(tree.leaves().tolist())
+    learner.dirty = set(leaves.tolist())
     return learner

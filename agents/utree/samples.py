@@ -481,7 +481,10 @@ class SampleStore:
         blocks = np.array([self.allocate() for _ in range(n_groups)], dtype=np.int64)
         segment = action if self.unbiased else np.zeros(len(action), dtype=np.int64)
         key = np.asarray(group, dtype=np.int64) * self.segments + segment
-        order = np.argsort(key, kind="stable")  # by group and segment, then as given
+        # by group and segment, then as given (numpy's stable sort of 16-bit keys is a
+        # radix sort, several times faster than on 64-bit ones: the same order)
+        small = n_groups * self.segments <= 1 << 16
+        order = np.argsort(key.astype(np.uint16) if small else key, kind="stable")
         counts = np.bincount(key, minlength=n_groups * self.segments)
         ends = np.cumsum(counts)
         keep = np.ones(len(key), dtype=bool)

@@ -163,10 +163,10 @@ def test_balance_finds_the_best_tree_algorithm_2_finds(tree: Tree, factor: str) 
     lo, hi = leaf_boxes(tree, leaves)
     mass = np.random.default_rng(2).integers(1, 9, len(leaves)).astype(float)
     q = tree.q[leaves]
-    memo, root = solve(lo, hi, q, mass, factor)
+    found = solve(lo, hi, q, mass, factor)
     similarity, cost = algorithm2(lo, hi, q, mass, factor)
-    assert memo[root].similarity == similarity if factor == "similarity" else True
-    assert memo[root].cost == pytest.approx(cost)
+    assert found.similarity[0] == similarity if factor == "similarity" else True
+    assert found.cost[0] == pytest.approx(cost)
 
 
 @settings(max_examples=60, deadline=None)
@@ -188,12 +188,12 @@ def test_balance_with_empty_leaves_is_the_best_of_every_tree(
     rng = np.random.default_rng(seed)
     mass = np.where(rng.random(len(leaves)) < empty, 0.0, rng.integers(1, 9, len(leaves)))
     q = tree.q[leaves]
-    memo, root = solve(lo, hi, q, mass, factor)
+    found = solve(lo, hi, q, mass, factor)
     brute = all_trees(lo, hi, q, mass, factor)
     reference = algorithm2(lo, hi, q, mass, factor)
     if factor == "similarity":
-        assert memo[root].similarity == brute[0] == reference[0]
-    assert memo[root].cost == pytest.approx(brute[1])
+        assert found.similarity[0] == brute[0] == reference[0]
+    assert found.cost[0] == pytest.approx(brute[1])
     assert reference[1] == pytest.approx(brute[1])
 
 
@@ -223,8 +223,8 @@ def test_balance_takes_an_empty_leafs_greedy_action_from_its_own_values() -> Non
     new_mass = np.zeros(balanced.n_nodes)
     obs = np.array([[0.0, 0.0]] * 10 + [[0.0, 1.0]] * 10)  # P's and R's samples
     new_mass[: balanced.n_nodes] = np.bincount(balanced.leaves_of(obs), minlength=balanced.n_nodes)
-    memo, root = solve(lo, hi, balanced.q[leaves], new_mass[leaves], "similarity")
-    assert memo[root].similarity == 2
+    found = solve(lo, hi, balanced.q[leaves], new_mass[leaves], "similarity")
+    assert found.similarity[0] == 2
     pruned, _ = prune(balanced, new_mass)
     assert pruned.n_leaves == 2
     grid_obs = np.array([[x, y] for x in (0.0, 1.0) for y in (0.0, 1.0)])
