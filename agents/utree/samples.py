@@ -175,6 +175,9 @@ def check_arrays(
 
 MIN_ROWS = 64
 """Rows a store reserves before its first sample."""
+FIRST_ROOM = 2
+"""Rows a segment's first run holds: one more relocation saved for at most one row left
+empty (each relocation costs a handful of numpy calls)."""
 
 
 class SampleStore:
@@ -251,6 +254,7 @@ class SampleStore:
         self.next_leaf = np.zeros(rows, dtype=np.int64)
         self.owner = np.full(rows, -1, dtype=np.int64)
         """The block each row belongs to (-1: none)."""
+        self._columns = tuple(getattr(self, name) for name in _ROW_ARRAYS)
 
     def _grow_blocks(self) -> None:
         old = {name: getattr(self, name) for name in ("fill", "added", "start", "room")}
@@ -309,26 +313,26 @@ class SampleStore:
         self.owner[first : first + room] = block
         return first
 
-    def _widen(self, block: int, segment: int) -> None:
-        """Double a full run's room (up to ``per_segment``), moving it to the end."""
-        room = int(self.room[block, segment])
-        wider = min(self.per_segment, max(1, 2 * room))
-        start = int(self.start[block, segment])
+    def _widen(self, block: int, segment: int, start: int, room: int) -> int:
+        """Double a full run's room (``FIRST_ROOM`` for the first, at most
+        ``per_segment``), moving it to the end of the arrays unless it is the last run
+        already; its new start."""
+        wider = min(self.per_segment, max(FIRST_ROOM, 2 * room))
         if room and start + room == self.top and start + wider <= len(self.owner):
             self.top = start + wider  # the last run grows where it is
         else:
             first = self._reserve(wider)
-            start = int(self.start[block, segment])  # reserving may have compacted
-            held = np.arange(start, start + room)
-            target = np.arange(first, first + room)
-            for name in _ROW_ARRAYS:
-                array = getattr(self, name)
-                array[target] = array[held]
-            self.owner[held] = -1
-            self.waste += room
+            if room:
+                start = int(self.start[block, segment])  # reserving may have compacted
+                # the new run lies past every old one: the slices do not overlap
+                for array in self._columns:
+                    array[first : first + room] = array[start : start + room]
+                self.owner[start : start + room] = -1
+                self.waste += room
             self.start[block, segment] = start = first
         self.owner[start : start + wider] = block
         self.room[block, segment] = wider
+        return start
 
     def nbytes(self) -> int:
         """Bytes held by the store's arrays."""
@@ -394,9 +398,10 @@ class SampleStore:
         segment = action if self.unbiased else 0
         n = int(self.fill[block, segment])
         if n < self.per_segment:
+            start = int(self.start[block, segment])
             if n == self.room[block, segment]:
-                self._widen(block, segment)
-            row = int(self.start[block, segment]) + n
+                start = self._widen(block, segment, start, n)
+            row = start + n
             self.fill[block, segment] = n + 1
         else:
             slot = int(rng.random() * self.per_segment)
