@@ -8,9 +8,11 @@ two kinds of trees:
   against midfielders, taken as it passes each size;
 * *random*: U-Tree-like random splits over the football features;
 
-fits the exponent k of time ~ L^k (target: at most 2.5; the thesis's
-Algorithm 2 is O(L^4), its Figure 5.11), and times a direct implementation of
-Algorithm 2 (``agents/classtree/reference.py``) beside ours at small L.
+times the pre-issue-25 balance (``agents/classtree/reference_pipeline.py``) on
+the same trees, fits the exponent k of time ~ L^k of both (target: at most 2.5,
+and ours at most the pre-issue-25 one's; the thesis's Algorithm 2 is O(L^4),
+its Figure 5.11), and times a direct implementation of Algorithm 2
+(``agents/classtree/reference.py``) beside ours at small L.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from agents.classtree import reference_pipeline as reference
 from agents.classtree.balance import balance, solve
 from agents.classtree.boxes import node_boxes
 from agents.classtree.prune import prune
@@ -78,14 +81,18 @@ def _fit(sizes: list[int], times: list[float]) -> float:
 def scaling(sizes: list[int]) -> None:
     """The scaling table for both kinds of trees."""
     print("## Balance and prune against the number of leaves\n")
-    print("| trees | leaves | boxes searched | balance s | prune s | depth before -> after |")
-    print("| --- | ---: | ---: | ---: | ---: | --- |")
-    fits = {}
+    print(
+        "| trees | leaves | boxes searched | balance s | pre-issue-25 balance s | ratio | "
+        "prune s | depth before -> after |"
+    )
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
+    fits: dict[str, tuple[float, float]] = {}
     start = time.perf_counter()
     learned = learned_trees(sizes)
     print(f"<!-- learned snapshots grown in {time.perf_counter() - start:.0f} s -->")
+    balance(*learned[sizes[0]], "similarity")  # the compiled kernels load once
     for kind in ("learned", "random"):
-        times = []
+        times, before = [], []
         for size in sizes:
             if kind == "learned":
                 tree, mass = learned[size]
@@ -98,20 +105,28 @@ def scaling(sizes: list[int]) -> None:
             balanced_mass[balanced.leaves()] = 1.0
             prune(balanced, balanced_mass)
             t2 = time.perf_counter()
+            reference.balance(tree, mass, "similarity")
+            t3 = time.perf_counter()
             lo, hi = node_boxes(tree)
             leaves = tree.leaves()
             found = solve(lo[leaves], hi[leaves], tree.q[leaves], mass[leaves], "similarity")
             times.append(t1 - t0)
+            before.append(t3 - t2)
             print(
-                f"| {kind} | {tree.n_leaves:,} | {len(found):,} | {t1 - t0:.2f} | {t2 - t1:.3f} | "
-                f"{tree.depth()} -> {balanced.depth()} |"
+                f"| {kind} | {tree.n_leaves:,} | {len(found):,} | {t1 - t0:.3f} | {t3 - t2:.2f} | "
+                f"{(t3 - t2) / (t1 - t0):.0f} | {t2 - t1:.4f} | {tree.depth()} -> "
+                f"{balanced.depth()} |"
             )
-        fits[kind] = _fit(
-            [learned[s][0].n_leaves if kind == "learned" else s for s in sizes], times
-        )
-    print("\nFitted exponent k of balance time ~ L^k (target: at most 2.5; Algorithm 2: 4):\n")
-    for kind, k in fits.items():
-        print(f"- {kind} trees: k = {k:.2f} ({'met' if k <= 2.5 else 'MISSED'})")
+        leaves_of = [learned[s][0].n_leaves if kind == "learned" else s for s in sizes]
+        fits[kind] = (_fit(leaves_of, times), _fit(leaves_of, before))
+    print(
+        "\nFitted exponent k of balance time ~ L^k (target: at most 2.5, and at most the "
+        "pre-issue-25 balance's; Algorithm 2: 4):\n"
+    )
+    for kind, (k, k_before) in fits.items():
+        met = k <= 2.5 and k <= k_before
+        verdict = "met" if met else "MISSED"
+        print(f"- {kind} trees: k = {k:.2f}, pre-issue-25 {k_before:.2f} ({verdict})")
     print()
 
 
@@ -150,5 +165,8 @@ if __name__ == "__main__":
     parser.add_argument("--sizes", default="250,500,1000,2000,4000,8000")
     parser.add_argument("--small", default="32,64,128,256,512")
     args = parser.parse_args()
+    warm = random_tree(64, seed=0)  # the compiled kernels load (or compile) before timing
+    warm, _ = balance(warm, np.ones(warm.n_nodes), "similarity")
+    prune(warm, np.ones(warm.n_nodes))
     against_algorithm2([int(s) for s in args.small.split(",")])
     scaling([int(s) for s in args.sizes.split(",")])

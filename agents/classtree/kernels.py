@@ -13,8 +13,9 @@ compared, so the result trees agree to the last bit (tested in
 Coordinates reach the search as integer ranks (``coordinate_ranks``): the
 search only compares coordinates, and ranks compare as the floats do.
 
-numba compiles each kernel on its first call (some seconds; cached on disk
-after that), so the modules that call these import this one on first use.
+numba compiles each kernel on its first call (about half a minute for all of
+them on a busy 2-core machine; cached on disk after that, and loaded in about a
+second), so the modules that call these import this one on first use.
 """
 
 from __future__ import annotations
