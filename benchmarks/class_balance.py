@@ -20,7 +20,10 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 
@@ -37,6 +40,7 @@ from agents.utree.tree import Tree
 from env.football import rules
 from env.football.game import FootballConfig, SingleLearnerTask
 
+T = TypeVar("T")
 DOMAIN = (7, 5, 8, 5, 2, 7, 5, 7, 5)  # largest value of each midfielder feature
 
 
@@ -73,6 +77,22 @@ def learned_trees(sizes: list[int]) -> dict[int, tuple[Tree, np.ndarray]]:
     return snapshots
 
 
+REPEATS = 3
+"""Timings per tree in the scaling table, the fastest kept (a balance of a few hundred
+leaves takes a millisecond: one timing on a busy machine is mostly noise)."""
+
+
+def best_of(repeats: int, fn: Callable[[], T]) -> tuple[float, T]:
+    """The fastest of ``repeats`` runs of ``fn`` (seconds), and what it returned."""
+    best, out = np.inf, None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - start)
+    assert out is not None
+    return best, out
+
+
 def _fit(sizes: list[int], times: list[float]) -> float:
     slope, _ = np.polyfit(np.log(sizes), np.log(times), 1)
     return float(slope)
@@ -81,6 +101,7 @@ def _fit(sizes: list[int], times: list[float]) -> float:
 def scaling(sizes: list[int]) -> None:
     """The scaling table for both kinds of trees."""
     print("## Balance and prune against the number of leaves\n")
+    print(f"Each time: the fastest of {REPEATS}.\n")
     print(
         "| trees | leaves | boxes searched | balance s | pre-issue-25 balance s | ratio | "
         "prune s | depth before -> after |"
@@ -98,24 +119,19 @@ def scaling(sizes: list[int]) -> None:
                 tree, mass = learned[size]
             else:
                 tree, mass = random_tree(size, seed=size), np.ones(random_tree(size, size).n_nodes)
-            t0 = time.perf_counter()
-            balanced, _ = balance(tree, mass, "similarity")
-            t1 = time.perf_counter()
-            balanced_mass = np.zeros(balanced.n_nodes)
-            balanced_mass[balanced.leaves()] = 1.0
-            prune(balanced, balanced_mass)
-            t2 = time.perf_counter()
-            reference.balance(tree, mass, "similarity")
-            t3 = time.perf_counter()
+            ours, balanced = best_of(REPEATS, partial(balance, tree, mass, "similarity"))
+            balanced_mass = np.zeros(balanced[0].n_nodes)
+            balanced_mass[balanced[0].leaves()] = 1.0
+            pruning, _ = best_of(REPEATS, partial(prune, balanced[0], balanced_mass))
+            old, _ = best_of(REPEATS, partial(reference.balance, tree, mass, "similarity"))
             lo, hi = node_boxes(tree)
             leaves = tree.leaves()
             found = solve(lo[leaves], hi[leaves], tree.q[leaves], mass[leaves], "similarity")
-            times.append(t1 - t0)
-            before.append(t3 - t2)
+            times.append(ours)
+            before.append(old)
             print(
-                f"| {kind} | {tree.n_leaves:,} | {len(found):,} | {t1 - t0:.3f} | {t3 - t2:.2f} | "
-                f"{(t3 - t2) / (t1 - t0):.0f} | {t2 - t1:.4f} | {tree.depth()} -> "
-                f"{balanced.depth()} |"
+                f"| {kind} | {tree.n_leaves:,} | {len(found):,} | {ours:.4f} | {old:.2f} | "
+                f"{old / ours:.0f} | {pruning:.4f} | {tree.depth()} -> {balanced[0].depth()} |"
             )
         leaves_of = [learned[s][0].n_leaves if kind == "learned" else s for s in sizes]
         fits[kind] = (_fit(leaves_of, times), _fit(leaves_of, before))

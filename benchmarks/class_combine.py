@@ -46,6 +46,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from agents.classtree import compiled
 from agents.classtree import reference_pipeline as reference
+from agents.classtree.balance import balance
+from agents.classtree.pipeline import leaf_mass, pooled_samples
 from agents.combine import class_round
 from agents.learners import restore
 from agents.loop import run_episode
@@ -217,13 +219,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         equal = same(got.stages, want.stages) and same(got.learner.state(), want.learner.state())
         leaves = float(np.mean([t.size for t in trees]))
         held = sum(int(t.store.fill[: t.store.n_blocks].sum()) for t in trees)
-        rows.append((leaves, ref_wall, best[0]))
+        rows.append((leaves, ref_wall, best[0], ref_cpu, best[1]))
         print(
             f"| {leaves:,.0f} | {held:,} | {got.learner.size:,} | {ref_wall:.2f} | "
             f"{best[0]:.3f} | {ref_wall / best[0]:.1f} | {ref_cpu / best[1]:.1f} | "
             f"{'yes' if equal else 'NO'} |"
         )
-    ratios = [r / o for _, r, o in rows]
+    ratios = [row[1] / row[2] for row in rows]
     print(
         f"\nOurs: best of {args.repeats}; the reference once.  Load average when the run "
         f"started: {load[0]:.1f}, {load[1]:.1f}, {load[2]:.1f}.  Loading the compiled "
@@ -234,12 +236,51 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"(smallest {min(ratios):.1f})."
     )
     if len(rows) > 1:
-        ks = [_fit([r[0] for r in rows], [r[i] for r in rows]) for i in (1, 2)]
+        ks = [_fit([r[0] for r in rows], [r[i] for r in rows]) for i in (1, 2, 3, 4)]
         print(
-            f"Fitted exponent k of time ~ L^k: reference {ks[0]:.2f}, ours {ks[1]:.2f} "
-            f"({'met' if ks[1] <= ks[0] else 'MISSED'}: ours at most the reference's)."
+            f"Fitted exponent k of time ~ L^k, reference / ours: wall {ks[0]:.2f} / {ks[1]:.2f}, "
+            f"CPU {ks[2]:.2f} / {ks[3]:.2f} (target: ours at most the reference's; on a "
+            "shared machine the CPU fit is the steadier)."
         )
+    balance_alone(learners, args.repeats)
     return 0
+
+
+def balance_alone(learners: dict[int, list[UTree]], repeats: int) -> None:
+    """Balance (similarity) of each input tree, weighed by its own samples: ours (the
+    fastest of ``repeats``) against the pre-issue-25 balance (once), wall and CPU."""
+    print("\n## Balance alone, each input tree weighed by its samples\n")
+    print("| leaves per tree | reference s | ours s | ratio | reference CPU s | ours CPU s |")
+    print("| ---: | ---: | ---: | ---: | ---: | ---: |")
+    sizes: list[float] = []
+    walls: list[list[float]] = [[], []]
+    cpus: list[list[float]] = [[], []]
+    for trees in learners.values():
+        totals = np.zeros((2, 2))  # (reference, ours) x (wall, CPU)
+        for learner in trees:
+            mass = leaf_mass(learner.tree, pooled_samples([learner]).obs)
+            wall, cpu, _ = timed(partial(reference.balance, learner.tree, mass))
+            totals[0] += wall, cpu
+            best = [timed(partial(balance, learner.tree, mass))[:2] for _ in range(repeats)]
+            totals[1] += min(best)
+        sizes.append(float(np.mean([t.size for t in trees])))
+        for i in range(2):
+            walls[i].append(totals[i, 0])
+            cpus[i].append(totals[i, 1])
+        print(
+            f"| {sizes[-1]:,.0f} | {totals[0, 0]:.2f} | {totals[1, 0]:.3f} | "
+            f"{totals[0, 0] / totals[1, 0]:.0f} | {totals[0, 1]:.2f} | {totals[1, 1]:.3f} |"
+        )
+    if len(sizes) > 1:
+        k = {
+            name: [_fit(sizes, ts[i]) for i in range(2)]
+            for name, ts in (("wall", walls), ("CPU", cpus))
+        }
+        print(
+            f"\nTimes summed over the {len(next(iter(learners.values())))} trees.  Fitted "
+            f"exponent k of balance time ~ L^k, reference / ours: wall {k['wall'][0]:.2f} / "
+            f"{k['wall'][1]:.2f}, CPU {k['CPU'][0]:.2f} / {k['CPU'][1]:.2f}."
+        )
 
 
 if __name__ == "__main__":
