@@ -28,7 +28,6 @@ folders.
 
 from __future__ import annotations
 
-import contextlib
 import signal
 import subprocess
 import sys
@@ -44,8 +43,8 @@ from broker.game import HOST_ID
 from broker.launch import Child
 from env.football.rules import SCRIPTED_KINDS
 from lab import game_report, scripted_game
-from lab.trial import BROKER_ID, prepare_pki, write_roster
-from swarmtree.errors import ConfigError, SwarmtreeError
+from lab.trial import BROKER_ID, prepare_pki, run_stopping, write_roster
+from swarmtree.errors import ConfigError
 from swarmtree.progress import Progress
 
 ARMS = ("coop", "solo", "scripted")
@@ -434,28 +433,7 @@ def _plain(value: Any) -> Any:
 
 def main(conf: GameTrialConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys.stderr) -> int:
     """Run the game trial; on SIGINT or SIGTERM stop every process it started."""
-    trial = GameTrial(conf, stdout)
-    received: dict[str, int] = {}
-
-    def interrupt(signum: int, frame: Any) -> None:
-        received["signal"] = signum
-        raise KeyboardInterrupt
-
-    for number in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(number, interrupt)
-    try:
-        return trial.run()
-    except KeyboardInterrupt:
-        trial.stop_all()
-        print("swarmtree trial: interrupted; every process it started was stopped", file=stderr)
-        return 128 + received.get("signal", signal.SIGINT)
-    except SwarmtreeError as error:
-        trial.stop_all()
-        print(f"swarmtree trial: error: {error}", file=stderr)
-        return 1
-    finally:
-        with contextlib.suppress(Exception):
-            trial.stop_all()
+    return run_stopping(GameTrial(conf, stdout), stderr)
 
 
 __all__ = ["ARMS", "GameTrialConf", "main"]

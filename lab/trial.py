@@ -38,7 +38,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Protocol
 
 from agents.utree.criteria import CRITERIA
 from broker import keys, launch, pki
@@ -60,7 +60,7 @@ class TrialConf:
 
     out: Path
     """The trial's folder."""
-    robots: int = 4
+    robots: int = 3
     """Robots, each its own process."""
     members: tuple[str, ...] = ("sands", "smgr", "var", "sands")
     """Robot i learns with ``members[i % len(members)]``: a U-Tree criterion (with its
@@ -68,17 +68,17 @@ class TrialConf:
     ``sarsa`` for a flat table."""
     mode: str = "class"
     """The cooperative arm's mode: ``class``, ``wss`` or ``none``."""
-    rounds: int = 10
-    round_episodes: int = 300
-    """Episodes every robot does between rounds.  With ``rounds`` and ``opponents``
-    these defaults finish in one to three minutes on two cores (measured: 2.6 min);
-    offenders need about 10 times the episodes (10 rounds of 1,000: 12.8 min)."""
-    opponents: str = "static"
+    rounds: int = 8
+    round_episodes: int = 400
+    """Episodes every robot does between rounds.  The defaults (3 robots, 8 rounds of
+    400 against offenders, 3 seeds) are the smallest of the pilot in
+    docs/results/service/pilot.md that resolved the effect the cooperation study found."""
+    opponents: str = "offender"
     reward_preset: str = "ch4"
     seed: int = 0
     """Robot i's seed is ``seed + i`` (the control uses the same seeds); with ``seeds``,
     replicate j's robots are seeded ``seed + 1000 j + i``."""
-    seeds: int = 1
+    seeds: int = 3
     """Replicates: each a cooperative arm and its solo control on the same robot seeds,
     in ``OUT/s<seed + 1000 j>``.  The report's comparison is over them (the seed is
     the unit: after a CLASS round a cooperative arm's robots share one tree, so they
@@ -95,7 +95,7 @@ class TrialConf:
     """An existing broker (and its robots); empty: start our own."""
     control: bool = True
     """Also run the solo control."""
-    greedy_episodes: int = 200
+    greedy_episodes: int = 100
     """Greedy evaluation episodes per robot after each arm (an unlearned greedy policy
     runs every episode to the 1,000-step limit, so this bounds the evaluation's cost)."""
     quorum: int = 0
@@ -440,9 +440,17 @@ class Trial:
         self.children.clear()
 
 
-def main(conf: TrialConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys.stderr) -> int:
-    """Run the trial; on SIGINT or SIGTERM stop every process it started, exit 130/143."""
-    trial = Trial(conf, stdout)
+class Stoppable(Protocol):
+    """A trial that runs and can stop every process it started."""
+
+    def run(self) -> int: ...
+
+    def stop_all(self) -> None: ...
+
+
+def run_stopping(trial: Stoppable, stderr: IO[str]) -> int:
+    """Run ``trial``; on SIGINT or SIGTERM stop every process it started, exit 130/143;
+    on one of our errors stop them and print one line."""
     received: dict[str, int] = {}
 
     def interrupt(signum: int, frame: Any) -> None:
@@ -465,4 +473,9 @@ def main(conf: TrialConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys
         trial.stop_all()
 
 
-__all__ = ["TrialConf", "main"]
+def main(conf: TrialConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys.stderr) -> int:
+    """Run the trial; on SIGINT or SIGTERM stop every process it started, exit 130/143."""
+    return run_stopping(Trial(conf, stdout), stderr)
+
+
+__all__ = ["Stoppable", "TrialConf", "main", "run_stopping"]
