@@ -587,12 +587,21 @@ def sample_process(pid: int) -> dict[str, float] | None:
 class Sampler:
     """A thread sampling the coordinator and looking for zombies once a second."""
 
-    def __init__(self, started: set[int], period: float = 1.0) -> None:
+    def __init__(
+        self,
+        started: set[int],
+        period: float = 1.0,
+        robots: Callable[[], dict[str, int]] = dict,
+    ) -> None:
         self.started = started
         """Pids started by this soak (the set grows as robots are started again)."""
         self.period = period
         self.coordinator = 0
+        self.robots = robots
+        """The live robots' pids by robot id, read at every sample."""
         self.samples: list[dict[str, float]] = []
+        self.robot_samples: list[dict[str, Any]] = []
+        """Every robot's resident memory once a period: t, robot, pid, rss_kb."""
         self.zombie_runs: dict[int, int] = {}
         self._run: dict[int, int] = {}
         self._stop = threading.Event()
@@ -603,6 +612,11 @@ class Sampler:
         while not self._stop.wait(self.period):
             if self.coordinator and (s := sample_process(self.coordinator)) is not None:
                 self.samples.append(s)
+            for robot, pid in self.robots().items():
+                if (r := sample_process(pid)) is not None:
+                    self.robot_samples.append(
+                        {"t": r["t"], "robot": robot, "pid": pid, "rss_kb": r["rss_kb"]}
+                    )
             zombies = {pid for pid, st in processes_of(set(self.started), os.getpid()) if st == "Z"}
             self._run = {pid: self._run.get(pid, 0) + 1 for pid in zombies}
             for pid, n in self._run.items():
@@ -661,6 +675,8 @@ class Outcome:
     coordinator_exit: int | None = None
     started: set[int] = field(default_factory=set)
     samples: list[dict[str, float]] = field(default_factory=list)
+    robot_samples: list[dict[str, Any]] = field(default_factory=list)
+    """Every robot's resident memory once a second (``Sampler.robot_samples``)."""
     zombie_runs: dict[int, int] = field(default_factory=dict)
     left: list[tuple[int, str]] = field(default_factory=list)
     """Childes of this soak still there after the end."""
@@ -717,7 +733,13 @@ def run_soak(conf: ChaosConf, say: Any = print) -> Outcome:
     ids = conf.robot_ids
     incarnation = dict.fromkeys(ids, 0)
     robots: dict[str, Child] = {}
-    sampler = Sampler(outcome.started)
+
+    def live() -> dict[str, int]:
+        # Read from the sampler's thread while this one starts and kills robots: a copy
+        # of the items is one C-level step under the GIL.
+        return {robot: proc.pid for robot, proc in list(robots.items())}
+
+    sampler = Sampler(outcome.started, robots=live)
     t_start = time.time()
 
     def start(robot: str) -> Child:
@@ -846,6 +868,7 @@ def run_soak(conf: ChaosConf, say: Any = print) -> Outcome:
         beats = beat_log.close()
     # Every process is stopped and reaped here (the stack has closed).
     outcome.samples = sampler.samples
+    outcome.robot_samples = sampler.robot_samples
     outcome.zombie_runs = sampler.zombie_runs
     time.sleep(0.2)
     outcome.left = processes_of(outcome.started, os.getpid())
@@ -853,6 +876,9 @@ def run_soak(conf: ChaosConf, say: Any = print) -> Outcome:
     (out / "heartbeats.jsonl").write_text("".join(json.dumps(b) + "\n" for b in beats))
     (out / "chaos.jsonl").write_text("".join(json.dumps(e) + "\n" for e in outcome.done))
     (out / "samples.jsonl").write_text("".join(json.dumps(s) + "\n" for s in outcome.samples))
+    (out / "robot_samples.jsonl").write_text(
+        "".join(json.dumps(s) + "\n" for s in outcome.robot_samples)
+    )
     return outcome
 
 
@@ -882,6 +908,7 @@ def evaluate(conf: ChaosConf, outcome: Outcome) -> dict[str, Any]:
         "trial finished": check_finished(rounds, conf.rounds, outcome.coordinator_exit),
     }
     closes = {row["round"]: row["finished"] for row in rounds}
+    robot_rss = robot_memory(outcome.robot_samples, closes)
     samples = outcome.samples
     if conf.warmup in closes and samples:
         figures = resource_figures(samples, closes[conf.warmup], samples[-1]["t"], conf.window)
@@ -922,6 +949,7 @@ def evaluate(conf: ChaosConf, outcome: Outcome) -> dict[str, Any]:
         "adopts": len(adopts),
         "adopts_round_unknown": sum(1 for a in adopts if a.round is None),
         "resources": figures,
+        "robot_rss_mib": robot_rss,
         "samples": len(samples),
         "coordinator_exit": outcome.coordinator_exit,
         "failures": {k: v for k, v in failures.items() if v},
@@ -929,6 +957,30 @@ def evaluate(conf: ChaosConf, outcome: Outcome) -> dict[str, Any]:
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+def robot_memory(
+    samples: Sequence[dict[str, Any]], closes: dict[int, float]
+) -> dict[str, dict[str, float]]:
+    """Each robot's resident memory (MiB) at each round's close: its last sample at or
+    before the close, by round (as a string, for JSON) and robot; a robot down then is
+    left out.
+
+    Examples
+    --------
+    >>> beats = [{"t": 1.0, "robot": "r0", "rss_kb": 1024.0}, {"t": 3.0, "robot": "r0",
+    ...     "rss_kb": 2048.0}, {"t": 2.5, "robot": "r1", "rss_kb": 512.0}]
+    >>> robot_memory(beats, {1: 2.0, 2: 3.5})
+    {'1': {'r0': 1.0}, '2': {'r0': 2.0, 'r1': 0.5}}
+    """
+    out: dict[str, dict[str, float]] = {}
+    for number, close in sorted(closes.items()):
+        last: dict[str, float] = {}
+        for sample in samples:
+            if sample["t"] <= close:
+                last[sample["robot"]] = round(sample["rss_kb"] / 1024, 1)
+        out[str(number)] = dict(sorted(last.items()))
+    return out
 
 
 def table(summary: dict[str, Any]) -> str:
@@ -962,7 +1014,14 @@ def table(summary: dict[str, Any]) -> str:
         elif name in summary["failures"]:
             rows.append((name, f"FAILED ({len(summary['failures'][name])})"))
     width = max(len(k) for k, _ in rows)
-    return "\n".join(f"{k.ljust(width)}  {v}" for k, v in rows)
+    text = "\n".join(f"{k.ljust(width)}  {v}" for k, v in rows)
+    per_round = summary.get("robot_rss_mib", {})
+    if per_round:
+        text += "\n\nrobot memory (VmRSS MiB) at each round's close:\n" + "\n".join(
+            f"  round {number}: " + ", ".join(f"{r} {m:g}" for r, m in robots.items())
+            for number, robots in per_round.items()
+        )
+    return text
 
 
 def main(conf: ChaosConf) -> int:
