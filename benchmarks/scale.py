@@ -7,12 +7,17 @@ on its own address, the other three joined to host 0's by ``--peer`` (a star).  
 count n (default 2, 4, 8, 16, 32) a fresh trial ``n<n>`` gets n robot processes
 (``swarmtree agent``, U-Tree against static opponents, spread round robin over
 the hosts, each a client of its host's broker) and one coordinator on host 0,
-which runs ``--rounds`` CLASS rounds with every robot (quorum n) and exits.
-The table gives the gather time of its ``rounds.jsonl`` (``gather_s``: the one
+which runs ``--rounds`` synchronous CLASS rounds with every robot (quorum n; each
+robot learns exactly ``--round-episodes`` episodes a round and waits) and exits.
+The first table gives the gather time of its ``rounds.jsonl`` (``gather_s``: the one
 wildcard tree query to every robot, across the mesh, and the decoding of the
 replies), median and largest over the rounds, beside the anchor measured in the
 same run, 2 robots, and the ratio; and each robot process's resident memory
-(``VmRSS`` of ``/proc/PID/status``) once its rounds are done.
+(``VmRSS`` of ``/proc/PID/status``) once its rounds are done.  The second gives
+every stage of a round (wait, gather, combine, push; medians over the rounds
+after the first, whose combine loads the compiled kernels)
+and each beside its 2-robot figure, with the combine's time per tree (issue 25,
+item 6: at most linear in the number of robots means that figure does not grow).
 
 Every process is stopped by its pid and the namespaces are deleted when the
 run ends, also on Ctrl-C or SIGTERM.
@@ -98,7 +103,10 @@ def one_count(
         for k in range(n):
             robot = f"r{k}"
             host = k % len(hosts.names)
-            args = agent_args(endpoint(hosts, host), trial, robot, None, "--seed", str(k))
+            args = agent_args(
+                endpoint(hosts, host), trial, robot, None, "--seed", str(k),
+                "--round-episodes", str(episodes),
+            )  # fmt: skip
             robots[robot] = stack.enter_context(process(hosts.args(host, args)))
         for robot, proc in robots.items():
             proc.wait_for_line(agent_ready(robot), 10 * READY_TIMEOUT_S)
@@ -120,7 +128,36 @@ def one_count(
         statuses = [(line["status"], len(line["participants"])) for line in lines]
         raise RuntimeError(f"{trial}: not every round merged all {n} robots: {statuses}")
     gathers = [float(line["gather_s"]) for line in merged]
-    return {"n": n, "gathers": gathers, "memory": memory, "took_s": took}
+    # Round 1's combine loads the compiled CLASS kernels (1-2 s in a new process) and
+    # its wait holds the robots' start-up: the stage table leaves it out.
+    later = merged[1:] or merged
+    stages = {stage: [float(line[f"{stage}_s"]) for line in later] for stage in STAGES}
+    return {"n": n, "gathers": gathers, "stages": stages, "memory": memory, "took_s": took}
+
+
+STAGES = ("wait", "gather", "combine", "push")
+"""A round's stages, as ``rounds.jsonl`` times them (``<stage>_s``)."""
+
+
+def stage_table(results: Sequence[dict[str, Any]]) -> str:
+    """Every stage's median over the rounds per count, each beside the first count's."""
+    first = results[0]
+    base = {stage: statistics.median(first["stages"][stage]) for stage in STAGES}
+    head = (
+        "## A round's stages against the number of robots (medians over rounds 2 on; in"
+        f" brackets the ratio to {first['n']} robots)\n\n"
+        "| robots | wait (s) | gather (s) | combine (s) | push (s) | combine per tree (ms) |\n"
+        "| ---: | ---: | ---: | ---: | ---: | ---: |\n"
+    )
+    rows = []
+    for result in results:
+        cells = []
+        for stage in STAGES:
+            median = statistics.median(result["stages"][stage])
+            cells.append(f"{median:.3f} (x{median / base[stage]:.1f})")
+        per_tree = 1000 * statistics.median(result["stages"]["combine"]) / result["n"]
+        rows.append(f"| {result['n']} | {' | '.join(cells)} | {per_tree:.1f} |")
+    return head + "\n".join(rows)
 
 
 def table(
@@ -159,7 +196,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--robots", default="2,4,8,16,32", help="robot counts; the first: anchor")
     parser.add_argument("--hosts", type=int, default=4, help="network namespaces (hosts)")
-    parser.add_argument("--rounds", type=int, default=3, help="rounds per count")
+    parser.add_argument("--rounds", type=int, default=4, help="rounds per count")
     parser.add_argument("--round-episodes", type=int, default=10, help="episodes per round")
     args = parser.parse_args(argv)
     why = netns.unavailable()
@@ -189,6 +226,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("interrupted; every process started was stopped", file=sys.stderr)
         return 130
     print(table(results, args.hosts, args.rounds, args.round_episodes, where))
+    print()
+    print(stage_table(results))
     print(f"\nBrokers' RSS at the end (MiB): {', '.join(f'{m:.1f}' for m in broker_rss)}")
     return 0
 
