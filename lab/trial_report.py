@@ -76,7 +76,7 @@ def evaluate(folder: Path, greedy_episodes: int) -> dict[str, dict[str, Any]]:
         for key in ("actions", "reward"):
             values = log[key][-tail:]
             row[f"tail_{key}_mean"] = float(np.mean(values)) if values else float("nan")
-        row["leaves"] = log["size"][-1] if log["size"] else None
+        row["leaves"] = int(log["size"][-1]) if log["size"] else None
         try:
             run = load_run(robot_dir / "robot.ckpt")
         except Exception as error:  # a robot that never checkpointed: report it, go on
@@ -442,8 +442,8 @@ def verdict_line(label: str, pair: dict[str, Any], digits: int) -> str:
 def write_seeds(
     out: Path, conf: dict[str, Any], seeds: list[int], arms: list[str], *, seconds: float
 ) -> Path:
-    """The report over every finished replicate: ``OUT/report.md``, ``OUT/summary.json``
-    and ``OUT/greedy_by_seed.png``."""
+    """The report over every finished replicate: ``OUT/report.md``, ``OUT/summary.json``,
+    ``OUT/seeds.csv`` and ``OUT/greedy_by_seed.png``."""
     summaries = _seed_figures(out, seeds, arms)
     table = over_seeds(summaries, arms)
     optimum = _optimum(conf)
@@ -472,12 +472,24 @@ def write_seeds(
         "timing": timing,
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    _seeds_csv(out / "seeds.csv", summaries, arms)
     figure = _seed_plot(out, summaries, arms, optimum)
     lines = _seeds_markdown(conf, summaries, arms, table, optimum, figure)
     lines += _seeds_time(summaries, arms, seconds)
     report = out / "report.md"
     report.write_text("\n".join(lines) + "\n")
     return report
+
+
+def _seeds_csv(path: Path, summaries: dict[str, dict[str, Any]], arms: list[str]) -> None:
+    """One row per replicate and arm: its figures (means over its robots), the unit the
+    comparison over seeds is made of."""
+    keys = [key for key, *_ in FIGURES]
+    rows = [["seed", "arm", *keys]]
+    for name, data in summaries.items():
+        for arm in arms:
+            rows.append([name, arm, *(repr(_value(data, arm, key)) for key in keys)])
+    path.write_text("".join(",".join(row) + "\n" for row in rows))
 
 
 def _seeds_markdown(

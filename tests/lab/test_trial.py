@@ -141,3 +141,9 @@ def test_a_trial_over_seeds_pairs_them_and_a_rerun_continues(tmp_path: Path) -> 
     summary = json.loads((out / "summary.json").read_text())
     assert summary["seeds"] == ["s7", "s1007", "s2007"]
     assert summary["figures"]["greedy_actions_mean"]["paired"]["n"] == 3
+    rows = list(csv.DictReader((out / "seeds.csv").open()))
+    assert [(r["seed"], r["arm"]) for r in rows] == [
+        (s, arm) for s in ("s7", "s1007", "s2007") for arm in ("coop", "solo")
+    ]
+    coop = [float(r["greedy_actions_mean"]) for r in rows if r["arm"] == "coop"]
+    assert coop == pytest.approx(summary["figures"]["greedy_actions_mean"]["coop"]["values"])
