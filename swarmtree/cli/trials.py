@@ -34,12 +34,17 @@ Run a cooperative trial end to end, the service's main job.  Without
 --connect it starts a broker on a free loopback port, one robot process per
 member and the coordinator, runs the rounds, stops every process it started,
 then runs the solo control (the same robots, seeds and episodes, rounds that
-only gather) unless --no-control.  It writes OUT/report.md (cooperative beside
-solo with 95% intervals, greedy evaluation beside the exact optimum, every
-round), OUT/summary.json and plots.  The defaults (4 robots: SANDS, SMGR, VAR,
-SANDS; CLASS rounds; 10 rounds of 300 episodes against static opponents)
-take about 2.5 minutes on two cores.  Offenders need about ten times the
-episodes (--opponents offender --round-episodes 1000: about 13 minutes).
+only gather) unless --no-control.  Rounds are synchronous: every robot
+learns exactly --rounds x --round-episodes episodes and the same seeds give the
+same trial (--async: learning never pauses, counts depend on timing).  --seeds N
+runs N replicates (OUT/s<seed>), each a cooperative arm and its solo control on
+the same robot seeds; the comparison is the paired difference coop - solo over
+replicates with a 95% interval and a verdict.  It writes OUT/report.md (that
+comparison, greedy evaluation beside the exact optimum, every round),
+OUT/summary.json and plots.  The defaults (3 robots: SANDS, SMGR, VAR; CLASS
+rounds; 8 rounds of 400 episodes against offenders; 3 seeds) are the smallest
+scale of the pilot in docs/results/service/pilot.md that resolved cooperation's
+effect.
 
 With --game football it runs a hosted team game instead (football_v1: a game
 host, a robot per learning player, a coordinator per cooperating team) in
