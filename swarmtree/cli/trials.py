@@ -162,7 +162,7 @@ def _add_task_flags(trial: argparse.ArgumentParser, tc: dict[str, Any], gt: dict
     trial.add_argument(
         "--seeds",
         type=positive_int,
-        default=tc["seeds"],
+        default=None,
         help="replicates, each a cooperative arm and its solo control (robot i of "
         "replicate j seeded seed + 1000 j + i); the report compares the arms over them; "
         f"default {tc['seeds']} (not with --game)",
@@ -254,7 +254,7 @@ def run_trial(args: argparse.Namespace, argv: Sequence[str]) -> int:
             opponents=args.opponents,
             reward_preset=args.reward_preset or tc.reward_preset,
             seed=args.seed,
-            seeds=args.seeds,
+            seeds=args.seeds or tc.seeds,
             asynchronous=args.asynchronous,
             name=args.name,
             connect=tuple(args.connect or ()),
@@ -283,7 +283,7 @@ def _game_trial(args: argparse.Namespace) -> int:
             "--user and --connect are not for --game: a game trial starts a broker of its own"
             " for each arm (use --secure DIR for mutual TLS and access control)"
         )
-    if args.seeds != 1:
+    if args.seeds not in (None, 1):  # None: not given (the plain trial's default is 3)
         raise ConfigError("--seeds is not for --game yet: run one game trial per --seed")
     name = args.name if args.name != "trial" else "game"
     out = args.out or Path("trials") / f"{name}-{datetime.now():%Y%m%d-%H%M%S}"

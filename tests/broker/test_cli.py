@@ -308,6 +308,11 @@ def test_an_interrupt_mid_episode_finishes_the_episode_and_saves(
     assert load_run(run_dir).episodes == 151
 
 
+HANG_S = 600.0
+"""How long a real run may take to start learning, or to finish after SIGINT, before the
+test calls it hung."""
+
+
 @pytest.mark.integration
 @pytest.mark.slow
 def test_sigint_to_a_real_utree_run_saves_the_folder(run_dir: Path) -> None:
@@ -335,17 +340,19 @@ def test_sigint_to_a_real_utree_run_saves_the_folder(run_dir: Path) -> None:
         stderr=subprocess.PIPE,
         text=True,
     )
+    # Hang bounds, not speed: on two cores loaded to 12 the run's 20 greedy episodes
+    # after the interrupt took over 60 s.
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + HANG_S
         csv_file = run_dir / "episodes.csv"
         while time.monotonic() < deadline:
             if csv_file.exists() and len(csv_file.read_text().splitlines()) > 300:
                 break
             time.sleep(0.1)
         else:
-            pytest.fail("the run did not get going within 60 s")
+            pytest.fail(f"the run did not get going within {HANG_S:g} s")
         process.send_signal(signal.SIGINT)
-        out, err = process.communicate(timeout=60)
+        out, err = process.communicate(timeout=HANG_S)
     finally:
         if process.poll() is None:
             process.kill()
