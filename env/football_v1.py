@@ -87,15 +87,18 @@ the same seed.
 Per player, shared by its team.  A goal counts for the scorer's team if it
 is that team's target goal, for the other team if not (an own goal); a goal
 of an ``intelligent_v0`` player counts for its own team in either goal.
-Every player of the team it counts for gets +1; every player of the other
-team gets -1 (``reward_preset="ch4"``) or -0.1 (``"ch5"``), except that a
-goal a *scripted* player scores for its own team costs the other team only
-v0's reward for an opponent's score: the step penalty -0.01 in ch4 (v0's
-ch4 names no opponent-score reward: its opponents are passive), -0.1 in ch5.
-On every other step each player gets the step penalty (ch4 -0.01, ch5
--0.0001).  These are v0's ``RewardPreset`` values (correct, wrong, opponent,
-step); with one blue learner against scripted reds they give exactly v0's
-rewards.
+Every player of the team it counts for gets +1.  Every player of the other
+team gets the thesis's punishment for a wrong score, -1 (``reward_preset=
+"ch4"``) or -0.1 (``"ch5"``), if the goal was its own team's (an own goal),
+and the reward for a score by the opponent if the scoring team put it in,
+whether the scorer learns or is scripted: the step penalty -0.01 in ch4
+(thesis sec. 4.6 gives -1 to wrong scores and -0.01 to everything else; its
+passive opponents never score), -0.1 in ch5 (sec. 5.4).  On every other
+step each player gets the step penalty (ch4 -0.01, ch5 -0.0001).  These are
+v0's ``RewardPreset`` values (correct, wrong, opponent, step); with one blue
+learner against scripted reds they give exactly v0's rewards.  Under ch4 a
+conceded goal thus costs little: ch4 rewards attack, not defence, as in the
+thesis; ch5 prices a conceded goal like a wrong score.
 
 ## Episode End
 Termination for all agents when anyone scores; truncation after
@@ -133,6 +136,11 @@ ANSI text and RGB frames are v0's too (tests/env/test_football_v1.py).
   larger fields, the ``intelligent`` kind made team-aware (v0's kept as
   ``intelligent_v0``), slot names ``blue_0 ..`` instead of ``player_0``, and
   ``feature_names`` a method of the agent.
+* v1, issue 27: a goal the other team scores costs ``opponent`` (ch4 -0.01)
+  whoever scored it.  Before, it cost ``opponent`` when a scripted player
+  scored and ``wrong`` (ch4 -1) when a learning one did; ch5 rewards are
+  unchanged (both are -0.1 there).  The name stays v1: the change is a
+  fix of an inconsistency, and the v0 special case is unaffected.
 
 Examples
 --------

@@ -493,25 +493,42 @@ def goal_team(layout: Layout, goal: int, scorer: int) -> int:
 def team_rewards(layout: Layout, preset: RewardPreset, goal: int, scorer: int) -> tuple[float, ...]:
     """Every player's reward for a step that scored ``goal`` (``NO_GOAL``: none).
 
-    The team the goal counts for gets ``preset.correct`` (+1) each; the other
-    team ``preset.wrong`` (ch4 -1, ch5 -0.1), or ``preset.opponent`` (ch4 the
-    step penalty -0.01, ch5 -0.1) when a scripted player scored for its own
-    team: v0's reward for an opponent's score.  A step without a goal costs
-    everyone ``preset.step``.
+    The team the goal counts for gets ``preset.correct`` (+1) each.  The other
+    team gets ``preset.wrong`` (ch4 -1, ch5 -0.1) when one of its own players
+    put the ball in (an own goal: its wrong score), and ``preset.opponent``
+    (ch4 the step penalty -0.01, ch5 -0.1) when a player of the scoring team
+    did, learning or scripted alike.  A step without a goal costs everyone
+    ``preset.step``.
 
     Examples
     --------
     >>> lay = make_layout((1, 1), [None, "intelligent"], (7, 5))
     >>> ch4 = REWARD_PRESETS["ch4"]
     >>> team_rewards(lay, ch4, LEFT_GOAL, 0), team_rewards(lay, ch4, RIGHT_GOAL, 1)
-    ((1.0, -1.0), (-0.01, 1.0))
+    ((1.0, -0.01), (-0.01, 1.0))
+    >>> team_rewards(make_layout((1, 1), [None, None], (7, 5)), ch4, RIGHT_GOAL, 1)
+    (-0.01, 1.0)
+
+    References
+    ----------
+    Thesis sec. 4.6: "+1 reward for correct scores, -1 punishment for wrong
+    scores, and -0.01 otherwise"; sec. 5.4: "-0.1 punishment for wrong scores
+    or scores by the opponent".
     """
     teams = layout.teams
     if not goal:
         return (preset.step,) * len(teams)
     counted = goal_team(layout, goal, scorer)
-    scripted_goal = layout.kinds[scorer] is not None and teams[scorer] == counted
-    conceded = preset.opponent if scripted_goal else preset.wrong
+    # Thesis sec. 5.4 names "wrong scores" and "scores by the opponent" as two
+    # events, so a wrong score is a team's own; sec. 4.6 gives a wrong score -1
+    # and everything else -0.01.  A goal by the other team is therefore
+    # preset.opponent whoever scored it: whether the scorer learns is not in the
+    # thesis's rule, and making it matter (as v1 first did: -0.01 for a scripted
+    # scorer, -1 for a learning one) gave the same goal two prices.  This is
+    # also v0's rule (env.football.game.learner_reward), so the v0 special case
+    # keeps v0's rewards.
+    own_goal = teams[scorer] != counted
+    conceded = preset.wrong if own_goal else preset.opponent
     return tuple(preset.correct if team == counted else conceded for team in teams)
 
 

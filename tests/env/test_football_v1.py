@@ -346,7 +346,7 @@ def test_a_pass_is_reported_and_the_receiver_plays_on() -> None:
     # blue_0 passes to blue_1, which then carries the ball into the left goal.
     assert infos["red_0"]["passes"] == [("blue_0", "blue_1")]
     assert infos["red_0"]["goal"] == "left" and infos["red_0"]["scorer"] == "blue_1"
-    assert rewards == {"blue_0": 1.0, "blue_1": 1.0, "red_0": -1.0, "red_1": -1.0}
+    assert rewards == {"blue_0": 1.0, "blue_1": 1.0, "red_0": -0.01, "red_1": -0.01}
     assert all(terms.values()) and env.agents == []
 
 
@@ -554,9 +554,9 @@ def test_a_scripted_holder_keeps_the_ball_and_never_passes() -> None:
 MIXED = {"blue_1": "midfielder", "red_1": "intelligent"}
 # (name, team size, scripted, goal, scorer, ch4 rewards, ch5 rewards) per player index
 REWARD_TABLE = [
-    ("blue scores left", (2, 2), {}, LEFT_GOAL, 0, (1, 1, -1, -1), (1, 1, -0.1, -0.1)),
+    ("blue scores left", (2, 2), {}, LEFT_GOAL, 0, (1, 1, -0.01, -0.01), (1, 1, -0.1, -0.1)),
     ("blue own goal", (2, 2), {}, rules.RIGHT_GOAL, 1, (-1, -1, 1, 1), (-0.1, -0.1, 1, 1)),
-    ("red scores right", (2, 2), {}, rules.RIGHT_GOAL, 2, (-1, -1, 1, 1), (-0.1, -0.1, 1, 1)),
+    ("red scores right", (2, 2), {}, rules.RIGHT_GOAL, 2, (-0.01, -0.01, 1, 1), (-0.1, -0.1, 1, 1)),
     ("red own goal", (2, 2), {}, LEFT_GOAL, 3, (1, 1, -1, -1), (1, 1, -0.1, -0.1)),
     (
         "scripted red scores right",
@@ -617,13 +617,39 @@ def test_team_rewards(
     assert team.team_rewards(layout, REWARD_PRESETS["ch5"], goal, scorer) == ch5
 
 
+@pytest.mark.parametrize("preset", sorted(REWARD_PRESETS))
+@pytest.mark.parametrize("kind", team.SCRIPTED_KINDS)
+def test_a_conceded_goal_costs_the_same_whether_the_scorer_learns_or_not(
+    preset: str, kind: str
+) -> None:
+    """Issue 27: ch4 charged -0.01 for a scripted scorer's goal and -1 for a learner's."""
+    rewards = REWARD_PRESETS[preset]
+    for goal, scorer in ((rules.RIGHT_GOAL, 2), (LEFT_GOAL, 0)):  # each into its target
+        by_learner = TeamConfig(team_size=(2, 2)).layout
+        name = by_learner.names[scorer]
+        by_script = TeamConfig(team_size=(2, 2), scripted={name: kind}).layout
+        learned = team.team_rewards(by_learner, rewards, goal, scorer)
+        scripted = team.team_rewards(by_script, rewards, goal, scorer)
+        assert learned == scripted
+        conceding = [p for p, t in enumerate(by_learner.teams) if t != by_learner.teams[scorer]]
+        assert {learned[p] for p in conceding} == {rewards.opponent}
+
+
+def test_own_goals_cost_a_wrong_score_whether_the_scorer_learns_or_not() -> None:
+    ch4 = REWARD_PRESETS["ch4"]
+    learning = TeamConfig(team_size=(2, 2)).layout
+    scripted = TeamConfig(team_size=(2, 2), scripted={"blue_1": "intelligent"}).layout
+    for layout in (learning, scripted):
+        assert team.team_rewards(layout, ch4, rules.RIGHT_GOAL, 1) == (-1.0, -1.0, 1.0, 1.0)
+
+
 @pytest.mark.parametrize(
     ("preset", "holder", "move", "expected", "counts_for"),
     [
-        ("ch4", 1, LEFT, {"blue_0": 1.0, "blue_1": 1.0, "red_0": -1.0, "red_1": -1.0}, "blue"),
+        ("ch4", 1, LEFT, {"blue_0": 1.0, "blue_1": 1.0, "red_0": -0.01, "red_1": -0.01}, "blue"),
         ("ch5", 1, RIGHT, {"blue_0": -0.1, "blue_1": -0.1, "red_0": 1.0, "red_1": 1.0}, "red"),
         ("ch5", 3, LEFT, {"blue_0": 1.0, "blue_1": 1.0, "red_0": -0.1, "red_1": -0.1}, "blue"),
-        ("ch4", 3, RIGHT, {"blue_0": -1.0, "blue_1": -1.0, "red_0": 1.0, "red_1": 1.0}, "red"),
+        ("ch4", 3, RIGHT, {"blue_0": -0.01, "blue_1": -0.01, "red_0": 1.0, "red_1": 1.0}, "red"),
     ],
     ids=["blue scores", "blue own goal", "red own goal", "red scores"],
 )
@@ -743,7 +769,7 @@ def test_larger_field_has_its_goals_on_the_middle_row() -> None:
     set_state(env, ((1, 4), (9, 4)), (9, 4), 1)
     _, rewards, terms, *_ = env.step({"blue_0": PUT, "red_0": RIGHT})
     assert env.state is not None and env.state.ball == (10, 4)
-    assert rewards == {"blue_0": -1.0, "red_0": 1.0} and terms["red_0"]
+    assert rewards == {"blue_0": -0.01, "red_0": 1.0} and terms["red_0"]
 
 
 def test_larger_game_start_placement() -> None:
