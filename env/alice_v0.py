@@ -39,7 +39,8 @@ Rewards
 -------
 light-attraction: +1 when faced toward the light (front sensor brightest), else -1
 (thesis 3.5).  safe-wandering: eq. 3.11, -1 when hitting (a proximity reading closer
-than 0.5 cm), else +1 for move-forward, else 0.  light-search: eq. 3.12,
+than 0.5 cm), else +1 for a move-forward that moved (one the walls cancelled,
+``infos["blocked"]``, is no forward move), else 0.  light-search: eq. 3.12,
 ``2 r_sw + r_la``.  Computed from the sensors read right after the action.
 
 Episode End
@@ -62,7 +63,8 @@ task's: ``rectangle`` for light-attraction, ``cross`` otherwise; or ``h``),
 
 Version History
 ---------------
-v0: first version (issue 14).
+v0: first version (issue 14).  Issue 27: a move-forward cancelled at a wall earns 0
+(eq. 3.11's "otherwise"), no longer +1; the name stays v0 (a fix of a defect).
 
 Examples
 --------
@@ -168,7 +170,12 @@ class AliceEnv(ParallelEnv[str, Observation, int]):  # type: ignore[misc]
         self._trail.append(self.sim.xy.copy())
         reading = self.sim.sense()
         states, _ = state_and_reward(
-            self.task, np.full(self.n_robots, 1), reading.bits, reading.hit, reading.light_state
+            self.task,
+            np.full(self.n_robots, 1),
+            reading.bits,
+            reading.hit,
+            reading.light_state,
+            np.zeros(self.n_robots, dtype=bool),
         )
         return self._split(states), self._infos(reading)
 
@@ -199,7 +206,7 @@ class AliceEnv(ParallelEnv[str, Observation, int]):  # type: ignore[misc]
         reading = self.sim.step(chosen)
         self._trail.append(self.sim.xy.copy())
         states, rewards = state_and_reward(
-            self.task, chosen, reading.bits, reading.hit, reading.light_state
+            self.task, chosen, reading.bits, reading.hit, reading.light_state, self.sim.blocked
         )
         truncated = self.sim.cycles >= self.max_cycles
         agents = self.agents

@@ -237,7 +237,12 @@ def simulate(
     sim.place(np.tile(np.asarray(maze.starts[0], dtype=float), (n, 1)))
     reading = sim.sense()
     state, _ = state_and_reward(
-        task, np.ones(n, dtype=np.int64), reading.bits, reading.hit, reading.light_state
+        task,
+        np.ones(n, dtype=np.int64),
+        reading.bits,
+        reading.hit,
+        reading.light_state,
+        np.zeros(n, dtype=bool),
     )
     states = state.tolist()
     bins = cycles // bin_cycles
@@ -248,7 +253,7 @@ def simulate(
         actions = [q.select(s) for q, s in zip(learners, states, strict=True)]
         reading = sim.step(np.array(actions, dtype=np.int64))
         nxt, reward = state_and_reward(
-            task, np.array(actions), reading.bits, reading.hit, reading.light_state
+            task, np.array(actions), reading.bits, reading.hit, reading.light_state, sim.blocked
         )
         nxt_l, reward_l = nxt.tolist(), reward.tolist()
         for i, q in enumerate(learners):

@@ -10,7 +10,8 @@ Actions (all three tasks): 0 move-forward, 1 turn-right, 2 turn-left (thesis 3.5
   situation where obstacles surround the robot from all sides occurs", and where the
   simulation produces it anyway it is read as 7 (front, front-left and front-right
   blocked), the state in which the rear bit matters least.  Reward eq. 3.11: -1 when
-  hitting a wall, else +1 for a forward move, else 0.
+  hitting a wall, else +1 for a forward move that was made (one cancelled at a wall,
+  ``AliceSim.blocked``, is no forward move), else 0.
 - ``light-search`` (3.8): the 60-state product ``4 * obstacle_state + light_state``
   and reward eq. 3.12, ``2 r_sw + r_la``.
 
@@ -104,15 +105,27 @@ def product_state(obstacle: I64, light: I64) -> I64:
     return out
 
 
-def reward_safe_wandering(action: I64, hit: NDArray[np.bool_]) -> I64:
+def reward_safe_wandering(action: I64, hit: NDArray[np.bool_], blocked: NDArray[np.bool_]) -> I64:
     """Eq. 3.11: -1 when hitting a wall, else +1 for a forward move, else 0.
+
+    ``blocked`` marks moves the walls cancelled (``AliceSim.blocked``): a
+    move-forward that did not move is no forward move, so it earns 0 (or -1
+    if it hit).
 
     Examples
     --------
-    >>> reward_safe_wandering(np.array([0, 0, 1, 2]), np.array([False, True, False, True]))
-    array([ 1, -1,  0, -1])
+    >>> a, h = np.array([0, 0, 1, 2, 0]), np.array([False, True, False, True, False])
+    >>> reward_safe_wandering(a, h, np.array([False, False, False, False, True]))
+    array([ 1, -1,  0, -1,  0])
+
+    References
+    ----------
+    Thesis eq. 3.11: "1 forward move, -1 hitting the walls, 0 otherwise".
     """
-    forward = np.asarray(action) == FORWARD
+    # A cancelled move earned +1 until issue 27: the robot then learnt that
+    # pressing forward against a wall (closer than the radius, farther than the
+    # 0.5 cm hit distance) pays like wandering, which eq. 3.11 does not say.
+    forward = (np.asarray(action) == FORWARD) & ~np.asarray(blocked, dtype=bool)
     out: I64 = np.where(hit, -1, np.where(forward, 1, 0)).astype(np.int64)
     return out
 
@@ -123,26 +136,37 @@ def reward_light_attraction(light: I64) -> I64:
     return out
 
 
-def reward_light_search(action: I64, hit: NDArray[np.bool_], light: I64) -> I64:
-    """Eq. 3.12: ``2 r_sw + r_la``.
+def reward_light_search(
+    action: I64, hit: NDArray[np.bool_], blocked: NDArray[np.bool_], light: I64
+) -> I64:
+    """Eq. 3.12: ``2 r_sw + r_la`` (``blocked`` as in ``reward_safe_wandering``).
 
     Examples
     --------
     >>> a = np.array([0, 0, 1, 1, 0, 0]); h = np.array([0, 0, 0, 0, 1, 1], dtype=bool)
-    >>> reward_light_search(a, h, np.array([0, 1, 0, 1, 0, 1])).tolist()
+    >>> reward_light_search(a, h, np.zeros(6, dtype=bool), np.array([0, 1, 0, 1, 0, 1])).tolist()
     [3, 1, 1, -1, -1, -3]
     """
-    out: I64 = 2 * reward_safe_wandering(action, hit) + reward_light_attraction(light)
+    r_sw = reward_safe_wandering(action, hit, blocked)
+    out: I64 = 2 * r_sw + reward_light_attraction(light)
     return out
 
 
 def state_and_reward(
-    task: Task, action: I64, bits: NDArray[np.bool_], hit: NDArray[np.bool_], light: I64
+    task: Task,
+    action: I64,
+    bits: NDArray[np.bool_],
+    hit: NDArray[np.bool_],
+    light: I64,
+    blocked: NDArray[np.bool_],
 ) -> tuple[I64, I64]:
-    """The task's state and reward after ``action`` from the sensors read after it."""
+    """The task's state and reward after ``action`` from the sensors read after it.
+
+    ``blocked`` marks the moves the walls cancelled (``AliceSim.blocked``).
+    """
     if task.name == "light-attraction":
         return light.astype(np.int64), reward_light_attraction(light)
     obstacle = obstacle_state(bits)
     if task.name == "safe-wandering":
-        return obstacle, reward_safe_wandering(action, hit)
-    return product_state(obstacle, light), reward_light_search(action, hit, light)
+        return obstacle, reward_safe_wandering(action, hit, blocked)
+    return product_state(obstacle, light), reward_light_search(action, hit, blocked, light)

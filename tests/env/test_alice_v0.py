@@ -176,23 +176,29 @@ def test_the_env_observes_the_task_state() -> None:
 
 
 @pytest.mark.parametrize(
-    ("action", "hit", "facing", "r_sw", "r_ls"),
+    ("action", "hit", "blocked", "facing", "r_sw", "r_ls"),
     [
-        (0, False, True, 1, 3),
-        (0, False, False, 1, 1),
-        (1, False, True, 0, 1),
-        (2, False, False, 0, -1),
-        (1, True, True, -1, -1),
-        (0, True, False, -1, -3),
+        (0, False, False, True, 1, 3),
+        (0, False, False, False, 1, 1),
+        (1, False, False, True, 0, 1),
+        (2, False, False, False, 0, -1),
+        (1, True, False, True, -1, -1),
+        (0, True, False, False, -1, -3),
+        # a forward move the walls cancelled is no forward move (issue 27)
+        (0, False, True, True, 0, 1),
+        (0, False, True, False, 0, -1),
+        (0, True, True, True, -1, -1),
+        (1, False, True, True, 0, 1),
     ],
 )
 def test_rewards_are_eqs_3_11_and_3_12(
-    action: int, hit: bool, facing: bool, r_sw: int, r_ls: int
+    action: int, hit: bool, blocked: bool, facing: bool, r_sw: int, r_ls: int
 ) -> None:
-    a, h, light = np.array([action]), np.array([hit]), np.array([0 if facing else 3])
-    assert tasks.reward_safe_wandering(a, h).tolist() == [r_sw]
+    a, h, b = np.array([action]), np.array([hit]), np.array([blocked])
+    light = np.array([0 if facing else 3])
+    assert tasks.reward_safe_wandering(a, h, b).tolist() == [r_sw]
     assert tasks.reward_light_attraction(light).tolist() == [1 if facing else -1]
-    assert tasks.reward_light_search(a, h, light).tolist() == [r_ls]
+    assert tasks.reward_light_search(a, h, b, light).tolist() == [r_ls]
 
 
 def _one_step(task: str, pose: tuple[float, float, float], lamp: tuple[float, float], action: int):  # type: ignore[no-untyped-def]
@@ -215,6 +221,13 @@ def test_rewards_in_constructed_situations() -> None:
     near = (400.0 - 11.0 - 9.0, 150.0, 0.0)
     reward, info = _one_step("safe-wandering", near, ahead, 0)
     assert info["hit"] and reward == -1.0
+    # from 17.5 mm the 8 mm step would end 9.5 mm from the wall, inside the 11 mm
+    # body: cancelled, and the sensor, 6.5 mm from the wall, reads no hit.  No
+    # forward move, so 0 (eq. 3.11's "otherwise"); it earned +1 before issue 27.
+    short = (400.0 - 17.5, 150.0, 0.0)
+    reward, info = _one_step("safe-wandering", short, ahead, 0)
+    assert info["blocked"] and not info["hit"] and reward == 0.0
+    assert _one_step("light-search", short, ahead, 0)[0] == 1.0  # 2 * 0 + 1
     # light-attraction: +1 facing the lamp after the action, else -1
     assert _one_step("light-attraction", open_, ahead, 0)[0] == 1.0
     assert _one_step("light-attraction", open_, behind, 0)[0] == -1.0
