@@ -13,6 +13,17 @@ The generator is Marsaglia's xorshift on a 16-bit word with the shift triple
 Its state is a nonzero ``uint16``; the triple gives the full period 65535 (every
 nonzero value once, checked in ``tests/agents/compact/test_rng.py``).
 
+Serial correlation: the bounded draw ``below`` keeps the low bits of the state,
+and xorshift's low bits of consecutive states are linearly related (the low
+three bits of the next state are those of this one xor its bits 2-4 and 9-11).
+Counted over the whole period (``period_draws``), each value of ``below(n)`` is
+equally likely (up to the missing zero state), but a draw repeats the previous
+one more often than ``1/n`` where rejection thins the stream: 0.2184 at
+``n = 5`` (1/5 expected), 0.2000 at ``n = 6`` (1/6), 0.1607 at ``n = 7`` (1/7),
+exactly ``1/n`` at ``n = 2, 3, 4, 8, 16``.  The thesis specifies no generator
+("a uniform random number", sec. 3.3.3); what this does to the roulette is
+measured in the chapter-3 report (``lab.chapter3.roulette_exactness``).
+
 References
 ----------
 G. Marsaglia, "Xorshift RNGs", Journal of Statistical Software 8(14), 2003;
@@ -20,6 +31,11 @@ the (7, 9, 8) triple for 16 bits is from J. Metcalf's notes on 16-bit xorshift.
 """
 
 from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import NDArray
 
 from swarmtree.errors import ConfigError
 
@@ -135,3 +151,39 @@ class Xorshift16:
             if v < n:
                 self._x = x
                 return v + 1
+
+
+@lru_cache(maxsize=1)
+def _period_states() -> NDArray[np.int64]:
+    """The 65535 states from state 1 on, in order (read-only)."""
+    states = np.empty(PERIOD, dtype=np.int64)
+    x = 1
+    for i in range(PERIOD):
+        x = step(x)
+        states[i] = x
+    states.flags.writeable = False
+    return states
+
+
+def period_draws(n: int) -> NDArray[np.int64]:
+    """Every value ``below(n)`` returns over one full period, in stream order.
+
+    The generator runs through all 65535 nonzero states in one cycle, so the
+    draws of ``below(n)`` from any seed are a stretch of this cyclic sequence
+    (from seed 0, its start): the exact ground truth for frequencies and
+    serial statistics, with no sampling error.
+
+    Examples
+    --------
+    >>> g = Xorshift16(0)
+    >>> period_draws(3)[:6].tolist() == [g.below(3) for _ in range(6)]
+    True
+    >>> d = period_draws(6)
+    >>> len(d), round(float(np.mean(d == np.roll(d, -1))), 4)
+    (49151, 0.2)
+    """
+    if n < 1 or n > 0xFFFF:
+        raise ConfigError(f"period_draws(n) needs n in [1, 65535], got {n!r}")
+    values = _period_states() & mask_for(n)
+    out: NDArray[np.int64] = values[values < n] + 1
+    return out

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from scipy.stats import chisquare
 
-from agents.compact.rng import PERIOD, Xorshift16, mask_for, seed_state, step
+from agents.compact.rng import PERIOD, Xorshift16, mask_for, period_draws, seed_state, step
 from swarmtree.errors import ConfigError
 
 
@@ -92,3 +94,57 @@ def test_below_is_uniform(n: int) -> None:
         h = Xorshift16(12345)
         biased = np.bincount([(h.next() & 1023) % n + 1 for _ in range(draws)], minlength=n + 1)
         assert chisquare(biased[1:]).pvalue < 0.001
+
+
+# ---------------------------------------------------------------- serial correlation
+# Exact, not statistical: the generator has one cycle through the 65535 nonzero
+# states, so the draws of below(n) from any seed are a stretch of period_draws(n).
+
+
+def _repeats(draws: np.ndarray) -> int:
+    """Draws equal to the one before, around the cycle."""
+    return int(np.sum(draws == np.roll(draws, 1)))
+
+
+def test_period_draws_are_the_stream_of_below_from_every_seed() -> None:
+    for n in (3, 6, 243):
+        cycle = period_draws(n)
+        g = Xorshift16(0)
+        assert [g.below(n) for _ in range(500)] == cycle[:500].tolist()
+        # another seed starts elsewhere on the same cycle
+        h = Xorshift16(777)
+        drawn = np.array([h.below(n) for _ in range(200)])
+        starts = [i for i in range(len(cycle)) if cycle[i] == drawn[0]]
+        assert any(np.array_equal(np.roll(cycle, -i)[:200], drawn) for i in starts)
+
+
+@pytest.mark.parametrize(
+    ("n", "repeats", "draws"),
+    [
+        (2, 32767, 65535),  # no rejection: exactly 1/n (up to the missing zero state)
+        (3, 16381, 49151),
+        (4, 16383, 65535),
+        (5, 8946, 40959),  # 0.2184 where 1/5 is expected
+        (6, 9829, 49151),  # 0.2000 where 1/6 is expected (issue 27)
+        (7, 9215, 57343),  # 0.1607 where 1/7 is expected
+        (8, 8191, 65535),
+        (16, 4095, 65535),
+    ],
+)
+def test_below_repeats_its_previous_draw_too_often_where_rejection_thins_the_stream(
+    n: int, repeats: int, draws: int
+) -> None:
+    """The known serial correlation of the low bits, pinned exactly (see the module
+    docstring); every value is still equally likely over the period."""
+    cycle = period_draws(n)
+    assert (len(cycle), _repeats(cycle)) == (draws, repeats)
+    counts = np.bincount(cycle, minlength=n + 1)[1:]
+    assert counts.max() - counts.min() <= 1  # the missing zero state costs value 1 one draw
+
+
+def test_the_repeat_statistic_sees_a_generator_without_the_correlation() -> None:
+    """Control: the same count on a uniform stream gives 1/6 within 3 standard errors."""
+    draws = np.random.default_rng(0).integers(1, 7, 49151)
+    se = math.sqrt((1 / 6) * (5 / 6) / len(draws))
+    assert abs(_repeats(draws) / len(draws) - 1 / 6) < 3 * se
+    assert abs(9829 / 49151 - 1 / 6) > 19 * se  # Xorshift16's 0.2000: 19.8 standard errors off
