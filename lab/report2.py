@@ -25,7 +25,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from lab import thesis
+from lab import fidelity, thesis
 from lab.plots import legend_or_note
 from lab.runner import versions
 from lab.society_stats import RULES, SHARE_BINS, wilson
@@ -555,7 +555,6 @@ def write_report(
     add("\n![mean field](meanfield.png)\n")
 
     report = out / "report.md"
-    report.write_text("\n".join(lines) + "\n")
     payload = {
         "run": run,
         "conditions": summaries,
@@ -570,7 +569,8 @@ def write_report(
             "lines": thesis.CH2_LINES,
         },
     }
-    (out / "summary.json").write_text(
-        json.dumps(_jsonable(payload), indent=2, allow_nan=False) + "\n"
-    )
+    document = _jsonable(payload)
+    opening = fidelity.chapter2_table(document)
+    report.write_text(fidelity.insert("\n".join(lines) + "\n", opening))
+    (out / "summary.json").write_text(json.dumps(document, indent=2, allow_nan=False) + "\n")
     return report

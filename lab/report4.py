@@ -15,7 +15,7 @@ import numpy as np
 
 from env.football import optimum, rules
 from env.football.game import FootballConfig, FootballGame
-from lab import compare, thesis
+from lab import compare, fidelity, thesis
 from lab import optima as cached_optima
 from lab.jobs import Job
 from lab.plans import Chapter4Plan
@@ -605,7 +605,8 @@ def write(
     add("## Targets\n")
     add(_targets(plan, groups, greedy_best, optima, floors))
     report = out / "report.md"
-    report.write_text("\n".join(lines) + "\n")
+    opening = fidelity.chapter4_table(fidelity.read_runs(out / "runs.csv"))
+    report.write_text(fidelity.insert("\n".join(lines) + "\n", opening))
     (out / "summary.json").write_text(
         json.dumps(
             {

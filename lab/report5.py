@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from lab import compare, thesis
+from lab import compare, fidelity, thesis
 from lab.jobs import Job
 from lab.plans import Chapter5Plan
 from lab.plots import legend_or_note
@@ -357,7 +357,12 @@ def write(
         if note:
             add(note)
     report = out / "report.md"
-    report.write_text("\n".join(lines) + "\n")
+    scale = (
+        f"Ours: {plan.episodes:,} episodes per run, {plan.seeds} seed(s); CLASS trees tested "
+        f"{plan.class_episodes:,} episodes."
+    )
+    opening = fidelity.chapter5_table(fidelity.read_runs(out / "runs.csv"), scale)
+    report.write_text(fidelity.insert("\n".join(lines) + "\n", opening))
     (out / "summary.json").write_text(
         json.dumps({"thresholds": thresholds, "better": better}, indent=2) + "\n"
     )
