@@ -65,6 +65,8 @@ Reproduce thesis ch. 3: Compact Q-learning on simulated Alice robots (env.alice,
 agents.compact), in simulated time: Fig. 3.4 (light-attraction), Figs 3.6 and 3.8
 (safe-wandering in the cross and H mazes), Fig. 3.9 (compact against float
 Q-learning, 20 min learning and 10 min test) and Fig. 3.10 (light-search).
+Beside the faithful learner (the default) every figure is rerun without the
+240 cap and without v(y) (--ablations; 'none' runs the faithful learner alone).
 Writes OUT/report.md beside the thesis's numbers, results.json, one CSV per
 curve and the PNG figures.  The default scale takes several minutes on one core.
 """
@@ -263,6 +265,13 @@ def _add_chapter3(chapters: Commands) -> None:
         type=names,
         default=None,
         help="comma-separated figures; default all: 3.4,3.6,3.8,3.9,3.10",
+    )
+    ch3.add_argument(
+        "--ablations",
+        type=names,
+        default=None,
+        help="comma-separated ablations run beside the faithful learner, or none; "
+        "default without-cap,without-v",
     )
     ch3.add_argument("--no-progress", action="store_true", help="no progress lines")
 
@@ -474,6 +483,7 @@ def chapter3(args: argparse.Namespace, argv: Sequence[str]) -> int:
         seed=args.seed,
         scale=args.scale,
         figures=args.figures or ch3.FIGURES,
+        ablations=ch3.ABLATIONS if args.ablations is None else ch3.parse_ablations(args.ablations),
         progress=not args.no_progress,
     )
     report = ch3.run_chapter3(plan, command=" ".join(["swarmtree", *argv]))

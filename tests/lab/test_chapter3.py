@@ -123,10 +123,16 @@ def test_a_tiny_run_through_the_cli_writes_the_report(tmp_path: Path) -> None:
     )
     assert done.returncode == 0, done.stderr
     report = (out / "report.md").read_text()
-    for needle in ("-213", "160", "1,800", "Fig. 3.9", "seeds 0..1", "float-0.3", "Ablation:"):
+    for needle in (
+        *("-213", "160", "1,800", "Fig. 3.9", "seeds 0..1", "float-0.3"),
+        *("## Why the curves fall", "without cap", "compact-without-cap (ablation)"),
+        "## The generator and the roulette",
+    ):
         assert needle in report, needle
     results = json.loads((out / "results.json").read_text())
-    assert results["ablation_without_v"]["figure"] == "3.6"
+    for ablation in chapter3.ABLATIONS:
+        assert set(results["ablations"][ablation]) == set(chapter3.CURVE_FIGURES)
+    assert set(results["figures"]["3.6"]["roulette"]) >= {"z", "repeat_z"}
     assert set(results["figures"]) == set(chapter3.FIGURES)
     for fig in ("3_4", "3_6", "3_8", "3_10", "3_9"):
         assert (out / f"fig{fig}.png").read_bytes()[:4] == b"\x89PNG"
@@ -155,10 +161,71 @@ def test_a_tiny_run_through_the_cli_writes_the_report(tmp_path: Path) -> None:
     assert bad.returncode != 0 and "unknown figure(s) 3.5" in bad.stderr
 
 
-def test_the_ablation_verdict_follows_both_curves() -> None:
-    assert "does not fall either" in chapter3._ablation_verdict(False, True)
-    assert "alone does not explain" in chapter3._ablation_verdict(True, True)
-    assert "is what makes the curve fall" in chapter3._ablation_verdict(True, False)
+def test_the_cap_verdict_follows_both_runs() -> None:
+    assert "no fall to explain" in chapter3._cap_verdict([], ["3.6"])
+    assert "the cap is what makes them fall" in chapter3._cap_verdict(["3.6", "3.10"], [])
+    assert "3.10 still fall" in chapter3._cap_verdict(["3.6", "3.10"], ["3.10"])
+
+
+def test_without_cap_keeps_v_and_the_floor_and_drops_only_the_cap() -> None:
+    plain, ablated = CompactQ(2, 3, seed=4), chapter3.WithoutCap(2, 3, seed=4)
+    for q in (plain, ablated):
+        q.table[0, 0], q.table[0, 1] = 239, 0
+        q.table[1] = 100  # v(y) = 2
+        q.update(0, 0, 1, 1)  # 239 + 1 + 2
+        q.update(0, 1, -3, 0)  # v(0) = 2 now: 0 - 3 + 2 < 0, floored at 0
+    assert plain.table[0].tolist() == [240, 0, 0]
+    assert ablated.table[0].tolist() == [242, 0, 0]
+    # the same roulette while the wheel fits 16 bits: the same choices from one seed
+    a, b = CompactQ(1, 3, seed=9), chapter3.WithoutCap(1, 3, seed=9)
+    a.table[0] = b.table[0] = (30, 5, 200)
+    assert [a.select(0) for _ in range(300)] == [b.select(0) for _ in range(300)]
+
+
+def test_without_cap_draws_past_the_16_bit_range_with_eq_3_7s_probabilities() -> None:
+    q = chapter3.WithoutCap(1, 3, seed=1)
+    q.table[0] = (60_000, 30_000, 10_000)  # total 100,003 > 65,535
+    counts = np.bincount([q.select(0) for _ in range(6000)], minlength=3)
+    expected = 6000 * np.array([0.6, 0.3, 0.1])
+    assert np.all(np.abs(counts - expected) < 4 * np.sqrt(expected))
+
+
+def test_bad_ablations_are_config_errors() -> None:
+    with pytest.raises(ConfigError, match="unknown ablation"):
+        chapter3.Chapter3Plan(out=Path("x"), ablations=("without-noise",))
+    assert chapter3.parse_ablations(["none"]) == ()
+
+
+@pytest.mark.parametrize("row", chapter3.ROULETTE_ROWS)
+def test_the_roulette_follows_eq_3_7_over_the_whole_period(row: tuple[int, ...]) -> None:
+    """Exact (every draw of the period): each action's count within one draw of
+    eq. 3.7's share; the serial excess of repeated choices stays below 0.016."""
+    r = chapter3.roulette_exactness(row)
+    assert r["draws"] > 40_000 and r["worst_count_error"] <= 1.0
+    assert -0.001 < r["repeat"] - r["repeat_independent"] < 0.016
+
+
+def test_the_roulette_audit_passes_compact_q_and_catches_a_biased_selector() -> None:
+    """Control: a selector that takes forward a little more often than eq. 3.7 says
+    is far outside; CompactQ's own roulette is not."""
+
+    class Biased(CompactQ):
+        def select(self, state: int) -> int:
+            a = super().select(state)
+            return 0 if a == 1 and self.rng.next() & 3 == 0 else a  # a quarter of rights
+
+    def audit(cls: type[CompactQ]) -> dict[str, object]:
+        learners: list[chapter3.Learner] = [cls(15, 3, seed=s) for s in range(8)]
+        run, _ = chapter3.simulate(
+            "safe-wandering", "cross", 1500, 300, learners, AliceParams(),
+            np.random.default_rng(0), audit=True,
+        )  # fmt: skip
+        assert run.roulette is not None
+        return run.roulette
+
+    fair, biased = audit(CompactQ), audit(Biased)
+    assert max(abs(z) for z in fair["z"]) < 3.5  # type: ignore[attr-defined]
+    assert biased["z"][0] > 5 and biased["z"][1] < -5  # type: ignore[index]
 
 
 def test_without_v_adds_the_reward_only() -> None:
