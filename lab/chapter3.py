@@ -34,7 +34,7 @@ import dataclasses
 import json
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -572,10 +572,38 @@ def roulette_exactness(row: Sequence[int]) -> dict[str, Any]:
     }
 
 
+def roulette_scan(rows: Iterable[Sequence[int]]) -> dict[str, Any]:
+    """``roulette_exactness`` over many rows: the worst count error and repeat excess.
+
+    The report's 19,721 rows are ``itertools.product(range(25), repeat=3)`` and
+    ``itertools.product(range(0, 241, 16), repeat=3)`` (80 s of CPU).
+
+    Examples
+    --------
+    >>> r = roulette_scan([(0, 0, 0), (2, 0, 1)])
+    >>> r["rows"], r["worst_excess_row"], r["worst_count_error"] <= 1.0
+    (2, [2, 0, 1], True)
+    """
+    n, worst_count, worst_excess, worst_row = 0, 0.0, 0.0, None
+    for row in rows:
+        r = roulette_exactness(row)
+        n += 1
+        worst_count = max(worst_count, r["worst_count_error"])
+        excess = r["repeat"] - r["repeat_independent"]
+        if worst_row is None or abs(excess) > abs(worst_excess):
+            worst_excess, worst_row = excess, r["row"]
+    return {
+        "rows": n,
+        "worst_count_error": worst_count,
+        "worst_excess": worst_excess,
+        "worst_excess_row": worst_row,
+    }
+
+
 ROULETTE_ROWS = ((0, 0, 0), (2, 0, 1), (3, 0, 0), (20, 3, 1), (120, 60, 30), (64, 192, 64))
 """Table rows whose roulette the report checks over the full period; (64, 192, 64)
-has the largest repeat excess found among 19,721 rows (all with entries 0..24 and
-a 16-step grid to 240)."""
+has the largest repeat excess (0.015) that ``roulette_scan`` finds among 19,721
+rows (all with entries 0..24 and a 16-step grid to 240)."""
 
 
 def greedy_policies(learners: Sequence[Learner]) -> list[list[int]]:

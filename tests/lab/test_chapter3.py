@@ -3,6 +3,7 @@ independent and reproducible, a tiny run through the CLI writes the report."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import subprocess
 import sys
@@ -203,6 +204,13 @@ def test_the_roulette_follows_eq_3_7_over_the_whole_period(row: tuple[int, ...])
     r = chapter3.roulette_exactness(row)
     assert r["draws"] > 40_000 and r["worst_count_error"] <= 1.0
     assert -0.001 < r["repeat"] - r["repeat_independent"] < 0.016
+
+
+def test_no_row_with_small_values_is_biased_beyond_the_reports_bound() -> None:
+    """Every row with entries 0..9 (1,000 rows of the report's 19,721)."""
+    scan = chapter3.roulette_scan(itertools.product(range(10), repeat=3))
+    assert scan["rows"] == 1000 and scan["worst_count_error"] <= 1.0
+    assert abs(scan["worst_excess"]) < 0.016
 
 
 def test_the_roulette_audit_passes_compact_q_and_catches_a_biased_selector() -> None:
