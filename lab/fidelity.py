@@ -142,10 +142,10 @@ def _actions_cause(
     if ours > 3 * theirs:
         return f"the run did not learn to score (x{ours / theirs:.1f} the actions)"
     if method == "sarsa":
-        return "flat SARSA after 100,000 episodes: one seed against 300 runs"
+        return "not isolated (one seed; the thesis averaged 300 runs)"
     if leaf_ratio is not None and leaf_ratio > 2:
         return f"a tree x{leaf_ratio:.1f} the thesis's: its threshold (issue 27, open)"
-    return "one seed at one threshold against 30 seeds x 10 thresholds"
+    return "not isolated (one seed at one threshold; the thesis: 30 seeds x 10 thresholds)"
 
 
 def _leaves_cause(ratio: float) -> str:
@@ -153,7 +153,7 @@ def _leaves_cause(ratio: float) -> str:
         return "threshold chosen by the best test actions picks big trees (issue 27, open)"
     if ratio < 1 / 1.5:
         return "its threshold gives smaller trees than the thesis's range"
-    return "one seed at one threshold against 30 seeds x 10 thresholds"
+    return "not isolated (one seed at one threshold; the thesis: 30 seeds x 10 thresholds)"
 
 
 def chapter4_table(runs: Sequence[Mapping[str, str]]) -> list[str]:
