@@ -33,23 +33,25 @@ What each role may do (T the trial, r the robot's own id)
 robot r
     send (ingress): put its status and late results (``status_key``,
     ``result_key``), declare and answer its queryables (``tree_key``,
-    ``command_key``, ``play_key``), declare its liveliness token
+    ``gather_key``, ``command_key``, ``play_key``), declare its liveliness token
     (``robot_key``), and ask whether the coordinator is alive (liveliness query
     of ``coordinator_key``, which the robot's outbox does before a late result).
-    receive (egress): the queries addressed to it (``all_trees(T)``, as the
-    coordinator asks, and its own tree, command and play keys), the
+    receive (egress): the queries addressed to it (``all_trees(T)``, as a
+    reader may ask, and its own tree, gather, command and play keys), the
     coordinator's token in answer to its liveliness query, and the declarations
     of the subscribers to statuses and results (a Zenoh client sends a put only
     when it knows of a matching subscriber: without them its heartbeats would
     never leave it).
 coordinator
-    send: query every tree (``all_trees(T)``) and send commands (a query of
-    ``command_key(T, r)`` for each robot of the roster); subscribe to statuses
+    send: gather the trees of a round (queries of ``gather_key(T, r)``, granted as
+    ``all_gathers(T)``), query every tree (``all_trees(T)``) and send commands (a
+    query of ``command_key(T, r)`` for each robot of the roster); subscribe to statuses
     and late results; watch and ask the robots' tokens; declare its own token.
     receive: the replies of trees and commands, statuses, late results, tokens.
 reader
     as the coordinator, but only trees, statuses and the robots' tokens: no
-    commands, no token, no late results.
+    gathers (a gather stops a robot until its round's result), no commands, no
+    token, no late results.
 host
     a hosted game's (``swarmtree game``): send its turns to every player
     (queries of ``all_plays(T)``, and of one robot's ``play_key``), serve the
@@ -270,6 +272,7 @@ _ROBOT_KEYS: tuple[Callable[[str, str], str], ...] = (
     keys.robot_key,
     keys.status_key,
     keys.tree_key,
+    keys.gather_key,
     keys.command_key,
     keys.result_key,
     keys.play_key,
@@ -297,8 +300,12 @@ def owned_keys(roster: Roster, participant: Participant) -> list[str]:
 
 
 def _robot_rules(trial: str, robot: str) -> list[dict[str, Any]]:
-    own_queryables = [keys.tree_key(trial, robot), keys.command_key(trial, robot)]
-    own_queryables.append(keys.play_key(trial, robot))
+    own_queryables = [
+        keys.tree_key(trial, robot),
+        keys.gather_key(trial, robot),
+        keys.command_key(trial, robot),
+        keys.play_key(trial, robot),
+    ]
     return [
         _rule(
             f"{robot}/publish",
@@ -403,6 +410,8 @@ def _reader_rules(trial: str, who: str) -> list[dict[str, Any]]:
 def _coordinator_rules(trial: str, who: str, robots: Sequence[str]) -> list[dict[str, Any]]:
     commands = [keys.command_key(trial, robot) for robot in robots]
     rules = _reader_rules(trial, who)
+    rules.append(_rule(f"{who}/gather", "allow", "ingress", ["query"], [keys.all_gathers(trial)]))
+    rules.append(_rule(f"{who}/gathered", "allow", "egress", ["reply"], [keys.all_gathers(trial)]))
     if commands:
         rules.append(_rule(f"{who}/command", "allow", "ingress", ["query"], commands))
         rules.append(_rule(f"{who}/acks", "allow", "egress", ["reply"], commands))

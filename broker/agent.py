@@ -13,10 +13,16 @@ tree ever holds up learning.  What the robot does on the network:
   finished episode), published from the learner loop itself, so a robot hung in
   its own code stops beating, which its token alone would never show;
 * the queryable ``.../tree``: a snapshot of the whole learner taken between
-  episodes, never a half-updated one.  A query with ``round=r`` is the
-  coordinator's gather: the robot answers with the snapshot tagged ``r`` and
-  then *waits* (no learning) until the round's result arrives (adopt), it is
-  told to resume, or ``wait_timeout`` passes.  If the query's ``deadline`` has
+  episodes, never a half-updated one, for anyone allowed to look (a reader's
+  ``tree get``); it changes nothing in the robot, whatever its parameters;
+* the queryable ``.../gather``: the coordinator's gather of round ``r``
+  (``round=r``), which the broker's access control lets only the coordinator
+  ask.  The robot answers with the snapshot tagged ``r`` and then *waits* (no
+  learning) until the round's result arrives (adopt), it is told to resume, or
+  ``wait_timeout`` passes.  A round older than the robot's own, or more than
+  ``MAX_ROUND_STEP`` above it, is refused with an error reply naming why (a
+  robot far behind is brought up to date by the coordinator's resume of that
+  round, and takes part in the next).  If the query's ``deadline`` has
   passed when it answers (it was stopped, or cut off), it also puts the result
   on ``.../result``, so the coordinator hears of the late result and can count
   it as stale (once the coordinator can be reached again: a robot that was
@@ -25,8 +31,8 @@ tree ever holds up learning.  What the robot does on the network:
 * a reply goes with the congestion control of the query it answers (Zenoh 1.10
   ignores the replier's): the coordinator's gathers and commands are sent with
   ``BLOCK``, so their replies are never dropped on a full queue;
-* an error reply to a tree query starts with the robot's id and ``": "``, so a
-  wildcard gather can tell whose tree was refused (an oversized one, say);
+* an error reply to a tree or gather query starts with the robot's id and
+  ``": "`` (an oversized tree, say, or a round refused);
 * the queryable ``.../command``: pause, resume, adopt (a learner state, for a
   round), stop; every command is answered with an acknowledgement, and one for
   a round older than the robot's own is refused; an adopt for a round adopted
@@ -194,6 +200,13 @@ class RobotConf:
                 f"unknown fault {self.fault!r}; valid: hang-after:N, slow:S, stop-at-gather:R"
             )
 
+
+MAX_ROUND_STEP = 100
+"""The most a gather's round may lie above the robot's own: a robot that missed more rounds
+than this (it was cut off, or restarted from an old checkpoint) refuses the gather, and
+the coordinator's resume of that round (a command, which only the coordinator may send)
+brings its round up to date for the next one.  A bound, so that not even the coordinator's
+identity can push a robot's round out of reach of every later round."""
 
 FAULTS = ("hang-after", "slow", "stop-at-gather")
 """The test-only faults of ``RobotConf.fault``."""
@@ -438,6 +451,21 @@ class Robot:
             version=self.version,
         )
 
+    def refuses_round(self, round_: int) -> str:
+        """Why this robot refuses the gather of ``round_`` ("" if it answers it): a round
+        is at least 1, not older than the robot's own and at most ``MAX_ROUND_STEP`` above."""
+        if round_ < 1:
+            return f"a gather names a round of 1 or more, not {round_}"
+        if round_ < self.round:
+            return f"round {round_} is older than this robot's round {self.round}"
+        if round_ > self.round + MAX_ROUND_STEP:
+            return (
+                f"round {round_} is more than {MAX_ROUND_STEP} above this robot's round "
+                f"{self.round}: it takes part once the coordinator's resume of that round "
+                "has brought it up to date"
+            )
+        return ""
+
     def answered(self, round_: int) -> None:
         """A round's gather was answered: wait for its result."""
         self.round = max(self.round, round_)
@@ -506,7 +534,7 @@ class Inbox:
         self.queue: queue.Queue[tuple[str, zenoh.Query]] = queue.Queue(maxsize=size)
 
     def handler(self, kind: str) -> Callable[[zenoh.Query], None]:
-        """The callback for queries of ``kind`` ("tree" or "command")."""
+        """The callback for queries of ``kind`` ("tree", "gather", "command" or "play")."""
 
         def callback(query: zenoh.Query) -> None:
             try:
@@ -844,6 +872,7 @@ def _serve(
     inbox = Inbox()
     token = session.liveliness().declare_token(keys.robot_key(trial, rid))
     tree_q = session.declare_queryable(keys.tree_key(trial, rid), inbox.handler("tree"))
+    gather_q = session.declare_queryable(keys.gather_key(trial, rid), inbox.handler("gather"))
     command_q = session.declare_queryable(keys.command_key(trial, rid), inbox.handler("command"))
     play_q = (
         session.declare_queryable(keys.play_key(trial, rid), inbox.handler("play"))
@@ -902,7 +931,7 @@ def _serve(
                         _learned(robot, conf, ckpt, heart, slow)
                     continue
                 _answer(robot, kind, query, outbox, conf)
-                if kind == "tree" and robot.state == "waiting":
+                if kind == "gather" and robot.state == "waiting":
                     heart.beat(force=True)  # a game host may be told to hold by this
                 continue
             if robot.state == "waiting" and time.monotonic() > robot.wait_until:
@@ -931,7 +960,7 @@ def _serve(
             robot.log.flush()
     finally:
         outbox.close()
-        undeclare(status_pub, command_q, tree_q, token)
+        undeclare(status_pub, command_q, gather_q, tree_q, token)
         if play_q is not None:
             undeclare(play_q)
     print(f"swarmtree agent {rid}: left after {robot.episode} episodes", file=stdout, flush=True)
@@ -981,29 +1010,29 @@ def _play(robot: Robot, game: GameTask, query: zenoh.Query) -> bool:
 
 def _answer(robot: Robot, kind: str, query: zenoh.Query, outbox: Outbox, conf: RobotConf) -> None:
     """Handle one query between episodes."""
-    if kind == "tree":
+    if kind in ("tree", "gather"):
         try:
             params = parameters(query)
-            round_ = _int(params, "round", 0)
             samples = _int(params, "samples", 1) != 0
-            deadline = _float(params, "deadline", 0.0)
+            round_, deadline = 0, 0.0
+            if kind == "gather":
+                round_ = _int(params, "round", 0)
+                deadline = _float(params, "deadline", 0.0)
         except ConfigError as error:
             _refuse(query, robot, str(error))
             return
-        only = params.get("only")
-        if round_ and only is not None and robot.conf.robot not in only.split(","):
-            _refuse(query, robot, f"does not take part in round {round_}")
-            return
-        if round_ and round_ < robot.round:
-            _refuse(query, robot, f"round {round_} is older than this robot's round {robot.round}")
-            return
-        if round_ and conf.fault == f"stop-at-gather:{round_}":
-            print(
-                f"swarmtree agent {conf.robot}: fault: stopping itself at {time.time():.6f} "
-                f"with the gather of round {round_} unanswered",
-                flush=True,
-            )
-            os.kill(os.getpid(), signal.SIGSTOP)
+        if kind == "gather":
+            why = robot.refuses_round(round_)
+            if why:
+                _refuse(query, robot, why)
+                return
+            if conf.fault == f"stop-at-gather:{round_}":
+                print(
+                    f"swarmtree agent {conf.robot}: fault: stopping itself at {time.time():.6f} "
+                    f"with the gather of round {round_} unanswered",
+                    flush=True,
+                )
+                os.kill(os.getpid(), signal.SIGSTOP)
         try:
             snap = robot.snapshot(round_, samples)
         except SwarmtreeError as error:
@@ -1015,8 +1044,9 @@ def _answer(robot: Robot, kind: str, query: zenoh.Query, outbox: Outbox, conf: R
             data = wire.encode_snapshot(snap, samples=samples, max_bytes=limit)
             return data, wire.SNAPSHOT.encoding
 
-        outbox.send(query, keys.tree_key(conf.trial, conf.robot), make_tree, deadline)
-        if round_:
+        key = (keys.gather_key if kind == "gather" else keys.tree_key)(conf.trial, conf.robot)
+        outbox.send(query, key, make_tree, deadline)
+        if kind == "gather":
             robot.answered(round_)
         return
     payload = query.payload
@@ -1033,6 +1063,6 @@ def _answer(robot: Robot, kind: str, query: zenoh.Query, outbox: Outbox, conf: R
 
 
 def _refuse(query: zenoh.Query, robot: Robot, why: str) -> None:
-    """An error reply to a tree query, naming the robot first (``"<id>: <why>"``)."""
+    """An error reply to a tree or gather query, naming the robot first (``"<id>: <why>"``)."""
     with query:
         query.reply_err(f"{robot.conf.robot}: {why}")

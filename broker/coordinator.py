@@ -9,11 +9,12 @@ A round r has four stages, each timed in its ``rounds.jsonl`` line:
    their episodes at the deadline are *late*.  The others take part.  With
    ``team`` (a hosted game), only the robots whose heartbeat names that team
    count at all: the other team's robots are neither waited for nor asked.
-2. **gather**: one wildcard query for the participants' trees, tagged with the
-   round, sent with ``BLOCK`` (the replies take the query's congestion
+2. **gather**: one query of each participant's gather key (``keys.gather_key``,
+   which the broker lets only the coordinator ask), all sent at once, tagged
+   with the round, sent with ``BLOCK`` (the replies take the query's congestion
    control), until every participant has answered or the timeout (a robot that
-   is not taking part, even a hung one, is not waited for).  Each reply is
-   checked: it must come from the key of the robot it names, for this round,
+   is not taking part, even a hung one, is not asked).  Each reply is
+   checked: it must come from the gather key of the robot asked, for this round,
    with a version newer than the last one accepted from that robot; anything
    else is rejected and counted (``stale_rejected``), as is a late result a
    robot puts after its query was gone.  A participant's error reply (its tree
@@ -71,7 +72,7 @@ import sys
 import threading
 import time
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
@@ -759,35 +760,40 @@ class Coordinator:
     def gather(
         self, r: int, participants: list[str]
     ) -> tuple[dict[str, wire.Snapshot], dict[str, str], set[str]]:
-        """One wildcard query for the participants' trees: the accepted snapshots, what
-        was rejected and why, and the participants that answered with an error."""
+        """One gather query per participant (``keys.gather_key``), all sent at once: the
+        accepted snapshots, what was rejected and why, and the participants that answered
+        with an error."""
         conf = self.conf
         samples = 0 if conf.mode == "none" else 1
         while True:
             with self.outage_guard():
                 deadline = time.time() + conf.gather_timeout
-                selector = (
-                    f"{keys.all_trees(conf.trial)}?round={r};samples={samples};"
-                    f"deadline={deadline:.3f};only={','.join(participants)}"
-                )
-                replies = self._ask(selector, participants, conf.gather_timeout)
+                selectors = {
+                    p: f"{keys.gather_key(conf.trial, p)}?round={r};samples={samples};"
+                    f"deadline={deadline:.3f}"
+                    for p in participants
+                }
+                replies = self._ask(selectors, conf.gather_timeout)
             if self.connected():
                 break  # else the router went away during the gather: ask again after it
         accepted: dict[str, wire.Snapshot] = {}
         rejected: dict[str, str] = {}
         refused: set[str] = set()
-        for reply in replies:
+        for asked, reply in replies:
             if reply.ok is None:
-                robot, why = _error_of(reply)
-                if robot in participants:
-                    refused.add(robot)
-                    rejected[robot] = f"answered with an error: {why}"
+                # Only the asked robot's queryable gets its gather (the broker lets no one
+                # else declare it), and a robot names itself first; an error without its
+                # name is Zenoh's own ("Timeout" when the get ends unanswered): late.
+                why = _error_of(reply, asked)
+                if why is not None:
+                    refused.add(asked)
+                    rejected[asked] = f"answered with an error: {why}"
                 continue
             key = str(reply.ok.key_expr)
             try:
                 parts = keys.parse_key(key)
-                if parts.kind != "tree" or parts.robot is None:
-                    raise ConfigError(f"a reply on {key}, not a tree key")
+                if parts.kind != "gather" or parts.robot != asked:
+                    raise ConfigError(f"a reply on {key}, not the gather key of {asked}")
                 snap = wire.decode_snapshot(
                     reply.ok.payload.to_bytes(),
                     robot=parts.robot,
@@ -808,36 +814,49 @@ class Coordinator:
         # depend on which reply came first
         return dict(sorted(accepted.items())), dict(sorted(rejected.items())), refused
 
-    def _ask(self, selector: str, participants: list[str], timeout: float) -> list[zenoh.Reply]:
-        """The replies to one get, until every participant has answered (a tree on its
-        key, or an error naming it), every queryable is done, or ``timeout`` passes."""
-        replies: queue.Queue[zenoh.Reply | None] = queue.Queue()
+    def _ask(self, selectors: dict[str, str], timeout: float) -> list[tuple[str, zenoh.Reply]]:
+        """The replies to one get per robot (``selectors``: robot -> selector), each with
+        the robot asked, until every robot has answered, every get is done, or ``timeout``
+        passes."""
+        replies: queue.Queue[tuple[str, zenoh.Reply | None]] = queue.Queue()
         congestion = (
             zenoh.CongestionControl.DROP
             if self.conf.fault == "gather-drop"
             else zenoh.CongestionControl.BLOCK
         )
-        self.session.get(
-            selector,
-            zenoh.handlers.Callback(replies.put, lambda: replies.put(None)),
-            timeout=timeout,
-            congestion_control=congestion,
-            # Each reply as it comes: the default consolidation holds them all until the
-            # last queryable is done, and a hung robot's never is.
-            consolidation=zenoh.ConsolidationMode.NONE,
-        )
-        waiting = set(participants)
-        got: list[zenoh.Reply] = []
-        deadline = time.monotonic() + timeout + 1.0  # the query's own end comes first
+
+        def handler(robot: str) -> zenoh.handlers.Callback[zenoh.Reply]:
+            def reply(answer: zenoh.Reply) -> None:
+                replies.put((robot, answer))
+
+            def done() -> None:
+                replies.put((robot, None))
+
+            return zenoh.handlers.Callback(reply, done)
+
+        for robot, selector in selectors.items():
+            self.session.get(
+                selector,
+                handler(robot),
+                timeout=timeout,
+                congestion_control=congestion,
+                # Each reply as it comes: the default consolidation holds them back until
+                # the queryable is done.
+                consolidation=zenoh.ConsolidationMode.NONE,
+            )
+        waiting = set(selectors)
+        got: list[tuple[str, zenoh.Reply]] = []
+        deadline = time.monotonic() + timeout + 1.0  # the queries' own end comes first
         while waiting and (left := deadline - time.monotonic()) > 0:
             try:
-                reply = replies.get(timeout=left)
+                robot, reply = replies.get(timeout=left)
             except queue.Empty:
                 break
             if reply is None:
-                break  # the query is finished
-            got.append(reply)
-            waiting.discard(_replier(reply))
+                waiting.discard(robot)  # its get is finished
+                continue
+            got.append((robot, reply))
+            waiting.discard(robot)
         return got
 
     def _stale(self, snap: wire.Snapshot, r: int, participants: list[str]) -> str:
@@ -1041,7 +1060,11 @@ class Coordinator:
         self.state.pending = None
         self.state.next_round = r + 1
         self.save()
-        gone = ", ".join(f"{p} {why}" for p, why in sorted(missing.items()))
+        rejected = line.get("rejected", {})
+        gone = ", ".join(
+            f"{p} {why}" + (f": {_why(p, rejected)}" if _why(p, rejected) else "")
+            for p, why in sorted(missing.items())
+        )
         self.say(
             f"round {r}/{self.conf.rounds}: {status}, {len(participants)} robots"
             + (f" ({gone})" if gone else "")
@@ -1070,22 +1093,25 @@ def _take(items: queue.Queue[_T]) -> list[_T]:
     return taken
 
 
-def _error_of(reply: zenoh.Reply) -> tuple[str, str]:
-    """The robot an error reply names (robots start them with ``"<id>: "``) and the rest."""
+def _error_of(reply: zenoh.Reply, robot: str) -> str | None:
+    """Why ``robot`` answered with an error (the text after the ``"<id>: "`` robots start
+    an error with), or None for an error that does not name it (Zenoh's own)."""
     err = reply.err
     text = err.payload.to_string() if err is not None else ""
-    robot, sep, why = text.partition(": ")
-    return (robot, why) if sep else ("", text)
+    head = f"{robot}: "
+    return text[len(head) :] if text.startswith(head) else None
 
 
-def _replier(reply: zenoh.Reply) -> str:
-    """The robot a reply comes from: its tree key's, or the one its error names."""
-    if reply.ok is None:
-        return _error_of(reply)[0]
-    try:
-        return keys.parse_key(str(reply.ok.key_expr)).robot or ""
-    except ConfigError:
-        return ""
+def _why(robot: str, rejected: dict[str, str]) -> str:
+    """Why ``robot``'s answer was rejected in a round (``rejected`` is keyed by robot, or by
+    the reply's key when the reply could not be read), or ""."""
+    if robot in rejected:
+        return rejected[robot]
+    for key, why in rejected.items():
+        with suppress(ConfigError):
+            if keys.parse_key(key).robot == robot:
+                return why
+    return ""
 
 
 def _plain(value: Any) -> Any:

@@ -6,7 +6,8 @@ without seeing each other's traffic.
 
     swarmtree/<trial>/robots/<id>            liveliness token of a robot
     swarmtree/<trial>/robots/<id>/status     heartbeat publications of a robot
-    swarmtree/<trial>/robots/<id>/tree       queryable: the robot's tree
+    swarmtree/<trial>/robots/<id>/tree       queryable: the robot's tree, to look at
+    swarmtree/<trial>/robots/<id>/gather     queryable: the coordinator's gather of a round
     swarmtree/<trial>/robots/<id>/command    queryable: commands to the robot
     swarmtree/<trial>/robots/<id>/result     a round's tree put late (its query was gone)
     swarmtree/<trial>/robots/<id>/play       queryable of a robot playing in a hosted game
@@ -51,6 +52,7 @@ KeyKind = Literal[
     "robot",
     "status",
     "tree",
+    "gather",
     "command",
     "result",
     "play",
@@ -61,7 +63,7 @@ KeyKind = Literal[
 ]
 """What a concrete key of the service is: see the module docstring."""
 
-ROBOT_KINDS: tuple[KeyKind, ...] = ("status", "tree", "command", "result", "play")
+ROBOT_KINDS: tuple[KeyKind, ...] = ("status", "tree", "gather", "command", "result", "play")
 """The kinds of key below a robot's token, in the order they are documented."""
 
 _VALID = (
@@ -145,6 +147,21 @@ def tree_key(trial: str, robot: str) -> str:
     'swarmtree/t1/robots/r7/tree'
     """
     return f"{_robot(trial, robot)}/tree"
+
+
+def gather_key(trial: str, robot: str) -> str:
+    """The key of a robot's gather queryable: the coordinator's query for a round's tree.
+
+    Apart from ``tree_key`` so that the access control can let only the coordinator
+    ask it: a gather makes the robot stop learning until the round's result and
+    raises its round, which a reader's tree query must never do.
+
+    Examples
+    --------
+    >>> gather_key("t1", "r7")
+    'swarmtree/t1/robots/r7/gather'
+    """
+    return f"{_robot(trial, robot)}/gather"
 
 
 def command_key(trial: str, robot: str) -> str:
@@ -258,6 +275,17 @@ def all_trees(trial: str) -> str:
     'swarmtree/t1/robots/*/tree'
     """
     return f"{all_robots(trial)}/tree"
+
+
+def all_gathers(trial: str) -> str:
+    """Every robot's gather key of a trial (what the coordinator's role may ask).
+
+    Examples
+    --------
+    >>> all_gathers("t1")
+    'swarmtree/t1/robots/*/gather'
+    """
+    return f"{all_robots(trial)}/gather"
 
 
 def all_results(trial: str) -> str:

@@ -4,7 +4,7 @@
 --attack ATTACK[,ATTACK...]`` opens a client session with the robot's identity (as
 ``broker/agent.py`` does), declares the robot's liveliness token, publishes status
 heartbeats claiming a fast learner (the coordinator counts it as live and ready for
-any round), answers the tree queries on its own tree key and acknowledges every
+any round), answers the tree and gather queries on its own keys and acknowledges every
 command (an adopt too, without adopting anything).
 
 Its tree is a real learner's (``--learner``, trained ``--episodes`` on the task
@@ -346,6 +346,7 @@ def main(argv: list[str] | None = None) -> int:
     with session:
         token = session.liveliness().declare_token(keys.robot_key(trial, rid))
         tree_q = session.declare_queryable(keys.tree_key(trial, rid), handler("tree"))
+        gather_q = session.declare_queryable(keys.gather_key(trial, rid), handler("gather"))
         command_q = session.declare_queryable(keys.command_key(trial, rid), handler("command"))
         status_pub = session.declare_publisher(
             keys.status_key(trial, rid), encoding=wire.STATUS.encoding
@@ -380,15 +381,16 @@ def main(argv: list[str] | None = None) -> int:
                         kind, query = inbox.get(timeout=min(left, 0.1))
                     except queue.Empty:
                         continue
-                    if kind == "tree":
+                    if kind in ("tree", "gather"):
                         params = parameters(query)
-                        asked = int(params.get("round", "0") or 0)
+                        asked = int(params.get("round", "0") or 0) if kind == "gather" else 0
                         attack = attacks[min(max(asked, 1), len(attacks)) - 1]
                         data = payload(crafted[attack], rid, trial, asked, version)
                         with query:
-                            query.reply(
-                                keys.tree_key(trial, rid), data, encoding=wire.SNAPSHOT.encoding
+                            key = (keys.gather_key if kind == "gather" else keys.tree_key)(
+                                trial, rid
                             )
+                            query.reply(key, data, encoding=wire.SNAPSHOT.encoding)
                         print(
                             json.dumps({"answered": asked, "attack": attack, "bytes": len(data)}),
                             flush=True,
@@ -412,7 +414,7 @@ def main(argv: list[str] | None = None) -> int:
                             encoding=wire.ACK.encoding,
                         )
         finally:
-            undeclare(status_pub, command_q, tree_q, token)
+            undeclare(status_pub, command_q, gather_q, tree_q, token)
     return 0
 
 

@@ -228,7 +228,7 @@ def test_a_robot_may_speak_only_under_its_own_keys(roster: acl.Roster) -> None:
         *{
             (m, key(TRIAL, "a"))
             for m in ("declare_queryable", "reply")
-            for key in (keys.tree_key, keys.command_key, keys.play_key)
+            for key in (keys.tree_key, keys.gather_key, keys.command_key, keys.play_key)
         },
         ("liveliness_token", keys.robot_key(TRIAL, "a")),
         ("liveliness_query", keys.coordinator_key(TRIAL)),
@@ -255,6 +255,9 @@ def test_the_coordinator_commands_and_the_reader_does_not(roster: acl.Roster) ->
     for granted in (coordinator, reader):
         assert ("ingress", "query", keys.all_trees(TRIAL)) in granted
         assert ("ingress", "declare_subscriber", keys.all_statuses(TRIAL)) in granted
+    # Only the coordinator gathers: a gather stops a robot until its round's result.
+    assert ("ingress", "query", keys.all_gathers(TRIAL)) in coordinator
+    assert not any("gather" in key for _, _, key in reader)
     assert reader < coordinator
     assert not any(m in acl.IMPERSONATION and f == "ingress" for f, m, _ in reader)
 

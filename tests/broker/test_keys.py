@@ -16,6 +16,7 @@ ROBOT_KEYS: list[tuple[Callable[[str, str], str], str, keys.KeyKind]] = [
     (keys.robot_key, "swarmtree/t1/robots/r7", "robot"),
     (keys.status_key, "swarmtree/t1/robots/r7/status", "status"),
     (keys.tree_key, "swarmtree/t1/robots/r7/tree", "tree"),
+    (keys.gather_key, "swarmtree/t1/robots/r7/gather", "gather"),
     (keys.command_key, "swarmtree/t1/robots/r7/command", "command"),
 ]
 TRIAL_KEYS: list[tuple[Callable[[str], str], str, keys.KeyKind]] = [
@@ -26,6 +27,7 @@ WILDCARDS: list[tuple[Callable[[str], str], str]] = [
     (keys.all_robots, "swarmtree/t1/robots/*"),
     (keys.all_statuses, "swarmtree/t1/robots/*/status"),
     (keys.all_trees, "swarmtree/t1/robots/*/tree"),
+    (keys.all_gathers, "swarmtree/t1/robots/*/gather"),
 ]
 BAD_NAMES = [
     "",

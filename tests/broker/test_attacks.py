@@ -1,0 +1,232 @@
+"""The attacks of issue 26 on the secure service, each on real processes.
+
+One secure broker (``swarmtree broker --secure DIR --id b1 --roster FILE``) runs
+for the module on ``tls/127.0.0.1:<free port>``; every certificate is made in the
+test's temporary directory.  Each test starts the robots and the coordinator it
+needs as an operator would (``swarmtree agent|coordinator --secure DIR``) and
+attacks them with a client session holding a valid identity of the lab (a
+reader's, a robot's, a broker's), then reads what the processes did: their
+heartbeats, ``rounds.jsonl``, their checkpoints.  docs/security.md lists every
+attack with its test.  Every wait is bounded; every process started is stopped by
+its pid, every session closed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pytest
+import zenoh
+
+from broker import config, keys, pki, secure
+from tests.broker.service import (
+    LISTENING,
+    READY_TIMEOUT_S,
+    Heartbeats,
+    Process,
+    agent_args,
+    agent_ready,
+    cli_args,
+    free_port,
+    process,
+    read_jsonl,
+    robot_counters,
+    wait_until,
+)
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+
+TRIAL = "attacks"
+ROBOTS = ("r1", "r2")
+READER = "op"
+
+ROSTER = "\n".join(
+    [
+        f'trial = "{TRIAL}"',
+        "participants = [",
+        *[f'  {{ id = "{robot}", role = "robot" }},' for robot in ROBOTS],
+        '  { id = "coordinator", role = "coordinator" },',
+        f'  {{ id = "{READER}", role = "reader" }},',
+        "]",
+        "",
+    ]
+)
+
+HUGE_ROUND = 2**63 - 1
+"""The round of issue 26's attack: the largest int64."""
+
+BOUND_S = 20.0
+"""How long a test waits for what must come (heartbeats, a round's line) on a loaded
+machine."""
+
+COORDINATOR_TIMEOUT_S = 120.0
+"""Longest run of one coordinator (its rounds, on a loaded machine)."""
+
+
+@dataclass(frozen=True)
+class Lab:
+    """The PKI directory and the running secure broker's endpoint."""
+
+    directory: Path
+    endpoint: str
+
+    def secure(self) -> tuple[str, str]:
+        """The flags that make a process a client of this lab."""
+        return ("--secure", str(self.directory))
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Lab]:
+    """A secure broker whose roster names the robots, the coordinator and the reader."""
+    root = tmp_path_factory.mktemp("attacks")
+    directory = root / "pki"
+    pki.init_ca(directory)
+    pki.issue(directory, role="broker", id="b1")
+    pki.issue(directory, role="coordinator", id="coordinator")
+    pki.issue(directory, role="reader", id=READER)
+    for robot in ROBOTS:
+        pki.issue(directory, role="robot", id=robot)
+    roster = root / "roster.toml"
+    roster.write_text(ROSTER)
+    listen = f"tls/127.0.0.1:{free_port()}"
+    args = cli_args(
+        "broker", "--listen", listen, "--secure", str(directory), "--id", "b1",
+        "--roster", str(roster),
+    )  # fmt: skip
+    with process(args) as broker:
+        endpoint = broker.wait_for_line(LISTENING, READY_TIMEOUT_S)["endpoints"].split()[0]
+        yield Lab(directory, endpoint)
+
+
+@contextlib.contextmanager
+def session_of(lab: Lab, role: str, ident: str) -> Iterator[zenoh.Session]:
+    """A client session holding the lab's identity ``<role>-<ident>``, closed at exit."""
+    identity = pki.load_identity(lab.directory, role=role, id=ident)
+    settings = secure.client_settings(identity, [lab.endpoint])
+    with zenoh.open(config.to_config(settings)) as session:
+        yield session
+
+
+@contextlib.contextmanager
+def robot(lab: Lab, ident: str, folder: Path, *extra: str) -> Iterator[Process]:
+    """A secure learning robot ``ident`` (state in ``folder/ident``), ready."""
+    args = agent_args(lab.endpoint, TRIAL, ident, folder / ident, *lab.secure(), *extra)
+    with process(args, ready=agent_ready(ident), timeout=3 * READY_TIMEOUT_S) as started:
+        yield started
+
+
+def coordinate(lab: Lab, out: Path, *extra: str) -> tuple[list[dict[str, Any]], list[str]]:
+    """Run a secure coordinator to its end: its ``rounds.jsonl`` lines and its console."""
+    args = cli_args(
+        "coordinator", "--trial", TRIAL, "--connect", lab.endpoint, "--out", str(out),
+        *lab.secure(), *extra,
+    )  # fmt: skip
+    with process(args) as coordinator:
+        code = coordinator.wait(COORDINATOR_TIMEOUT_S)
+        assert code == 0, (coordinator.stdout_lines, coordinator.stderr())
+        console = list(coordinator.stdout_lines)
+    return read_jsonl(out / "rounds.jsonl"), console
+
+
+def replies(session: zenoh.Session, selector: str, timeout: float = 5.0) -> list[zenoh.Reply]:
+    """Every reply to one get (a denied get ends at once with none)."""
+    block = zenoh.CongestionControl.BLOCK
+    return list(session.get(selector, timeout=timeout, congestion_control=block))
+
+
+# ---------------------------------------------------------------- item 1
+
+
+def test_a_readers_tree_query_with_a_huge_round_neither_stops_nor_freezes_a_robot(
+    lab: Lab, tmp_path: Path
+) -> None:
+    """Issue 26 item 1: a reader's tree query naming round 2**63 - 1 made the robot stop
+    learning, raise its round to that value and save it, and then refuse the real
+    coordinator as older (``missing {'r1': 'late'}``).  Now a tree query sets no round
+    and makes no robot wait: the robot goes on learning at round 0, and the
+    coordinator's next round takes it in."""
+    with (
+        robot(lab, "r1", tmp_path) as r1,
+        session_of(lab, "reader", READER) as reader,
+    ):
+        heard = Heartbeats(reader, TRIAL)
+        attack = f"{keys.tree_key(TRIAL, 'r1')}?round={HUGE_ROUND};samples=0;deadline=0"
+        got = replies(reader, attack)
+        assert [reply.ok is not None for reply in got] == [True], got  # the tree came
+        sent = time.time()
+
+        def beat_after() -> bool:
+            return any(t > sent + 0.2 for t, _ in heard.of("r1"))
+
+        assert wait_until(beat_after, BOUND_S), heard.of("r1")
+        late = [status for t, status in heard.of("r1") if t > sent + 0.2]
+        assert {(s.state, s.round) for s in late} == {("learning", 0)}, late
+        heard.close()
+        lines, _ = coordinate(
+            lab, tmp_path / "coordinator", "--mode", "none", "--rounds", "1",
+            "--round-episodes", "3", "--quorum", "1", "--expect", "1",
+        )  # fmt: skip
+        assert [(line["status"], line["participants"]) for line in lines] == [
+            ("gathered", ["r1"])
+        ], lines
+        r1.stop()
+    assert robot_counters(tmp_path / "r1")["round"] == 1
+
+
+def test_a_reader_cannot_gather(lab: Lab, tmp_path: Path) -> None:
+    """The gather has its own key, which only the coordinator may ask: a reader's gather
+    is dropped by the broker (no reply, the robot goes on learning); the positive
+    control, the reader's tree query next on the same session, is answered."""
+    with (
+        robot(lab, "r1", tmp_path),
+        session_of(lab, "reader", READER) as reader,
+    ):
+        heard = Heartbeats(reader, TRIAL)
+        assert replies(reader, f"{keys.gather_key(TRIAL, 'r1')}?round=1;samples=0", 2.0) == []
+        assert [r.ok is not None for r in replies(reader, keys.tree_key(TRIAL, "r1"))] == [True]
+        sent = time.time()
+        assert wait_until(lambda: any(t > sent + 0.2 for t, _ in heard.of("r1")), BOUND_S)
+        assert {s.state for t, s in heard.of("r1") if t > sent + 0.2} == {"learning"}
+        heard.close()
+
+
+def test_a_gather_far_above_a_robots_round_is_refused_with_its_reason_and_then_joined(
+    lab: Lab, tmp_path: Path
+) -> None:
+    """A gather's round may lie at most ``MAX_ROUND_STEP`` above the robot's own, so that
+    not even the coordinator's identity can push it out of reach of later rounds.  A
+    coordinator whose checkpoint says round 200 asks a fresh robot (round 0): it refuses
+    and the reason arrives (rounds.jsonl and the console say why, not just ``late``);
+    the coordinator's resume of that round brings the robot up to date and it takes
+    part in round 201."""
+    from broker.agent import MAX_ROUND_STEP
+
+    out = tmp_path / "coordinator"
+    out.mkdir()
+    state = {"trial": TRIAL, "mode": "none", "next_round": 200, "versions": {}, "pending": None}
+    (out / "coordinator.json").write_text(json.dumps(state | {"logged": []}))
+    assert MAX_ROUND_STEP < 200
+    with robot(lab, "r1", tmp_path) as r1:
+        lines, console = coordinate(
+            lab, out, "--mode", "none", "--rounds", "201", "--round-episodes", "3",
+            "--quorum", "1", "--expect", "1",
+        )  # fmt: skip
+        r1.stop()
+    first, second = lines
+    assert (first["round"], first["status"], first["missing"]) == (
+        200,
+        "quorum_lost",
+        {"r1": "error"},
+    ), first
+    why = first["rejected"]["r1"]
+    assert f"round 200 is more than {MAX_ROUND_STEP} above this robot's round 0" in why, why
+    assert any(line.startswith("round 200/201:") and why in line for line in console), console
+    assert (second["round"], second["participants"]) == (201, ["r1"]), second
+    assert robot_counters(tmp_path / "r1")["round"] == 201
+
