@@ -8,9 +8,11 @@ two kinds of trees:
   against midfielders, taken as it passes each size;
 * *random*: U-Tree-like random splits over the football features;
 
-fits the exponent k of time ~ L^k (target: at most 2.5; the thesis's
-Algorithm 2 is O(L^4), its Figure 5.11), and times a direct implementation of
-Algorithm 2 (``tests/agents/classtree/reference.py``) beside ours at small L.
+times the pre-issue-25 balance (``agents/classtree/reference_pipeline.py``) on
+the same trees, fits the exponent k of time ~ L^k of both (target: at most 2.5,
+and ours at most the pre-issue-25 one's; the thesis's Algorithm 2 is O(L^4),
+its Figure 5.11), and times a direct implementation of Algorithm 2
+(``agents/classtree/reference.py``) beside ours at small L.
 """
 
 from __future__ import annotations
@@ -18,12 +20,16 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from agents.classtree import reference_pipeline as reference
 from agents.classtree.balance import balance, solve
 from agents.classtree.boxes import node_boxes
 from agents.classtree.prune import prune
@@ -34,6 +40,7 @@ from agents.utree.tree import Tree
 from env.football import rules
 from env.football.game import FootballConfig, SingleLearnerTask
 
+T = TypeVar("T")
 DOMAIN = (7, 5, 8, 5, 2, 7, 5, 7, 5)  # largest value of each midfielder feature
 
 
@@ -70,6 +77,22 @@ def learned_trees(sizes: list[int]) -> dict[int, tuple[Tree, np.ndarray]]:
     return snapshots
 
 
+REPEATS = 3
+"""Timings per tree in the scaling table, the fastest kept (a balance of a few hundred
+leaves takes a millisecond: one timing on a busy machine is mostly noise)."""
+
+
+def best_of(repeats: int, fn: Callable[[], T]) -> tuple[float, T]:
+    """The fastest of ``repeats`` runs of ``fn`` (seconds), and what it returned."""
+    best, out = np.inf, None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - start)
+    assert out is not None
+    return best, out
+
+
 def _fit(sizes: list[int], times: list[float]) -> float:
     slope, _ = np.polyfit(np.log(sizes), np.log(times), 1)
     return float(slope)
@@ -78,40 +101,48 @@ def _fit(sizes: list[int], times: list[float]) -> float:
 def scaling(sizes: list[int]) -> None:
     """The scaling table for both kinds of trees."""
     print("## Balance and prune against the number of leaves\n")
-    print("| trees | leaves | boxes searched | balance s | prune s | depth before -> after |")
-    print("| --- | ---: | ---: | ---: | ---: | --- |")
-    fits = {}
+    print(f"Each time: the fastest of {REPEATS}.\n")
+    print(
+        "| trees | leaves | boxes searched | balance s | pre-issue-25 balance s | ratio | "
+        "prune s | depth before -> after |"
+    )
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
+    fits: dict[str, tuple[float, float]] = {}
     start = time.perf_counter()
     learned = learned_trees(sizes)
     print(f"<!-- learned snapshots grown in {time.perf_counter() - start:.0f} s -->")
+    balance(*learned[sizes[0]], "similarity")  # the compiled kernels load once
     for kind in ("learned", "random"):
-        times = []
+        times, before = [], []
         for size in sizes:
             if kind == "learned":
                 tree, mass = learned[size]
             else:
                 tree, mass = random_tree(size, seed=size), np.ones(random_tree(size, size).n_nodes)
-            t0 = time.perf_counter()
-            balanced, _ = balance(tree, mass, "similarity")
-            t1 = time.perf_counter()
-            balanced_mass = np.zeros(balanced.n_nodes)
-            balanced_mass[balanced.leaves()] = 1.0
-            prune(balanced, balanced_mass)
-            t2 = time.perf_counter()
+            ours, balanced = best_of(REPEATS, partial(balance, tree, mass, "similarity"))
+            balanced_mass = np.zeros(balanced[0].n_nodes)
+            balanced_mass[balanced[0].leaves()] = 1.0
+            pruning, _ = best_of(REPEATS, partial(prune, balanced[0], balanced_mass))
+            old, _ = best_of(REPEATS, partial(reference.balance, tree, mass, "similarity"))
             lo, hi = node_boxes(tree)
             leaves = tree.leaves()
-            memo, _ = solve(lo[leaves], hi[leaves], tree.q[leaves], mass[leaves], "similarity")
-            times.append(t1 - t0)
+            found = solve(lo[leaves], hi[leaves], tree.q[leaves], mass[leaves], "similarity")
+            times.append(ours)
+            before.append(old)
             print(
-                f"| {kind} | {tree.n_leaves:,} | {len(memo):,} | {t1 - t0:.2f} | {t2 - t1:.3f} | "
-                f"{tree.depth()} -> {balanced.depth()} |"
+                f"| {kind} | {tree.n_leaves:,} | {len(found):,} | {ours:.4f} | {old:.2f} | "
+                f"{old / ours:.0f} | {pruning:.4f} | {tree.depth()} -> {balanced[0].depth()} |"
             )
-        fits[kind] = _fit(
-            [learned[s][0].n_leaves if kind == "learned" else s for s in sizes], times
-        )
-    print("\nFitted exponent k of balance time ~ L^k (target: at most 2.5; Algorithm 2: 4):\n")
-    for kind, k in fits.items():
-        print(f"- {kind} trees: k = {k:.2f} ({'met' if k <= 2.5 else 'MISSED'})")
+        leaves_of = [learned[s][0].n_leaves if kind == "learned" else s for s in sizes]
+        fits[kind] = (_fit(leaves_of, times), _fit(leaves_of, before))
+    print(
+        "\nFitted exponent k of balance time ~ L^k (target: at most 2.5, and at most the "
+        "pre-issue-25 balance's; Algorithm 2: 4):\n"
+    )
+    for kind, (k, k_before) in fits.items():
+        met = k <= 2.5 and k <= k_before
+        verdict = "met" if met else "MISSED"
+        print(f"- {kind} trees: k = {k:.2f}, pre-issue-25 {k_before:.2f} ({verdict})")
     print()
 
 
@@ -130,9 +161,9 @@ def against_algorithm2(sizes: list[int]) -> None:
         t0 = time.perf_counter()
         reference = algorithm2(lo[leaves], hi[leaves], q, mass, "similarity")
         t1 = time.perf_counter()
-        memo, root = solve(lo[leaves], hi[leaves], q, mass, "similarity")
+        found = solve(lo[leaves], hi[leaves], q, mass, "similarity")
         t2 = time.perf_counter()
-        same = reference[0] == memo[root].similarity
+        same = reference[0] == found.similarity[0]
         theirs.append(t1 - t0)
         ours.append(t2 - t1)
         print(
@@ -150,5 +181,8 @@ if __name__ == "__main__":
     parser.add_argument("--sizes", default="250,500,1000,2000,4000,8000")
     parser.add_argument("--small", default="32,64,128,256,512")
     args = parser.parse_args()
+    warm = random_tree(64, seed=0)  # the compiled kernels load (or compile) before timing
+    warm, _ = balance(warm, np.ones(warm.n_nodes), "similarity")
+    prune(warm, np.ones(warm.n_nodes))
     against_algorithm2([int(s) for s in args.small.split(",")])
     scaling([int(s) for s in args.sizes.split(",")])
