@@ -15,7 +15,9 @@ learners restored from the robots' snapshots:
   aligned tables instead, ignoring expertness: a weighting trusts the reward
   sums each robot reports, and one robot inflating them (or sending extreme
   values) takes the whole share; a median over four robots moves only within
-  the honest robots' values.
+  the honest robots' values.  Over fewer tables than bound one liar
+  (``agents.sharing.fewest_robust``: 3 for the median, 4 for the trimmed mean)
+  it refuses (``check_enough``) instead of silently being a mean.
 * ``wss_trees``: the same over U-Trees of one structure (after a CLASS round,
   say), leaf by leaf, with per-leaf expertness from the trees' reward history.
 
@@ -83,12 +85,41 @@ def check_robust(robust: str) -> str:
     return robust
 
 
+def check_enough(robust: str, n: int) -> int:
+    """``n`` if a ``robust`` combination of ``n`` learners bounds one liar
+    (``agents.sharing.fewest_robust``); ``ConfigError`` saying how many it needs.
+
+    Examples
+    --------
+    >>> check_enough("median", 3)
+    3
+    >>> check_enough("median", 2)
+    Traceback (most recent call last):
+    ...
+    swarmtree.errors.ConfigError: robust median over 2 tables does not bound one liar \
+(a median of two is their mean): it needs at least 3
+    """
+    fewest = sharing.fewest_robust(check_robust(robust), sharing.TRIM)
+    if n < fewest:
+        why = (
+            "a median of two is their mean"
+            if robust == "median"
+            else f"a trimmed mean of {n} cuts floor({sharing.TRIM:g} x {n}) = 0 at each end"
+        )
+        raise ConfigError(
+            f"robust {robust} over {n} tables does not bound one liar ({why}): it needs at"
+            f" least {fewest}"
+        )
+    return n
+
+
 def _combined(
     stacked: FloatArray, e: FloatArray, weighting: str, alpha: float, robust: str
 ) -> FloatArray:
     """Each learner's new values from the stacked ``(n, ...)`` values: its row of
     weighted strategy sharing, or (``robust``) the one robust combination for all."""
     if robust:
+        check_enough(robust, len(stacked))
         one = sharing.robust(stacked, robust, trim=sharing.TRIM)
         spread: FloatArray = np.broadcast_to(one, stacked.shape)  # read-only: one result
         return spread

@@ -205,6 +205,32 @@ TRIM = 0.25
 four to seven learners (``floor(0.25 n)``), so that four resist one hostile learner."""
 
 
+def fewest_robust(method: str, trim: float = TRIM) -> int:
+    """The fewest learners whose ``robust`` combination bounds one liar: every combined
+    value then lies within the honest learners' values, whatever the liar sends.
+
+    A median of two values is their mean (the liar's 1e6 becomes 5e5), of three or more
+    with one extreme it is an honest value or between two; a trimmed mean cuts
+    ``floor(trim * n)`` values at each end, so it needs that to be at least one (with the
+    service's ``TRIM`` of 0.25: four learners; of three it trims nothing).
+
+    Examples
+    --------
+    >>> fewest_robust("median"), fewest_robust("trimmed"), fewest_robust("trimmed", 0.2)
+    (3, 4, 5)
+    """
+    if method == "median":
+        return 3
+    if method == "trimmed":
+        if not 0 < trim < 0.5:
+            raise ValueError(f"a trimmed mean that bounds a liar trims in (0, 0.5), got {trim}")
+        n = 3
+        while int(np.floor(trim * n)) < 1:
+            n += 1
+        return n
+    raise ValueError(f"unknown robust method {method!r}; valid: {', '.join(ROBUST)}")
+
+
 def robust(
     q: Sequence[ArrayLike] | FloatArray, method: str = "median", trim: float = 0.2
 ) -> FloatArray:

@@ -85,7 +85,7 @@ from agents.combine import check_robust, class_round, same_structure, wss_tables
 from agents.learners import restore
 from agents.loop import Learner
 from agents.sarsa import Sarsa
-from agents.sharing import EXPERTNESS, WEIGHTINGS, expertness
+from agents.sharing import EXPERTNESS, TRIM, WEIGHTINGS, expertness, fewest_robust
 from agents.utree.learner import UTree
 from broker import keys, pki, wire
 from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, check_security
@@ -155,7 +155,9 @@ class CoordinatorConf:
     coordinate-wise median (or trimmed mean) of the tables or leaf values, ignoring
     expertness, so that one robot inflating its reward sums or sending extreme values
     cannot take the whole share (``agents.combine.wss_tables``); ``""``: weighted
-    strategy sharing by ``weighting``."""
+    strategy sharing by ``weighting``.  It needs a ``quorum`` of at least
+    ``agents.sharing.fewest_robust`` (3 for the median, 4 trimmed): over fewer tables
+    one liar is not bounded."""
     factor: str = "similarity"
     """CLASS balance factor."""
     team: str = ""
@@ -223,6 +225,13 @@ class CoordinatorConf:
         for name in ("rounds", "round_episodes", "quorum"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
+        # A round combines at least quorum tables; below fewest_robust one liar moves the
+        # robust value as far as it likes (a median of two is their mean), silently.
+        if self.robust and self.quorum < (fewest := fewest_robust(self.robust, TRIM)):
+            raise ConfigError(
+                f"--robust {self.robust} needs --quorum {fewest} or more, not {self.quorum}: "
+                f"over fewer tables one liar moves the {self.robust} as far as it likes"
+            )
         for name in ("deadline", "gather_timeout", "push_timeout", "stall_after"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")

@@ -414,8 +414,8 @@ def _add_sharing_flags(coord: argparse.ArgumentParser, cc: dict[str, Any]) -> No
         choices=ROBUST,
         default=cc["robust"] or None,
         help="with --mode wss: every robot adopts the coordinate-wise median or trimmed mean "
-        "of the tables, ignoring expertness (resists one hostile robot of four); default: "
-        "weighted by --weighting",
+        "of the tables, ignoring expertness (resists one hostile robot of four; needs "
+        "--quorum 3 for the median, 4 trimmed); default: weighted by --weighting",
     )
 
 

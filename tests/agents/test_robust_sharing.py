@@ -77,18 +77,41 @@ def test_one_hostile_robot_of_four_stays_within_the_honest_values(robust: str) -
 
 
 def test_trimmed_cuts_a_quarter_at_each_end() -> None:
-    """Of 4 or 5 robots one value at each end goes; of 8, two; of 3, none."""
+    """Of 4 or 5 robots one value at each end goes; of 8, two."""
     keys = [(0,)]
     for values, expected in (
         ([1.0, 2.0, 4.0, 100.0], 3.0),
         ([1.0, 2.0, 4.0, 6.0, 100.0], 4.0),
         ([-100.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 100.0], 3.5),
-        ([1.0, 2.0, 9.0], 4.0),
     ):
         tables = [table(keys, [[v] * N_ACTIONS]) for v in values]
         out = wss_tables(tables, [1.0] * len(values), robust="trimmed")
         assert sharing.TRIM == 0.25
         assert out[0].table.values()[0, 0] == pytest.approx(expected)
+
+
+@pytest.mark.parametrize(
+    ("robust", "values", "fewest"),
+    [("median", [1.0, 1e6], 3), ("trimmed", [1.0, 2.0, 1e6], 4)],
+    ids=["median-of-2", "trimmed-of-3"],
+)
+def test_too_few_tables_to_bound_a_liar_are_refused(
+    robust: str, values: list[float], fewest: int
+) -> None:
+    """Issue 26 item 8: a median of two tables is their mean (a liar's 1e6 became 5e5), a
+    trimmed mean of three trims nothing (3.3e5): refused, naming how many it needs, and
+    the learners are left alone.  With one honest table more the liar is bounded."""
+    tables = [table([(0,)], [[v] * N_ACTIONS]) for v in values]
+    with pytest.raises(ConfigError, match=f"does not bound one liar .*at least {fewest}$"):
+        wss_tables(tables, [1.0] * len(values), robust=robust)
+    rngs = [np.random.default_rng(i) for i in range(len(values))]
+    trees = [UTree(2, N_ACTIONS, UTreeConfig(), rng) for rng in rngs]
+    with pytest.raises(ConfigError, match=f"robust {robust} over {len(values)} tables"):
+        wss_trees(trees, robust=robust)
+    assert sharing.fewest_robust(robust) == fewest
+    more = [table([(0,)], [[v] * N_ACTIONS]) for v in [0.0, *values]]
+    out = wss_tables(more, [1.0] * len(more), robust=robust)
+    assert out[0].table.values().max() <= max(values[:-1])
 
 
 def test_robust_sharing_leaves_its_inputs_alone() -> None:
@@ -117,8 +140,10 @@ def test_an_unknown_robust_combination_names_the_valid_ones() -> None:
 
 
 def test_the_coordinator_takes_robust_for_mode_wss_only(tmp_path: Path) -> None:
-    conf = CoordinatorConf(trial="t", out=tmp_path, mode="wss", robust="median")
+    conf = CoordinatorConf(trial="t", out=tmp_path, mode="wss", robust="median", quorum=3)
     assert conf.robust == "median"
+    with pytest.raises(ConfigError, match="--robust trimmed needs --quorum 4 or more, not 3"):
+        CoordinatorConf(trial="t", out=tmp_path, mode="wss", robust="trimmed", quorum=3)
     with pytest.raises(ConfigError, match="combines the tables of mode wss, not class"):
         CoordinatorConf(trial="t", out=tmp_path, mode="class", robust="median")
     with pytest.raises(ConfigError, match="valid: median, trimmed"):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import sys
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -44,13 +45,17 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 TRIAL = "attacks"
 ROBOTS = ("r1", "r2")
+FLAPPER = "f1"
+"""A robot of the roster that only flaps its liveliness token (item 3)."""
+LIAR = "h1"
+"""A robot of the roster sending extreme values (``tests/broker/hostile_robot.py``)."""
 READER = "op"
 
 ROSTER = "\n".join(
     [
         f'trial = "{TRIAL}"',
         "participants = [",
-        *[f'  {{ id = "{robot}", role = "robot" }},' for robot in ROBOTS],
+        *[f'  {{ id = "{robot}", role = "robot" }},' for robot in (*ROBOTS, FLAPPER, LIAR)],
         '  { id = "coordinator", role = "coordinator" },',
         f'  {{ id = "{READER}", role = "reader" }},',
         "]",
@@ -90,7 +95,7 @@ def lab(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Lab]:
     pki.issue(directory, role="broker", id="b1")
     pki.issue(directory, role="coordinator", id="coordinator")
     pki.issue(directory, role="reader", id=READER)
-    for robot in ROBOTS:
+    for robot in (*ROBOTS, FLAPPER, LIAR):
         pki.issue(directory, role="robot", id=robot)
     roster = root / "roster.toml"
     roster.write_text(ROSTER)
@@ -230,3 +235,42 @@ def test_a_gather_far_above_a_robots_round_is_refused_with_its_reason_and_then_j
     assert (second["round"], second["participants"]) == (201, ["r1"]), second
     assert robot_counters(tmp_path / "r1")["round"] == 201
 
+
+# ---------------------------------------------------------------- item 8
+
+
+def test_a_robust_round_of_two_tables_is_refused_and_the_liar_moves_nothing(
+    lab: Lab, tmp_path: Path
+) -> None:
+    """Issue 26 item 8: ``--robust median`` over two tables is their mean, so one liar of
+    two moved the honest robot's values to half of its 1e6.  Now a coordinator whose
+    quorum is below the tables that bound one liar refuses to start, in one line naming
+    the fewest, and the honest robot's table stays its own."""
+    from agents.learners import restore
+    from agents.sarsa import Sarsa
+    from swarmtree.run.checkpoints import load
+
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(robot(lab, "r1", tmp_path, "--learner", "sarsa"))
+        liar = [
+            sys.executable, "-m", "tests.broker.hostile_robot", "--id", LIAR, "--trial", TRIAL,
+            "--connect", lab.endpoint, *lab.secure(), "--attack", "extreme-q",
+            "--learner", "sarsa", "--episodes", "5",
+        ]  # fmt: skip
+        stack.enter_context(process(liar, timeout=3 * READY_TIMEOUT_S))
+        args = cli_args(
+            "coordinator", "--trial", TRIAL, "--connect", lab.endpoint,
+            "--out", str(tmp_path / "coordinator"), *lab.secure(), "--mode", "wss",
+            "--robust", "median", "--rounds", "1", "--round-episodes", "3", "--quorum", "2",
+            "--expect", "2", "--stop-robots",
+        )  # fmt: skip
+        with process(args) as coordinator:
+            code = coordinator.wait(COORDINATOR_TIMEOUT_S)
+            said = coordinator.stderr().strip().splitlines()
+    # The robot checkpointed when it was stopped, as the block ended.
+    assert code != 0 and len(said) == 1, (code, said, coordinator.stdout_lines)
+    assert "--robust median needs --quorum 3 or more, not 2" in said[0], said
+    learner = restore(load(tmp_path / "r1" / "robot.ckpt")["learner"])
+    assert isinstance(learner, Sarsa)
+    values = learner.table.values()
+    assert abs(values).max() < 1e3, abs(values).max()
