@@ -57,9 +57,13 @@ gives the messages dropped since the round before (``dropped``: robot to count);
 ``messages``: the kind) and when it has kept below its rate again (``rate_limit_over``,
 with the count), and once a round that the queue was full (``queue_full``).  An
 honest robot's heartbeats (two a second) never reach the limit.  Liveliness
-events are never dropped: they have their own queue, and the loop applies both
-queues in the order their samples arrived, only what was queued when it looked
-(a stream faster than the loop cannot hold it in ``drain``).
+changes are coalesced per token instead of queued: the loop sees each token's latest
+state since it last looked (a robot flapping its token costs one entry however fast it
+flaps, and ``token_flapping`` in ``events.jsonl`` counts its changes once a round), and
+confirms the vanished ones all at once, with one liveliness query and one link settle
+per drain.  The loop applies them and the heartbeats in the order their samples
+arrived, only what was there when it looked (a stream faster than the loop cannot hold
+it in ``drain``).
 """
 
 from __future__ import annotations
@@ -98,9 +102,17 @@ from swarmtree.files import write_atomic
 _T = TypeVar("_T")
 
 LINK_SETTLE_S = 0.2
-"""How long a robot's vanished token waits for the router link to change before the robot
-is declared lost (``Coordinator._gone``): a killed robot is lost 0.2 s later, a killed
-router is not taken for the loss of every robot."""
+"""How long the robots' vanished tokens wait for the router link to change before they are
+declared lost (``Coordinator._confirm_gone``, once per drain for all of them): a killed
+robot is lost 0.2 s later, a killed router is not taken for the loss of every robot."""
+
+MAX_TOKEN_KEYS = 4096
+"""Most distinct token keys waiting for the loop; a change of another key beyond them is
+ignored (only a plain broker lets a client declare tokens of other robots' keys)."""
+
+FLAPPING = 20
+"""Token changes of one robot between two rounds beyond which ``events.jsonl`` says it is
+flapping (a restart is two)."""
 
 MODES = ("class", "wss", "none")
 """What a round does with the trees it gathers."""
@@ -293,8 +305,12 @@ class Coordinator:
         self.robots: dict[str, Seen] = {}
         self.events: queue.Queue[tuple[str, Any, float]] = queue.Queue(conf.queue_size)
         """Heartbeats and late results, bounded (``listen``)."""
-        self.tokens: queue.Queue[tuple[str, Any, float]] = queue.Queue()
-        """Liveliness events: never dropped (a robot's token changes seldom)."""
+        self.tokens: dict[str, tuple[bool, frozenset[str], float]] = {}
+        """Liveliness: each token's latest change (present, the router link then, when),
+        coalesced per key under ``hand_lock``: a robot flapping its token costs one entry,
+        and the loop confirms a loss once per drain, not once per change."""
+        self.token_changes: dict[str, int] = {}
+        """Token changes per robot key since the last round (``token_flapping``)."""
         self.arrived = threading.Event()
         """Set by the callbacks when they queue something (``drain`` waits on it)."""
         self.limiter: RateLimiter[tuple[str, str]] | None = (
@@ -393,7 +409,17 @@ class Coordinator:
             # Whether the link was up when the token went: a router outage removes every
             # token, and the loop may get to the event only after the link is back.
             alive = sample.kind == zenoh.SampleKind.PUT
-            self.tokens.put(("token", (str(sample.key_expr), alive, self.link()), time.time()))
+            key = str(sample.key_expr)
+            change = (alive, self.link(), time.time())
+            with self.hand_lock:
+                if key not in self.tokens and len(self.tokens) >= MAX_TOKEN_KEYS:
+                    # A session declaring ever new keys (the ACL stops it when secure).
+                    chunks = key.split("/")
+                    robot = chunks[3] if len(chunks) > 3 else ""
+                    self.overflow[robot] = self.overflow.get(robot, 0) + 1
+                    return
+                self.tokens[key] = change
+                self.token_changes[key] = self.token_changes.get(key, 0) + 1
             self.arrived.set()
 
         def late(sample: zenoh.Sample) -> None:
@@ -435,14 +461,59 @@ class Coordinator:
         order they arrived: only those queued when it looks, so that messages coming faster
         than the loop applies them cannot hold it here."""
         self.arrived.clear()  # before looking: what comes after sets it again
-        items = _take(self.tokens) + _take(self.events)
+        items = self._take_tokens() + _take(self.events)
         if not items and timeout > 0 and self.arrived.wait(timeout):
             self.arrived.clear()
-            items = _take(self.tokens) + _take(self.events)
+            items = self._take_tokens() + _take(self.events)
         items.sort(key=lambda item: item[2])  # stable: each queue is in order already
-        for item in items:
-            self._apply(*item)
+        gone = self._confirm_gone(items)
+        for kind, data, t in items:
+            if kind == "token" and not data[1]:
+                data = (data[0], False, data[0] in gone)
+            self._apply(kind, data, t)
         self._note_drops()
+
+    def _take_tokens(self) -> list[tuple[str, Any, float]]:
+        """The latest change of every token that changed since the last look, as events."""
+        with self.hand_lock:
+            changes, self.tokens = self.tokens, {}
+        return [("token", (key, alive, link), t) for key, (alive, link, t) in changes.items()]
+
+    def _confirm_gone(self, items: list[tuple[str, Any, float]]) -> set[str]:
+        """The keys among the vanished tokens of ``items`` whose robot was live and whose
+        token is really gone: one liveliness query for all of them, over a link that has
+        not changed since (see ``LINK_SETTLE_S``), whatever the number of changes."""
+        suspects: dict[str, frozenset[str]] = {}
+        for kind, data, _t in items:
+            if kind != "token" or data[1] or not data[2]:
+                continue
+            with suppress(ConfigError):
+                parts = keys.parse_key(data[0])
+                seen = self.robots.get(parts.robot or "")
+                if parts.trial == self.conf.trial and seen is not None and seen.live:
+                    suspects[data[0]] = data[2]
+        if not suspects:
+            return set()
+        present = self._present_keys(timeout=1.0)
+        unseen = {key: link for key, link in suspects.items() if key not in present}
+        if not unseen:
+            return set()
+        # A dying router's deletions, and its empty answer, can come before the session
+        # sees the link close (50 ms once under load): give the link that long to change.
+        settle = time.monotonic() + LINK_SETTLE_S
+        now = self.link()
+        while now in unseen.values() and time.monotonic() < settle:
+            time.sleep(0.01)
+            now = self.link()
+        gone = set()
+        for key, link in unseen.items():
+            if now and now != link:
+                # Linked to another (restarted) router, where the robot may not have
+                # re-declared yet: rebuild the live set after the outage instead.
+                self.resync_due = True
+            elif now:
+                gone.add(key)
+        return gone
 
     def _note_drops(self) -> None:
         """Log the spells of rate limiting that began or ended, once each, and a full
@@ -471,7 +542,11 @@ class Coordinator:
         with self.hand_lock:
             limited = self.limiter.take_dropped() if self.limiter is not None else {}
             dropped, self.overflow = self.overflow, {}
+            changes, self.token_changes = self.token_changes, {}
         self.full_noted = False
+        for key, n in sorted(changes.items()):
+            if n > FLAPPING:  # coalesced to one change a drain: said here, once a round
+                self.event("token_flapping", key=key, changes=n)
         for (robot, _kind), n in limited.items():
             dropped[robot] = dropped.get(robot, 0) + n
         return dict(sorted(dropped.items()))
@@ -486,12 +561,12 @@ class Coordinator:
             return
         seen = self.robots.setdefault(parts.robot, Seen())
         if kind == "token":
-            alive, link = bool(data[1]), data[2]
+            alive, gone = bool(data[1]), bool(data[2])
             if alive and not seen.live:
                 seen.live = True
                 seen.heard = time.monotonic()
                 self.event("joined", t, robot=parts.robot)
-            elif not alive and seen.live and link and self._gone(key, link):
+            elif not alive and seen.live and gone:
                 seen.live = False
                 leaving = seen.status is not None and seen.status.state == "leaving"
                 self.event("left" if leaving else "lost", robot=parts.robot)
@@ -507,28 +582,6 @@ class Coordinator:
         if kind == "late":
             self.stale += 1
             self.event("stale", t, robot=parts.robot, why="late result put after its query closed")
-
-    def _gone(self, key: str, link: frozenset[str]) -> bool:
-        """Whether the token at ``key`` is really gone: a liveliness query over the link
-        the deletion came on (the same router) finds nothing.  When the router dies every
-        token vanishes, and the link may still look up when the deletions arrive; by the
-        time of the query the session may be linked to the restarted router, where the
-        robot has not re-declared yet: then the live set is rebuilt after the outage
-        (``resync_due``, with the reconnect grace), not the robot declared lost."""
-        replies = list(self.session.liveliness().get(key, timeout=1.0))
-        if any(reply.ok is not None for reply in replies):
-            return False
-        # A dying router's deletions, and its empty answer, can come before the session
-        # sees the link close (50 ms once under load): give the link that long to change.
-        settle = time.monotonic() + LINK_SETTLE_S
-        now = self.link()
-        while now == link and time.monotonic() < settle:
-            time.sleep(0.01)
-            now = self.link()
-        if now and now != link:
-            self.resync_due = True
-            return False
-        return bool(now)
 
     def link(self) -> frozenset[str]:
         """The ids of the routers this session is linked to now (empty: no link)."""
@@ -581,15 +634,17 @@ class Coordinator:
     def _present(self) -> set[str]:
         """Robots whose token a liveliness query finds now."""
         present = set()
-        for reply in self.session.liveliness().get(keys.all_robots(self.conf.trial), timeout=5):
-            if reply.ok is not None:
-                try:
-                    parts = keys.parse_key(str(reply.ok.key_expr))
-                except ConfigError:
-                    continue
-                if parts.robot is not None:
-                    present.add(parts.robot)
+        for key in self._present_keys(timeout=5.0):
+            with suppress(ConfigError):
+                robot = keys.parse_key(key).robot
+                if robot is not None:
+                    present.add(robot)
         return present
+
+    def _present_keys(self, timeout: float) -> set[str]:
+        """The keys of the robots' tokens a liveliness query finds now."""
+        replies = self.session.liveliness().get(keys.all_robots(self.conf.trial), timeout=timeout)
+        return {str(reply.ok.key_expr) for reply in replies if reply.ok is not None}
 
     def _resync(self) -> None:
         """Rebuild the live set after an outage: a robot live before it is lost only if its

@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import contextlib
 import json
+import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -234,6 +236,72 @@ def test_a_gather_far_above_a_robots_round_is_refused_with_its_reason_and_then_j
     assert any(line.startswith("round 200/201:") and why in line for line in console), console
     assert (second["round"], second["participants"]) == (201, ["r1"]), second
     assert robot_counters(tmp_path / "r1")["round"] == 201
+
+
+# ---------------------------------------------------------------- item 3
+
+ROUNDS = 5
+DEADLINE_S, GATHER_S, PUSH_S = 5.0, 5.0, 5.0
+"""The coordinator's round timeouts in the flapping test: a round that works ends within
+their sum however loaded the machine, so ``ROUNDS`` rounds end within ``ROUNDS`` times it."""
+
+
+@contextlib.contextmanager
+def flapping(lab: Lab, ident: str) -> Iterator[list[int]]:
+    """A session of robot ``ident`` declaring and undeclaring its liveliness token as fast as
+    it can, in a thread, until the block ends; yields [toggles so far]."""
+    toggles = [0]
+    stop = threading.Event()
+    with session_of(lab, "robot", ident) as session:
+
+        def flap() -> None:
+            key = keys.robot_key(TRIAL, ident)
+            while not stop.is_set():
+                session.liveliness().declare_token(key).undeclare()  # type: ignore[no-untyped-call]
+                toggles[0] += 1
+
+        thread = threading.Thread(target=flap, name="flap", daemon=True)
+        thread.start()
+        try:
+            yield toggles
+        finally:
+            stop.set()
+            thread.join(10)
+
+
+def test_a_robot_flapping_its_token_does_not_stall_the_rounds(lab: Lab, tmp_path: Path) -> None:
+    """Issue 26 item 3: a robot declaring and undeclaring its token for 3 s (114,357
+    toggles) left the coordinator 1 round of 5 done after 48 s: every disappearance cost
+    a liveliness query and a 0.2 s settle, queued without bound.  Now the token changes
+    are coalesced per robot and confirmed once per drain: with a robot flapping through
+    the whole run, the coordinator's 5 rounds with the two honest robots end within 5
+    times the sum of a round's own timeouts (the bound a working coordinator keeps
+    however loaded the machine)."""
+    bound = ROUNDS * (DEADLINE_S + GATHER_S + PUSH_S)
+    with contextlib.ExitStack() as stack:
+        for ident in ROBOTS:
+            stack.enter_context(robot(lab, ident, tmp_path))
+        toggles = stack.enter_context(flapping(lab, FLAPPER))
+        assert wait_until(lambda: toggles[0] > 1000, BOUND_S), toggles
+        args = cli_args(
+            "coordinator", "--trial", TRIAL, "--connect", lab.endpoint,
+            "--out", str(tmp_path / "coordinator"), *lab.secure(), "--mode", "none",
+            "--rounds", str(ROUNDS), "--round-episodes", "3", "--quorum", "2", "--expect", "2",
+            "--deadline", str(DEADLINE_S), "--gather-timeout", str(GATHER_S),
+            "--push-timeout", str(PUSH_S),
+        )  # fmt: skip
+        started = time.monotonic()
+        with process(args) as coordinator:
+            code: int | None = None
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                code = coordinator.wait(bound)
+            took = time.monotonic() - started
+            done = len(read_jsonl(tmp_path / "coordinator" / "rounds.jsonl"))
+        flaps = toggles[0]
+    print(f"\n{ROUNDS} rounds in {took:.1f} s (bound {bound:g} s) with {flaps:,} toggles")
+    assert code == 0 and done == ROUNDS, (done, took, flaps, coordinator.stdout_lines[-5:])
+    lines = read_jsonl(tmp_path / "coordinator" / "rounds.jsonl")
+    assert all(line["participants"] == list(ROBOTS) for line in lines), lines
 
 
 # ---------------------------------------------------------------- item 8
