@@ -28,6 +28,14 @@ msgpack extension type or timestamp, a map key that is not a string, a nesting
 deeper than ``MAX_DEPTH``: each raises the caller's ``CodecError`` subclass
 naming what was wrong.  msgpack itself decodes all of those without complaint.
 
+Decoding is bounded before it allocates (``Bounds``, which a caller scales to the kind
+of document it expects): msgpack refuses a map, list, string or bytes field longer than
+its limit when it reads the length, and the maps and lists built are counted as they are
+built, so that a document of a million nested empty maps (a few bytes each on the wire,
+a hundred in memory) is refused after ``Bounds.containers`` of them instead of being
+built whole and checked afterwards.  A ``MemoryError`` while decoding is refused the same
+way: bad input never takes the process down.
+
 Examples
 --------
 >>> blob = encode({"q": np.arange(3.0), "name": "a"}, format="demo", version=1)
@@ -44,6 +52,7 @@ from __future__ import annotations
 import hashlib
 import math
 import zlib
+from dataclasses import dataclass
 from typing import Any
 
 import msgpack
@@ -65,6 +74,71 @@ COMPACT_DTYPES = ("|i1", "<i2", "<i4")
 COMPACT_TARGET = "<f8"
 """The dtype a compact array entry decodes to (its fourth element)."""
 COMPRESSIONS = ("zlib", "none")
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """How much msgpack may build of one document's payload before it is checked.
+
+    The defaults are those of a local file (a checkpoint): generous.  A receiver of
+    network messages passes limits scaled to what a message of its kind can hold (for
+    the service's, ``broker.wire.learners.BOUNDS``).  Memory taken by a refused document
+    is then at most about ``containers`` small objects and ``items`` references.
+    """
+
+    containers: int = 1 << 22
+    """Most maps and lists, all levels together."""
+    items: int = 1 << 26
+    """Most entries of maps and lists together."""
+    map_len: int = 1 << 16
+    """Most entries in one map."""
+    array_len: int = 1 << 24
+    """Most elements in one list."""
+    str_len: int = 1 << 24
+    """Longest string, in bytes."""
+
+    def __post_init__(self) -> None:
+        for name in ("containers", "items", "map_len", "array_len", "str_len"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"Bounds.{name} must be at least 1, got {getattr(self, name)}")
+
+
+ENVELOPE_BOUNDS = Bounds(containers=2, items=16, map_len=8, array_len=8, str_len=256)
+"""The envelope: one map of five short fields and the payload's bytes (a little more, so
+that what is not an envelope is refused as such)."""
+
+
+class _Count:
+    """The hooks msgpack calls with every map and list it builds, counting them against
+    ``bounds`` and stopping the decode (``error``) the moment one is exceeded."""
+
+    def __init__(self, bounds: Bounds, error: type[CodecError], what: str) -> None:
+        self.bounds, self.error, self.what = bounds, error, what
+        self.containers = 0
+        self.items = 0
+
+    def _count(self, n: int) -> None:
+        self.containers += 1
+        self.items += n
+        bounds = self.bounds
+        if self.containers > bounds.containers:
+            raise self.error(
+                f"{self.what} holds more than {bounds.containers:,} maps and lists"
+                " (refused before it was built whole)"
+            )
+        if self.items > bounds.items:
+            raise self.error(
+                f"{self.what} holds more than {bounds.items:,} entries of maps and lists"
+                " (refused before it was built whole)"
+            )
+
+    def map(self, value: dict[Any, Any]) -> dict[Any, Any]:
+        self._count(len(value))
+        return value
+
+    def list(self, value: list[Any]) -> list[Any]:
+        self._count(len(value))
+        return value
 
 
 # ---------------------------------------------------------------- values
@@ -185,10 +259,13 @@ def unpack_value(value: Any, error: type[CodecError] = CodecError, depth: int = 
     raise error(f"unexpected value of type {type(value).__name__} in the document")
 
 
-def _loads(data: bytes, error: type[CodecError]) -> Any:
+def _loads(
+    data: bytes, error: type[CodecError], bounds: Bounds = Bounds(), what: str = "document"
+) -> Any:
     def refuse_ext(code: int, payload: bytes) -> Any:
         raise error(f"msgpack extension type {code} is not part of the format")
 
+    count = _Count(bounds, error, what)
     try:
         return msgpack.unpackb(
             data,
@@ -196,9 +273,20 @@ def _loads(data: bytes, error: type[CodecError]) -> Any:
             strict_map_key=True,
             ext_hook=refuse_ext,
             timestamp=0,
+            # Each refused at its length, before msgpack allocates for it.
+            max_map_len=bounds.map_len,
+            max_array_len=bounds.array_len,
+            max_str_len=bounds.str_len,
+            max_bin_len=len(data),
+            object_hook=count.map,
+            list_hook=count.list,
         )
     except CodecError:
         raise
+    except MemoryError:
+        # Bounds keep a document well below this; a process short of memory still
+        # refuses one message rather than dying of it.
+        raise error(f"{what} of {len(data):,} bytes is too large to decode here") from None
     except (
         ValueError,
         TypeError,
@@ -260,17 +348,19 @@ def decode(
     error: type[CodecError] = CodecError,
     max_payload: int = MAX_PAYLOAD,
     label: str | None = None,
+    bounds: Bounds = Bounds(),
 ) -> dict[str, Any]:
     """Unpack a document of ``format`` and ``version``; ``error`` for anything else.
 
-    ``label`` names the document in messages (default: ``format``).
+    ``label`` names the document in messages (default: ``format``); ``bounds`` limits
+    what msgpack builds of its payload before it is checked (``Bounds``).
     """
     what = label or format
     if not isinstance(data, bytes | bytearray | memoryview):
         raise error(f"a document is bytes, not {type(data).__name__}")
     if len(data) > max_payload + 1024:
         raise error(f"document of {len(data):,} bytes exceeds the limit of {max_payload:,}")
-    envelope = _loads(bytes(data), error)
+    envelope = _loads(bytes(data), error, ENVELOPE_BOUNDS, f"{what} envelope")
     if not isinstance(envelope, dict):
         raise error(f"not a {what} (no envelope)")
     if envelope.get("format") != format:
@@ -295,7 +385,7 @@ def decode(
             raise error(f"{what} payload does not inflate ({exc})") from None
     elif compression != "none":
         raise error(f"unknown compression {compression!r}; valid: {', '.join(COMPRESSIONS)}")
-    state = unpack_value(_loads(payload, error), error)
+    state = unpack_value(_loads(payload, error, bounds, what), error)
     if not isinstance(state, dict):
         raise error(f"{what} payload must be a map")
     return state

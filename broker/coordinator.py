@@ -864,8 +864,11 @@ class Coordinator:
                     trial=conf.trial,
                     max_bytes=conf.max_message_size,
                 )
-            except SwarmtreeError as error:
-                rejected[key] = str(error)
+            except (SwarmtreeError, MemoryError) as error:
+                # The codec's bounds refuse a bomb before it is built; a MemoryError still
+                # (a large honest tree on a machine short of memory) costs one robot's
+                # tree, not the coordinator.
+                rejected[key] = str(error) or "too large to decode here (out of memory)"
                 continue
             why = self._stale(snap, r, participants)
             if why:

@@ -37,6 +37,7 @@ from agents.utree.learner import UTree, UTreeConfig, check_block_map
 from agents.utree.samples import check_arrays
 from agents.utree.tree import Tree as Tree
 from broker.wire.envelope import (
+    COMMAND,
     MAX_ACTIONS,
     MAX_CAPACITY,
     MAX_FEATURES,
@@ -45,6 +46,7 @@ from broker.wire.envelope import (
     MAX_SAMPLES,
     MAX_TREE_DEPTH,
     MAX_VISITS,
+    SNAPSHOT,
     Format,
     _show,
     check_size,
@@ -79,14 +81,40 @@ def _kind(value: Any, what: str = "learner kind") -> str:
 
 # ---------------------------------------------------------------- documents
 
+LEARNER_BOUNDS = codec.Bounds(
+    containers=16_384,
+    items=1 << 18,
+    map_len=256,
+    array_len=4 * max(MAX_FEATURES, MAX_ACTIONS),
+    str_len=4096,
+)
+"""What msgpack may build of a message carrying a learner's state (a snapshot, an adopt
+command) before it is checked.  A U-Tree's state holds about 70 maps and lists, whatever
+its size (its nodes and samples are arrays: bytes fields), so that an ensemble of
+``MAX_MEMBERS`` trees holds about 4,500; the longest lists are the feature and action
+names; the largest map a snapshot's ``run`` (``MAX_RUN_FIELDS``)."""
+SMALL_BOUNDS = codec.Bounds(
+    containers=4096, items=16_384, map_len=256, array_len=1024, str_len=4096
+)
+"""The same for the small messages (acks, heartbeats, turns, moves, game descriptions:
+at most ``MAX_PLAYERS`` players of a few fields each)."""
+BOUNDS = {SNAPSHOT.name: LEARNER_BOUNDS, COMMAND.name: LEARNER_BOUNDS}
+"""Bounds by format name; any other format: ``SMALL_BOUNDS``."""
+
 
 def _document(data: Any, fmt: Format, max_bytes: int) -> dict[str, Any]:
-    """The checked document of a message of format ``fmt``; ``WireError`` for anything else."""
+    """The checked document of a message of format ``fmt``; ``WireError`` for anything else
+    (also for a document larger than its kind's ``BOUNDS``, refused before it is built)."""
     if not isinstance(data, bytes | bytearray | memoryview):
         raise WireError(f"a message is bytes, not {type(data).__name__}")
     check_size(data, max_bytes, fmt.name)
     return codec.decode(
-        bytes(data), format=fmt.name, version=fmt.version, error=WireError, max_payload=max_bytes
+        bytes(data),
+        format=fmt.name,
+        version=fmt.version,
+        error=WireError,
+        max_payload=max_bytes,
+        bounds=BOUNDS.get(fmt.name, SMALL_BOUNDS),
     )
 
 

@@ -199,3 +199,36 @@ def test_map_keys_must_be_strings() -> None:
     )
     with pytest.raises(CodecError, match="keys must be strings"):
         decode(data)
+
+
+@pytest.mark.parametrize(
+    ("value", "bounds", "message"),
+    [
+        ({"bomb": [[{}] * 1000] * 100}, codec.Bounds(containers=5000), "more than 5,000 maps"),
+        ({"bomb": [[0] * 1000] * 100}, codec.Bounds(items=50_000), "more than 50,000 entries"),
+        ({"long": list(range(2000))}, codec.Bounds(array_len=1000), "exceeds max_array_len"),
+        ({"wide": {str(i): i for i in range(300)}}, codec.Bounds(map_len=256), "max_map_len"),
+        ({"text": "x" * 5000}, codec.Bounds(str_len=4096), "max_str_len"),
+    ],
+    ids=["containers", "items", "array", "map", "string"],
+)
+def test_decoding_stops_at_the_bounds_of_its_kind(
+    value: dict[str, Any], bounds: codec.Bounds, message: str
+) -> None:
+    """Issue 26 item 2: a document beyond its bounds is refused while msgpack builds it
+    (its own limits at a length, the hooks' count of maps and lists), with the caller's
+    error; within the defaults the same document decodes."""
+    data = encode(value, compression="none")
+    with pytest.raises(CodecError, match=message):
+        codec.decode(data, format=FORMAT, version=1, bounds=bounds)
+    assert decode(data).keys() == value.keys()
+
+
+def test_a_memory_error_while_decoding_is_a_refusal(monkeypatch: pytest.MonkeyPatch) -> None:
+    def short_of_memory(*args: Any, **kwargs: Any) -> Any:
+        raise MemoryError
+
+    data = encode({"q": np.arange(3.0)})
+    monkeypatch.setattr(codec.msgpack, "unpackb", short_of_memory)
+    with pytest.raises(CodecError, match="too large to decode here"):
+        decode(data)

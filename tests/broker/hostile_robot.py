@@ -60,6 +60,7 @@ ATTACKS = (
     "action-count",
     "expertness",
     "extreme-q",
+    "bomb",
 )
 """How the tree is corrupted:
 
@@ -74,8 +75,15 @@ ATTACKS = (
 * ``action-count``: the snapshot names one action more than the learner has;
 * ``expertness``: reward sums of 1e300 with a table (or leaf values) preferring the
   action ``USELESS`` by 1 over every other (a poisoning: valid, accepted);
-* ``extreme-q``: honest reward sums with values of +-1e6 preferring ``USELESS``.
+* ``extreme-q``: honest reward sums with values of +-1e6 preferring ``USELESS``;
+* ``bomb``: a msgpack bomb (issue 26 item 2): the state holds ``BOMB_BYTES`` of empty
+  maps in lists of a thousand lists of a thousand, a byte each on the wire, about a
+  hundred in memory.
 """
+
+BOMB_BYTES = 6 << 20
+"""The size of the ``bomb`` attack's state: 6 MiB of empty maps (issue 26 measured 6 MB
+of them at +808 MB of the coordinator's memory)."""
 
 USELESS = "Put"
 """The action the poisoned values prefer: putting down a ball the robot does not hold
@@ -245,6 +253,11 @@ def craft(attack: str, learner: Learner, task: RewardTap) -> Crafted:
         state["tree"]["feature"][0] = len(features)  # one past the last feature
     elif attack == "action-count":
         actions = [*actions, "Wait"]
+    elif attack == "bomb":
+        # Lists of a thousand lists of a thousand empty maps, no list longer than the
+        # bounds allow: only counting what is built stops it.  One object packed many times.
+        inner: list[Any] = [[{}] * 1000] * 1000
+        state = {"kind": state["kind"], "bomb": [inner] * (BOMB_BYTES // 1_003_003)}
     elif attack in ("expertness", "extreme-q"):
         magnitude = 1.0 if attack == "expertness" else 1e6
         if attack == "expertness":

@@ -342,3 +342,80 @@ def test_a_robust_round_of_two_tables_is_refused_and_the_liar_moves_nothing(
     assert isinstance(learner, Sarsa)
     values = learner.table.values()
     assert abs(values).max() < 1e3, abs(values).max()
+
+
+# ---------------------------------------------------------------- item 2
+
+
+@contextlib.contextmanager
+def peak_rss(pid: int) -> Iterator[list[int]]:
+    """[the highest resident set of process ``pid`` so far, in bytes] (``VmHWM``), read
+    in a thread until the block ends or the process is gone."""
+    peak = [0]
+    stop = threading.Event()
+
+    def watch() -> None:
+        status = Path(f"/proc/{pid}/status")
+        while not stop.is_set():
+            try:
+                text = status.read_text()
+            except OSError:
+                return  # gone
+            for row in text.splitlines():
+                if row.startswith("VmHWM:"):
+                    peak[0] = max(peak[0], int(row.split()[1]) * 1024)
+            stop.wait(0.02)
+
+    thread = threading.Thread(target=watch, name="rss", daemon=True)
+    thread.start()
+    try:
+        yield peak
+    finally:
+        stop.set()
+        thread.join(5)
+
+
+BOMB_GROWTH = 128 << 20
+"""How much a bomb round may add to the coordinator's peak memory: the 6 MiB message is
+held a few times over (Zenoh's buffer, its bytes, the envelope's payload), and what
+msgpack builds before the bounds stop it is at most ``wire.LEARNER_BOUNDS`` (16,384
+containers, 2**18 entries: a few MiB)."""
+
+
+def test_a_msgpack_bomb_is_refused_before_it_is_built_and_the_rounds_go_on(
+    lab: Lab, tmp_path: Path
+) -> None:
+    """Issue 26 item 2: a gather reply of nested empty maps took the coordinator's
+    memory (6 MB: +808 MB; 24 MB: out of memory, the process gone).  Now decoding is
+    bounded before it allocates: the bomb of round 2 is rejected, recorded with its
+    reason, the coordinator's peak memory grows by less than ``BOMB_GROWTH``, and round
+    3 takes the same robot's honest tree."""
+    from tests.broker.hostile_robot import BOMB_BYTES
+
+    out = tmp_path / "coordinator"
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(robot(lab, "r1", tmp_path))
+        bomber = [
+            sys.executable, "-m", "tests.broker.hostile_robot", "--id", LIAR, "--trial", TRIAL,
+            "--connect", lab.endpoint, *lab.secure(), "--attack", "none,bomb,none",
+            "--episodes", "5",
+        ]  # fmt: skip
+        stack.enter_context(process(bomber, timeout=3 * READY_TIMEOUT_S))
+        args = cli_args(
+            "coordinator", "--trial", TRIAL, "--connect", lab.endpoint, "--out", str(out),
+            *lab.secure(), "--mode", "none", "--rounds", "3", "--round-episodes", "3",
+            "--quorum", "1", "--expect", "2",
+        )  # fmt: skip
+        coordinator = stack.enter_context(process(args))
+        peak = stack.enter_context(peak_rss(coordinator.pid))
+        assert wait_until(lambda: (out / "rounds.jsonl").exists(), COORDINATOR_TIMEOUT_S)
+        before = peak[0]
+        code = coordinator.wait(COORDINATOR_TIMEOUT_S)
+        grown = peak[0] - before
+    lines = read_jsonl(out / "rounds.jsonl")
+    print(f"\nbomb of {BOMB_BYTES:,} bytes: coordinator peak +{grown / 2**20:.1f} MiB")
+    assert code == 0 and len(lines) == 3, (code, lines, coordinator.stderr())
+    assert [line["participants"] for line in lines] == [[LIAR, "r1"], ["r1"], [LIAR, "r1"]]
+    why = " ".join(lines[1]["rejected"].values())
+    assert "maps and lists (refused before it was built whole)" in why, lines[1]
+    assert grown < BOMB_GROWTH, grown
