@@ -527,23 +527,107 @@ class Inbox:
     """Zenoh callbacks put their query here and return at once; the loop takes them.
 
     Bounded: when it is full, a query is answered with an error right in the
-    callback (cheap) instead of blocking Zenoh's thread.
+    callback (cheap) instead of blocking Zenoh's thread.  Tree queries (anyone allowed
+    to look: a reader) are admitted only while fewer than ``trees.limit`` of them are in
+    the robot (``TreeGate``), so that they never fill the inbox the coordinator's gathers
+    and commands go through.
     """
 
-    def __init__(self, size: int = 256) -> None:
+    def __init__(self, size: int = 256, trees: TreeGate | None = None) -> None:
         self.queue: queue.Queue[tuple[str, zenoh.Query]] = queue.Queue(maxsize=size)
+        self.trees = trees if trees is not None else TreeGate()
 
     def handler(self, kind: str) -> Callable[[zenoh.Query], None]:
         """The callback for queries of ``kind`` ("tree", "gather", "command" or "play")."""
 
         def callback(query: zenoh.Query) -> None:
+            if kind == "tree" and not self.trees.admit():
+                with query:
+                    query.reply_err(f"robot busy: {self.trees.limit} tree queries in hand")
+                return
             try:
                 self.queue.put_nowait((kind, query))
             except queue.Full:
+                if kind == "tree":
+                    self.trees.release(refused=True)
                 with query:
                     query.reply_err("robot busy: inbox full")
 
         return callback
+
+
+MAX_TREE_QUERIES = 8
+"""Most tree queries a robot holds at once (in its inbox or waiting for their reply); more
+are refused at once with an error reply and counted (``events.jsonl``)."""
+
+
+class TreeGate:
+    """The tree queries in a robot, bounded in count and in bytes.
+
+    In count: at most ``limit`` admitted and not yet answered.  In bytes: the replies
+    are not snapshots each, but the latest snapshot the loop offered (``offer``, at most
+    one per learner version and kind), encoded once (``payload``): however many queries
+    come, the robot holds at most two snapshots and their encodings.  Callbacks, the
+    loop and the outbox share it (``lock``).
+    """
+
+    def __init__(self, limit: int = MAX_TREE_QUERIES) -> None:
+        self.limit = limit
+        self.lock = threading.Lock()
+        self.in_hand = 0
+        self.refused = 0
+        """Tree queries refused since the loop last took the count (``take_refused``)."""
+        self.latest: dict[bool, tuple[tuple[int, ...], wire.Snapshot]] = {}
+        """Samples or not -> (the learner's stamp, its snapshot)."""
+        self.encoded: dict[bool, tuple[int, bytes]] = {}
+        """Samples or not -> (id of the snapshot encoded, its bytes)."""
+
+    def admit(self) -> bool:
+        """Whether one more tree query may come in (counted if not)."""
+        with self.lock:
+            if self.in_hand >= self.limit:
+                self.refused += 1
+                return False
+            self.in_hand += 1
+            return True
+
+    def release(self, refused: bool = False) -> None:
+        """One tree query answered (or ``refused`` after all)."""
+        with self.lock:
+            self.in_hand = max(0, self.in_hand - 1)
+            self.refused += int(refused)
+
+    def take_refused(self) -> int:
+        """The tree queries refused since the last call."""
+        with self.lock:
+            n, self.refused = self.refused, 0
+        return n
+
+    def offer(
+        self, samples: bool, stamp: tuple[int, ...], make: Callable[[], wire.Snapshot]
+    ) -> None:
+        """Make the latest snapshot (``make``, in the loop) unless one of ``stamp`` (the
+        learner's version) is there already."""
+        with self.lock:
+            held = self.latest.get(samples)
+        if held is not None and held[0] == stamp:
+            return
+        snap = make()
+        with self.lock:
+            self.latest[samples] = (stamp, snap)
+
+    def payload(self, samples: bool, max_bytes: int) -> bytes:
+        """The latest snapshot's bytes, encoded once per snapshot (in the outbox)."""
+        with self.lock:
+            _stamp, snap = self.latest[samples]
+            done = self.encoded.get(samples)
+        if done is not None and done[0] == id(snap):
+            return done[1]
+        data = wire.encode_snapshot(snap, samples=samples, max_bytes=max_bytes)
+        with self.lock:
+            if self.latest[samples][1] is snap:  # id() is only unique while it lives
+                self.encoded[samples] = (id(snap), data)
+        return data
 
 
 LATE_TIMEOUT_S = 10.0
@@ -555,6 +639,7 @@ class _Outgoing(NamedTuple):
     key: str
     make: Callable[[], tuple[bytes, zenoh.Encoding]]
     deadline: float
+    done: Callable[[], None] | None
 
 
 class Outbox:
@@ -577,37 +662,50 @@ class Outbox:
         key: str,
         make: Callable[[], tuple[bytes, zenoh.Encoding]],
         deadline: float = 0.0,
+        done: Callable[[], None] | None = None,
     ) -> None:
         """Reply to ``query`` on ``key`` (the robot's own key: a wildcard query's key names
-        no robot) with what ``make`` encodes; ``deadline``: unix time, 0 for none."""
-        self.queue.put(_Outgoing(query, key, make, deadline))
+        no robot) with what ``make`` encodes; ``deadline``: unix time, 0 for none;
+        ``done`` is called once the reply (or an error) has gone.
+
+        Unbounded, but bounded by what feeds it: the coordinator's gathers and commands
+        (one each a round) and at most ``MAX_TREE_QUERIES`` tree queries, whose replies
+        share one snapshot (``TreeGate``)."""
+        self.queue.put(_Outgoing(query, key, make, deadline, done))
 
     def _run(self) -> None:
         while True:
             item = self.queue.get()
             if item is None:
                 return
-            query, key, make, deadline = item
             try:
-                payload, encoding = make()
-            except SwarmtreeError as error:
-                with query:
-                    query.reply_err(f"{self.robot}: {error}")
-                continue
-            late = deadline > 0 and time.time() > deadline
-            try:
-                with query:
-                    # The reply's congestion control is the query's (BLOCK from the coordinator).
-                    query.reply(key, payload, encoding=encoding)
-            except zenoh.ZError:
-                late = deadline > 0  # the query is gone: its querier stopped waiting
-            if late and self._coordinator_reachable():
-                self.session.put(
-                    self.late_key,
-                    payload,
-                    encoding=encoding,
-                    congestion_control=zenoh.CongestionControl.BLOCK,
-                )
+                self._reply(item)
+            finally:
+                if item.done is not None:
+                    item.done()
+
+    def _reply(self, item: _Outgoing) -> None:
+        query, key, make, deadline, _done = item
+        try:
+            payload, encoding = make()
+        except SwarmtreeError as error:
+            with query:
+                query.reply_err(f"{self.robot}: {error}")
+            return
+        late = deadline > 0 and time.time() > deadline
+        try:
+            with query:
+                # The reply's congestion control is the query's (BLOCK from the coordinator).
+                query.reply(key, payload, encoding=encoding)
+        except zenoh.ZError:
+            late = deadline > 0  # the query is gone: its querier stopped waiting
+        if late and self._coordinator_reachable():
+            self.session.put(
+                self.late_key,
+                payload,
+                encoding=encoding,
+                congestion_control=zenoh.CongestionControl.BLOCK,
+            )
 
     def _coordinator_reachable(self, timeout: float = LATE_TIMEOUT_S) -> bool:
         """Wait until the coordinator's token answers a liveliness query (a round trip over
@@ -893,6 +991,7 @@ def _serve(
         game.beat = heart.beat
         game.stopped = stop.requested
     outbox = Outbox(session, keys.result_key(trial, rid), rid, keys.coordinator_key(trial))
+    notes = _TreeNotes(conf.state_dir, inbox.trees)
     where = f", resumed at episode {robot.resumed_from}" if robot.resumed_from else ""
     playing = f" as {conf.player} in the hosted game" if game is not None else ""
     print(
@@ -908,6 +1007,7 @@ def _serve(
     try:
         while True:
             heart.beat()
+            notes.note()
             if stop.signal is not None or robot.state == "leaving":
                 break
             idle = robot.state != "learning" or game is not None
@@ -931,7 +1031,7 @@ def _serve(
                     if _play(robot, game, query) and robot.state == "learning":
                         _learned(robot, conf, ckpt, heart, slow)
                     continue
-                _answer(robot, kind, query, outbox, conf)
+                _answer(robot, kind, query, outbox, conf, inbox.trees)
                 if kind == "gather" and robot.state == "waiting":
                     heart.beat(force=True)  # a game host may be told to hold by this
                 continue
@@ -962,6 +1062,7 @@ def _serve(
     finally:
         outbox.close()
         undeclare(status_pub, command_q, gather_q, tree_q, token)
+        notes.note(force=True)
         if play_q is not None:
             undeclare(play_q)
     print(f"swarmtree agent {rid}: left after {robot.episode} episodes", file=stdout, flush=True)
@@ -1009,8 +1110,18 @@ def _play(robot: Robot, game: GameTask, query: zenoh.Query) -> bool:
     return True
 
 
-def _answer(robot: Robot, kind: str, query: zenoh.Query, outbox: Outbox, conf: RobotConf) -> None:
+def _answer(
+    robot: Robot,
+    kind: str,
+    query: zenoh.Query,
+    outbox: Outbox,
+    conf: RobotConf,
+    trees: TreeGate | None = None,
+) -> None:
     """Handle one query between episodes."""
+    if kind == "tree" and trees is not None:
+        _answer_tree(robot, query, outbox, conf, trees)
+        return
     if kind in ("tree", "gather"):
         try:
             params = parameters(query)
@@ -1061,6 +1172,63 @@ def _answer(robot: Robot, kind: str, query: zenoh.Query, outbox: Outbox, conf: R
         ack = robot.command(command)
     data = wire.encode_ack(ack)
     outbox.send(query, keys.command_key(conf.trial, conf.robot), lambda: (data, wire.ACK.encoding))
+
+
+def _answer_tree(
+    robot: Robot, query: zenoh.Query, outbox: Outbox, conf: RobotConf, trees: TreeGate
+) -> None:
+    """A tree query: the latest snapshot, made at most once per learner version and
+    encoded once (``TreeGate``); it sets no round and changes nothing in the robot."""
+    try:
+        samples = _int(parameters(query), "samples", 1) != 0
+        # Between episodes, once per version: many queries cost one copy of the learner.
+        stamp = (robot.version, robot.round, robot.episode)
+        trees.offer(samples, stamp, lambda: robot.snapshot(0, samples))
+    except SwarmtreeError as error:  # ConfigError of a parameter, or the learner's
+        trees.release()
+        _refuse(
+            query,
+            robot,
+            str(error)
+            if isinstance(error, ConfigError)
+            else f"cannot describe its learner: {error}",
+        )
+        return
+    limit = conf.max_message_size
+
+    def make_tree() -> tuple[bytes, zenoh.Encoding]:
+        return trees.payload(samples, limit), wire.SNAPSHOT.encoding
+
+    outbox.send(query, keys.tree_key(conf.trial, conf.robot), make_tree, done=trees.release)
+
+
+TREE_NOTE_S = 1.0
+"""Seconds between two lines of ``events.jsonl`` counting refused tree queries."""
+
+
+class _TreeNotes:
+    """The robot's ``events.jsonl`` (with a state folder): the tree queries refused, at
+    most one line every ``TREE_NOTE_S`` while they are."""
+
+    def __init__(self, folder: Path | None, trees: TreeGate) -> None:
+        self.path = folder / "events.jsonl" if folder is not None else None
+        self.trees = trees
+        self.next = 0.0
+        self.total = 0
+
+    def note(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if not force and now < self.next:
+            return
+        self.next = now + TREE_NOTE_S
+        n = self.trees.take_refused()
+        if not n:
+            return
+        self.total += n
+        if self.path is not None:
+            line = {"t": time.time(), "event": "dropped", "queue": "tree queries", "count": n}
+            with self.path.open("a") as stream:
+                stream.write(json.dumps(line) + "\n")
 
 
 def _refuse(query: zenoh.Query, robot: Robot, why: str) -> None:

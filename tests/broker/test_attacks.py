@@ -419,3 +419,88 @@ def test_a_msgpack_bomb_is_refused_before_it_is_built_and_the_rounds_go_on(
     why = " ".join(lines[1]["rejected"].values())
     assert "maps and lists (refused before it was built whole)" in why, lines[1]
     assert grown < BOMB_GROWTH, grown
+
+
+# ---------------------------------------------------------------- item 7
+
+TREE_FLOOD = 2000
+"""Tree queries of the flood, sent at once (issue 26: 2,420 in 10 s)."""
+
+TREE_EPISODES = 300
+"""Episodes the robot learns before the flood (the issue's robot had done about 300)."""
+
+TREE_GROWTH = 64 << 20
+"""How much a flood of tree queries may add to a robot's peak memory: at most
+``MAX_TREE_QUERIES`` queries in hand, answered from at most two snapshots of a learner of
+``TREE_EPISODES`` episodes (under a MiB each) and their encodings."""
+
+
+def flood_trees(session: zenoh.Session, selector: str, n: int) -> list[zenoh.Reply]:
+    """Send ``n`` gets at once, without waiting for any; every reply once all are done
+    (or ``COORDINATOR_TIMEOUT_S`` passes)."""
+    got: list[zenoh.Reply] = []
+    done = threading.Semaphore(0)
+    lock = threading.Lock()
+
+    def on_reply(reply: zenoh.Reply) -> None:
+        with lock:
+            got.append(reply)
+
+    for _ in range(n):
+        session.get(
+            selector,
+            zenoh.handlers.Callback(on_reply, done.release),
+            timeout=COORDINATOR_TIMEOUT_S,
+            consolidation=zenoh.ConsolidationMode.NONE,
+        )
+    deadline = time.monotonic() + COORDINATOR_TIMEOUT_S + 5
+    for _ in range(n):
+        assert done.acquire(timeout=max(0.0, deadline - time.monotonic())), len(got)
+    with lock:
+        return list(got)
+
+
+def test_a_flood_of_tree_queries_costs_a_robot_bounded_memory_and_is_counted(
+    lab: Lab, tmp_path: Path
+) -> None:
+    """Issue 26 item 7: 2,420 tree queries from a reader in 10 s took a robot's memory
+    up by 869 MB (an unbounded outbox of full snapshots).  Now a robot holds at most
+    ``MAX_TREE_QUERIES`` of them, answered from one snapshot per learner version: every
+    query of the flood is answered (a tree, or ``busy`` at once), the robot's peak memory
+    grows by less than ``TREE_GROWTH``, its ``events.jsonl`` counts exactly the queries
+    it refused, and it keeps learning."""
+    from broker.agent import MAX_TREE_QUERIES
+
+    with (
+        robot(lab, "r1", tmp_path) as r1,
+        session_of(lab, "reader", READER) as reader,
+        peak_rss(r1.pid) as peak,
+    ):
+        heard = Heartbeats(reader, TRIAL)
+
+        def episode() -> int:
+            last = heard.last("r1")
+            return last.episode if last is not None else -1
+
+        # A learner of a few hundred episodes: its snapshot is a few hundred KB.
+        assert wait_until(lambda: episode() >= TREE_EPISODES, 3 * BOUND_S), episode()
+        before, learned = peak[0], episode()
+        got = flood_trees(reader, f"{keys.tree_key(TRIAL, 'r1')}?samples=1", TREE_FLOOD)
+        trees = [reply for reply in got if reply.ok is not None]
+        size = len(trees[0].ok.payload) if trees else 0  # type: ignore[union-attr]
+        busy = [r for r in got if r.err is not None and "busy" in r.err.payload.to_string()]
+        assert len(trees) + len(busy) == len(got) == TREE_FLOOD, (len(trees), len(busy))
+        assert trees, "not one tree answered"
+        assert wait_until(lambda: episode() > learned, BOUND_S), (learned, episode())
+        grown = peak[0] - before
+        heard.close()
+        r1.stop()
+    events = tmp_path / "r1" / "events.jsonl"
+    refused = sum(e["count"] for e in read_jsonl(events)) if events.exists() else 0
+    print(
+        f"\n{TREE_FLOOD} tree queries: {len(trees)} trees of {size:,} bytes, {len(busy)} busy, "
+        "robot peak "
+        f"+{grown / 2**20:.1f} MiB (bound {TREE_GROWTH >> 20} MiB, {MAX_TREE_QUERIES} in hand)"
+    )
+    assert grown < TREE_GROWTH, grown
+    assert refused == len(busy), (refused, len(busy))
