@@ -202,6 +202,10 @@ class CoordinatorConf:
     """Most heartbeats and late results waiting for the round loop; more are dropped and
     counted (the robots' liveliness events have their own queue and are never dropped).
     0: unbounded (test only)."""
+    queue_bytes: int = 16 << 20
+    """Most bytes of heartbeats waiting for the round loop (16 MiB: 256 heartbeats of the
+    64 KiB limit, thousands of honest ones); more are dropped and counted.  A heartbeat
+    over ``wire.MAX_SMALL_MESSAGE`` is dropped in the callback, before it is copied."""
     fault: str = ""
     """Test only: ``gather-drop`` sends the gather with ``CongestionControl.DROP`` (its
     replies then may be dropped on a full queue)."""
@@ -255,6 +259,11 @@ class CoordinatorConf:
             raise ConfigError(f"rate_burst must be at least 1, got {self.rate_burst}")
         if self.queue_size < 0:
             raise ConfigError(f"queue_size must be 0 (unbounded) or more, got {self.queue_size}")
+        if self.queue_bytes < wire.MAX_SMALL_MESSAGE:
+            raise ConfigError(
+                f"queue_bytes must be at least one heartbeat's limit, {wire.MAX_SMALL_MESSAGE:,}"
+                f" bytes, got {self.queue_bytes:,}"
+            )
 
 
 @dataclass
@@ -316,8 +325,11 @@ class Coordinator:
         self.limiter: RateLimiter[tuple[str, str]] | None = (
             RateLimiter(conf.rate_limit, conf.rate_burst) if conf.rate_limit > 0 else None
         )
-        self.overflow: dict[str, int] = {}
-        """Messages dropped on a full ``events`` queue per robot, since the last round."""
+        self.overflow: dict[tuple[str, str], int] = {}
+        """Messages dropped in the callbacks per (robot, why: ``queue full``, ``too large``,
+        ``token keys``), since the last round."""
+        self.queued_bytes = 0
+        """Bytes of the heartbeats in ``events`` (at most ``conf.queue_bytes``)."""
         self.full_noted = False
         """Whether the overflow of this round is in ``events.jsonl``."""
         self.hand_lock = threading.Lock()
@@ -415,8 +427,7 @@ class Coordinator:
                 if key not in self.tokens and len(self.tokens) >= MAX_TOKEN_KEYS:
                     # A session declaring ever new keys (the ACL stops it when secure).
                     chunks = key.split("/")
-                    robot = chunks[3] if len(chunks) > 3 else ""
-                    self.overflow[robot] = self.overflow.get(robot, 0) + 1
+                    self._dropped(chunks[3] if len(chunks) > 3 else "", "token keys")
                     return
                 self.tokens[key] = change
                 self.token_changes[key] = self.token_changes.get(key, 0) + 1
@@ -436,35 +447,56 @@ class Coordinator:
 
     def hand_over(self, kind: str, sample: zenoh.Sample) -> None:
         """The callback of a heartbeat (``status``) or a late result (``late``): queue it
-        for the loop, or drop it, its payload unread, when its robot is over its rate or the
-        queue is full (counted per robot either way)."""
+        for the loop, or drop it, its payload uncopied, when its robot is over its rate, a
+        heartbeat is over its size limit, or the queue is full in count or in bytes
+        (counted per robot either way)."""
         t = time.time()
         key = str(sample.key_expr)
         chunks = key.split("/")  # swarmtree/<trial>/robots/<id>/<kind>: checked by _apply
         robot = chunks[3] if len(chunks) > 3 else ""
-        if self.limiter is not None:
-            with self.hand_lock:
-                if not self.limiter.allow((robot, kind), t):
-                    return
         # A late result's tree is not read: the loop only counts it.
+        size = len(sample.payload) if kind == "status" else 0
+        with self.hand_lock:
+            if self.limiter is not None and not self.limiter.allow((robot, kind), t):
+                return
+            if size > wire.MAX_SMALL_MESSAGE:  # decode_status would refuse it anyway
+                self._dropped(robot, "too large")
+                return
+            if self.queued_bytes + size > self.conf.queue_bytes:
+                self._dropped(robot, "queue full")
+                return
+            self.queued_bytes += size
         data = (key, sample.payload.to_bytes()) if kind == "status" else (key,)
         try:
             self.events.put_nowait((kind, data, t))
         except queue.Full:
             with self.hand_lock:
-                self.overflow[robot] = self.overflow.get(robot, 0) + 1
+                self.queued_bytes -= size
+                self._dropped(robot, "queue full")
             return
         self.arrived.set()
+
+    def _dropped(self, robot: str, why: str) -> None:
+        """Count one message dropped in a callback (``hand_lock`` held)."""
+        self.overflow[robot, why] = self.overflow.get((robot, why), 0) + 1
+
+    def _take_events(self) -> list[tuple[str, Any, float]]:
+        """The heartbeats and late results queued now, their bytes released."""
+        taken = _take(self.events)
+        size = sum(len(data[1]) for kind, data, _t in taken if kind == "status")
+        with self.hand_lock:
+            self.queued_bytes -= size
+        return taken
 
     def drain(self, timeout: float = 0.0) -> None:
         """Apply the events that arrived (waiting up to ``timeout`` for the first), in the
         order they arrived: only those queued when it looks, so that messages coming faster
         than the loop applies them cannot hold it here."""
         self.arrived.clear()  # before looking: what comes after sets it again
-        items = self._take_tokens() + _take(self.events)
+        items = self._take_tokens() + self._take_events()
         if not items and timeout > 0 and self.arrived.wait(timeout):
             self.arrived.clear()
-            items = self._take_tokens() + _take(self.events)
+            items = self._take_tokens() + self._take_events()
         items.sort(key=lambda item: item[2])  # stable: each queue is in order already
         gone = self._confirm_gone(items)
         for kind, data, t in items:
@@ -522,7 +554,7 @@ class Coordinator:
         with self.hand_lock:
             started = limiter.take_started() if limiter is not None else []
             ended = limiter.take_ended() if limiter is not None else []
-            full = bool(self.overflow)
+            full = any(why == "queue full" for _robot, why in self.overflow)
         for (robot, kind), t in started:
             self.event("rate_limited", t, robot=robot, messages=kind, rate=self.conf.rate_limit)
             self.say(
@@ -537,16 +569,21 @@ class Coordinator:
             self.say(f"  event queue full ({self.conf.queue_size}): messages dropped")
 
     def take_dropped(self) -> dict[str, int]:
-        """The messages dropped per robot (over its rate or on a full queue) since the last
-        call: the round line's ``dropped``."""
+        """The messages dropped per robot (over its rate, too large, or on a full queue)
+        since the last call: the round line's ``dropped``; ``events.jsonl`` gets a
+        ``dropped`` line per robot and reason with the count."""
         with self.hand_lock:
             limited = self.limiter.take_dropped() if self.limiter is not None else {}
-            dropped, self.overflow = self.overflow, {}
+            overflow, self.overflow = self.overflow, {}
             changes, self.token_changes = self.token_changes, {}
         self.full_noted = False
         for key, n in sorted(changes.items()):
             if n > FLAPPING:  # coalesced to one change a drain: said here, once a round
                 self.event("token_flapping", key=key, changes=n)
+        dropped: dict[str, int] = {}
+        for (robot, why), n in sorted(overflow.items()):
+            self.event("dropped", robot=robot, why=why, count=n)
+            dropped[robot] = dropped.get(robot, 0) + n
         for (robot, _kind), n in limited.items():
             dropped[robot] = dropped.get(robot, 0) + n
         return dict(sorted(dropped.items()))

@@ -504,3 +504,56 @@ def test_a_flood_of_tree_queries_costs_a_robot_bounded_memory_and_is_counted(
     )
     assert grown < TREE_GROWTH, grown
     assert refused == len(busy), (refused, len(busy))
+
+
+# ---------------------------------------------------------------- item 6
+
+BIG_BEAT = 4 << 20
+"""The heartbeat of issue 26's attack: 4 MB."""
+BIG_BEATS = 100
+"""How many the attack sends (with ``BLOCK``: every one reaches the coordinator)."""
+BEAT_GROWTH = 96 << 20
+"""How much they may add to the coordinator's peak memory: dropped in the callback before
+they are copied, so only Zenoh's own buffers for the messages in flight."""
+
+
+def test_heartbeats_of_megabytes_are_dropped_unread_and_counted(lab: Lab, tmp_path: Path) -> None:
+    """Issue 26 item 6: 4 MB status payloads grew the coordinator's memory by 433 MB (the
+    queue was bounded by count, the 64 KiB limit applied after queueing).  Now a robot's
+    100 heartbeats of 4 MB grow its peak memory by less than ``BEAT_GROWTH``, every one
+    that passes the rate limit is dropped in the callback and counted in events.jsonl
+    (``dropped``, ``too large``), and the round goes on with the honest robot."""
+    out = tmp_path / "coordinator"
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(robot(lab, "r1", tmp_path))
+        liar = stack.enter_context(session_of(lab, "robot", LIAR))
+        token = liar.liveliness().declare_token(keys.robot_key(TRIAL, LIAR))
+        stack.callback(token.undeclare)  # type: ignore[no-untyped-call]
+        args = cli_args(
+            "coordinator", "--trial", TRIAL, "--connect", lab.endpoint, "--out", str(out),
+            *lab.secure(), "--mode", "none", "--rounds", "1", "--round-episodes", "3",
+            "--quorum", "1", "--expect", "2",
+        )  # fmt: skip
+        coordinator = stack.enter_context(process(args))
+        peak = stack.enter_context(peak_rss(coordinator.pid))
+
+        def joined() -> bool:
+            events = out / "events.jsonl"
+            return events.exists() and LIAR in events.read_text()
+
+        assert wait_until(joined, BOUND_S)
+        before = peak[0]
+        block = zenoh.CongestionControl.BLOCK
+        for _ in range(BIG_BEATS):
+            liar.put(keys.status_key(TRIAL, LIAR), bytes(BIG_BEAT), congestion_control=block)
+        code = coordinator.wait(COORDINATOR_TIMEOUT_S)
+        grown = peak[0] - before
+    events = read_jsonl(out / "events.jsonl")
+    large = sum(e["count"] for e in events if e["event"] == "dropped" and e["why"] == "too large")
+    print(f"\n{BIG_BEATS} heartbeats of 4 MiB: {large} dropped as too large, coordinator peak "
+          f"+{grown / 2**20:.1f} MiB (bound {BEAT_GROWTH >> 20} MiB)")  # fmt: skip
+    assert code == 0, coordinator.stderr()
+    assert grown < BEAT_GROWTH, grown
+    assert 1 <= large <= BIG_BEATS, events
+    (line,) = read_jsonl(out / "rounds.jsonl")
+    assert line["participants"] == ["r1"], line

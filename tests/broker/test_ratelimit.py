@@ -146,6 +146,9 @@ class _Payload:
         self.read += 1
         return self.data
 
+    def __len__(self) -> int:  # as ZBytes: no copy, not a read
+        return len(self.data)
+
 
 class _Sample:
     """What the callbacks use of a ``zenoh.Sample``."""
@@ -267,7 +270,7 @@ def test_a_full_queue_drops_and_counts_but_keeps_the_token_events(tmp_path: Path
     beats among them (hence the rate limit), but never its token."""
     coordinator, _, _ = _flooded(tmp_path, rate_limit=0, queue_size=100)
     assert coordinator.events.qsize() == 100
-    assert coordinator.tokens.qsize() == 1
+    assert len(coordinator.tokens) == 1
     coordinator.drain()
     assert coordinator.robots["r1"].live
     dropped = coordinator.take_dropped()
@@ -275,3 +278,33 @@ def test_a_full_queue_drops_and_counts_but_keeps_the_token_events(tmp_path: Path
     assert dropped.get("r1", 0) > 0, dropped
     events = [json.loads(line) for line in (tmp_path / "events.jsonl").read_text().splitlines()]
     assert [e["event"] for e in events].count("queue_full") == 1, events
+
+
+def test_heartbeats_over_their_limit_are_dropped_unread_and_the_queue_is_bounded_in_bytes(
+    tmp_path: Path,
+) -> None:
+    """Issue 26 item 6: 4 MB heartbeats were queued whole (the queue bounded by count, the
+    64 KiB limit applied after it).  Now a heartbeat over ``wire.MAX_SMALL_MESSAGE`` is
+    dropped before its payload is copied, and those under it fill at most
+    ``queue_bytes``: counted per robot and reason in ``events.jsonl``."""
+    conf = CoordinatorConf(
+        trial=TRIAL, out=tmp_path, rate_limit=0, queue_size=0, queue_bytes=1 << 20
+    )
+    session = _Session()
+    coordinator = Coordinator(conf, session, io.StringIO())  # type: ignore[arg-type]
+    coordinator.listen()
+    status = session.callbacks[keys.all_statuses(TRIAL)]
+    huge = [_Sample(keys.status_key(TRIAL, "r3"), bytes(4 << 20)) for _ in range(8)]
+    large = [_Sample(keys.status_key(TRIAL, "r3"), bytes(60 << 10)) for _ in range(100)]
+    for sample in (*huge, *large):
+        status(sample)
+    assert all(s.payload.read == 0 for s in huge)
+    fits = (1 << 20) // (60 << 10)
+    assert coordinator.events.qsize() == fits == sum(s.payload.read for s in large)
+    assert coordinator.queued_bytes == fits * (60 << 10)
+    coordinator.drain()
+    assert coordinator.queued_bytes == 0
+    assert coordinator.take_dropped() == {"r3": 8 + 100 - fits}
+    events = [json.loads(line) for line in (tmp_path / "events.jsonl").read_text().splitlines()]
+    counts = {e["why"]: e["count"] for e in events if e["event"] == "dropped"}
+    assert counts == {"too large": 8, "queue full": 100 - fits}, events
