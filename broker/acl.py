@@ -2,7 +2,8 @@
 
 A secure broker (``swarmtree broker --secure DIR --roster FILE``) knows every
 participant of its trial by the common name of its certificate (``broker.pki``:
-CN = id) and grants each only what its role needs.  Everything else is denied
+CN = ``<role>:<id>``) and grants each only what its role in the roster needs, to a
+certificate of that role only.  Everything else is denied
 (``default_permission: deny``), and a denial is silent: the message is dropped
 at the router, the sender is not told.  A lab broker with user/password
 authentication (``swarmtree broker --users FILE --roster FILE``,
@@ -96,7 +97,7 @@ Examples
 >>> roster = Roster("t1", (Participant("r1", "robot"), Participant("c1", "coordinator")))
 >>> acl = access_control(roster)
 >>> acl["default_permission"], acl["subjects"][0]
-('deny', {'id': 'r1', 'cert_common_names': ['r1']})
+('deny', {'id': 'r1', 'cert_common_names': ['robot:r1']})
 >>> [rule["id"] for rule in acl["rules"] if rule["id"].startswith("r1/")][:2]
 ['r1/publish', 'r1/serve']
 """
@@ -495,7 +496,14 @@ def access_control(roster: Roster, match: str = "cert_common_names") -> dict[str
     for participant in roster.participants:
         own = rules_of(roster, participant)
         rules.extend(own)
-        subjects.append({"id": participant.id, match: [participant.id]})
+        # A certificate's CN names its role with its id: the roster's role must be the
+        # certificate's, or the subject matches nothing (a reader's cert for a robot's id).
+        name = (
+            f"{participant.role}:{participant.id}"
+            if match == "cert_common_names"
+            else participant.id
+        )
+        subjects.append({"id": participant.id, match: [name]})
         policies.append(
             {
                 "id": participant.id,

@@ -10,19 +10,23 @@ name.  Everything lives in one directory:
     DIR/ca.pem                 the CA's certificate (0644): every participant needs it
     DIR/<role>-<id>.key        a participant's private key (0600)
     DIR/<role>-<id>.pem        its certificate (0644), signed by the CA
+    DIR/issued.jsonl           the issuance ledger: one line per certificate issued
 
 A participant's host needs only ``ca.pem`` and its own pair.
 
 What a certificate says
 -----------------------
 common name (CN)
-    The participant's id, valid as a robot id of the service
-    (``broker.keys.check_name``): the router's access control matches it
-    (``cert_common_names``), so ids are unique across roles in a directory.
+    ``<role>:<id>`` (``common_name``): the participant's role and its id, valid as
+    a robot id of the service (``broker.keys.check_name``).  The router's access
+    control matches the whole CN (``cert_common_names``), so that a certificate
+    grants the rights of its role only: a reader's certificate made for a robot's
+    id (``reader:r1``) matches none of the robot ``r1``'s rights.  A certificate
+    whose CN is the id alone (made before issue 26) is refused: issue it again.
 organizational unit (OU)
-    Its role: ``robot``, ``coordinator``, ``reader``, ``host`` (a hosted game's)
-    or ``broker``.  One OU,
-    read back by ``read_identity``.
+    Its role again: ``robot``, ``coordinator``, ``reader``, ``host`` (a hosted
+    game's) or ``broker``.  One OU, which must agree with the CN; read back by
+    ``read_identity``.
 subject alternative names
     The DNS names and IP addresses in ``sans`` (loopback by default), which
     TLS checks against the host a client connects to.
@@ -33,6 +37,14 @@ validity
     From an hour before issue (so a host whose clock lags a little accepts
     it) for ``days`` days; a Zenoh link closes when its peer's certificate
     expires (``close_link_on_expiration``, ``broker.secure``).
+
+The issuance ledger
+-------------------
+``issue`` appends every certificate it makes to ``DIR/issued.jsonl`` (id, role,
+serial number, end of validity, when) and refuses an id the ledger has seen with
+another role, also after the first one's files have moved to its host (as the
+deployment instructions tell operators to do): ids are unique across roles for
+the life of the CA, not only while the files sit in the directory.
 
 Keys are EC P-256 (Zenoh's rustls accepts them, as the tests show), written
 unencrypted in PKCS #8 PEM, since Zenoh reads them without a passphrase:
@@ -49,6 +61,7 @@ from __future__ import annotations
 
 import datetime as dt
 import ipaddress
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -82,6 +95,9 @@ DEFAULT_SANS: tuple[str, ...] = ("localhost", "127.0.0.1")
 
 BACKDATE = dt.timedelta(hours=1)
 """How long before its issue a certificate becomes valid (clock skew between hosts)."""
+
+LEDGER = "issued.jsonl"
+"""File name of the issuance ledger in a PKI directory (module docstring)."""
 
 _KEY_MODE = 0o600
 _CERTIFICATE_MODE = 0o644
@@ -340,15 +356,64 @@ def _one(certificate: x509.Certificate, oid: x509.ObjectIdentifier, what: str, p
     return values[0].value
 
 
+def common_name(role: str, id: str) -> str:
+    """The CN of the certificate of ``role`` and ``id``: what access control matches.
+
+    Examples
+    --------
+    >>> common_name("robot", "r1")
+    'robot:r1'
+    """
+    return f"{check_role(role)}:{check_name(id, 'id')}"
+
+
 def _info(certificate: x509.Certificate, path: Path) -> CertificateInfo:
-    ident = _one(certificate, NameOID.COMMON_NAME, "common name", path)
+    name = _one(certificate, NameOID.COMMON_NAME, "common name", path)
     role = _one(certificate, NameOID.ORGANIZATIONAL_UNIT_NAME, "organizational unit (role)", path)
+    named, colon, ident = name.partition(":")
+    if not colon:
+        raise CertificateError(
+            f"{path}: its common name {name!r} names no role (a certificate made before"
+            f" issue 26): issue it again (swarmtree pki issue --role {role} --id {name} --force)"
+        )
+    if named != role:
+        raise CertificateError(
+            f"{path}: its common name says role {named!r}, its organizational unit {role!r}"
+        )
     try:
         return CertificateInfo(
             check_name(ident, "id"), check_role(role), certificate.not_valid_after_utc
         )
     except ConfigError as error:
         raise CertificateError(f"{path}: {error}") from None
+
+
+def issued(directory: Path) -> list[dict[str, object]]:
+    """The issuance ledger of ``directory`` (module docstring), oldest first; empty if
+    there is none yet.
+
+    Raises
+    ------
+    CertificateError
+        If the ledger cannot be read or a line of it is not a ledger entry.
+    """
+    path = Path(directory) / LEDGER
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return []
+    except (OSError, UnicodeDecodeError) as error:
+        raise CertificateError(f"cannot read the issuance ledger {path}: {error}") from None
+    entries = []
+    for number, row in enumerate(text.splitlines(), start=1):
+        try:
+            entry = json.loads(row)
+        except ValueError:
+            entry = None
+        if not (isinstance(entry, dict) and {"id", "role"} <= set(entry)):
+            raise CertificateError(f"{path}: line {number} is not a ledger entry: {row[:80]!r}")
+        entries.append(entry)
+    return entries
 
 
 def read_identity(path: Path) -> CertificateInfo:
@@ -496,6 +561,13 @@ def issue(
                 f"id {id!r} is already issued as a {other} ({directory / f'{other}-{id}.pem'}):"
                 " ids must be unique across roles, as access control knows a subject by its id"
             )
+    for entry in issued(directory):
+        # The files of an identity move to its host: the ledger remembers it.
+        if entry["id"] == id and entry["role"] != checked_role:
+            raise ConfigError(
+                f"id {id!r} was issued as a {entry['role']} before ({directory / LEDGER}):"
+                " an id keeps its role for the life of the CA; give this one another id"
+            )
     identity = Identity(id, checked_role, directory, start + dt.timedelta(days=days))
     if not force:
         for path in (identity.key, identity.certificate):
@@ -511,7 +583,7 @@ def issue(
         .subject_name(
             x509.Name(
                 [
-                    x509.NameAttribute(NameOID.COMMON_NAME, id),
+                    x509.NameAttribute(NameOID.COMMON_NAME, common_name(checked_role, id)),
                     x509.NameAttribute(NameOID.ORGANIZATIONAL_UNIT_NAME, checked_role),
                 ]
             )
@@ -548,6 +620,15 @@ def issue(
     certificate = builder.sign(ca_key, hashes.SHA256())
     _write(identity.key, _key_pem(key), _KEY_MODE, force=True)
     _write(identity.certificate, _certificate_pem(certificate), _CERTIFICATE_MODE, force=True)
+    entry = {
+        "id": id,
+        "role": checked_role,
+        "serial": format(certificate.serial_number, "x"),
+        "not_after": f"{certificate.not_valid_after_utc:%Y-%m-%dT%H:%M:%SZ}",
+        "issued": f"{dt.datetime.now(dt.UTC):%Y-%m-%dT%H:%M:%SZ}",
+    }
+    with (directory / LEDGER).open("a", encoding="utf-8") as ledger:
+        ledger.write(json.dumps(entry) + "\n")
     # The certificate keeps whole seconds.
     return Identity(id, checked_role, directory, certificate.not_valid_after_utc)
 

@@ -200,8 +200,10 @@ def test_the_access_control_denies_by_default_with_one_subject_per_cn(
 ) -> None:
     access = acl.access_control(roster)
     assert (access["enabled"], access["default_permission"]) == (True, "deny")
+    # A certificate's CN is <role>:<id>: a subject grants its roster role to that role only.
     assert access["subjects"] == [
-        {"id": who, "cert_common_names": [who]} for who in ("a", "b", "c1", "op")
+        {"id": who, "cert_common_names": [f"{role}:{who}"]}
+        for who, role in (("a", "robot"), ("b", "robot"), ("c1", "coordinator"), ("op", "reader"))
     ]
     ids = [rule["id"] for rule in access["rules"]]
     assert len(ids) == len(set(ids))
@@ -631,7 +633,9 @@ def test_the_broker_process_logs_each_denial_with_the_certificates_cn(lab: Lab) 
     assert any(line.startswith("swarmtree broker listening on tls/") for line in log)
 
     def logged(verdict: str, key: str) -> bool:
-        pattern = re.compile(rf"CertCommonName\(a\).* is {verdict} to Put \(ingress\) on {key}$")
+        pattern = re.compile(
+            rf"CertCommonName\(robot:a\).* is {verdict} to Put \(ingress\) on {key}$"
+        )
         return any(pattern.search(line) for line in log)
 
     assert logged("unauthorized", other), "\n".join(log[-20:])

@@ -557,3 +557,52 @@ def test_heartbeats_of_megabytes_are_dropped_unread_and_counted(lab: Lab, tmp_pa
     assert 1 <= large <= BIG_BEATS, events
     (line,) = read_jsonl(out / "rounds.jsonl")
     assert line["participants"] == ["r1"], line
+
+
+# ---------------------------------------------------------------- item 5
+
+
+def test_a_reader_certificate_made_for_a_robots_id_gets_none_of_its_rights(
+    lab: Lab, tmp_path: Path
+) -> None:
+    """Issue 26 item 5: ``pki issue --role reader --id r1`` succeeded once r1's files had
+    moved to its host, and that reader certificate got r1's token and heartbeat rights
+    (the access control matched the CN, the id alone).  Now ``pki issue`` refuses a
+    second role for an id its ledger has seen, and a reader certificate for r1 made
+    without the ledger (a copy of the CA's directory) names its role in its CN
+    (``reader:r1``): it matches none of the robot r1's rights, so its token and heartbeat
+    never reach anyone, while r1's own certificate's do (the control)."""
+    import shutil
+
+    from swarmtree.errors import ConfigError
+
+    copy = tmp_path / "pki"
+    shutil.copytree(lab.directory, copy)
+    for moved in copy.glob("robot-r1.*"):
+        moved.unlink()  # r1's pair went to its host, as the README says
+    with pytest.raises(ConfigError, match="'r1' was issued as a robot before"):
+        pki.issue(copy, role="reader", id="r1")
+    (copy / pki.LEDGER).unlink()
+    pki.issue(copy, role="reader", id="r1")
+    stolen = Lab(copy, lab.endpoint)
+    with (
+        session_of(lab, "reader", READER) as witness,
+        session_of(stolen, "reader", "r1") as attacker,
+    ):
+        heard = Heartbeats(witness, TRIAL)
+        token = attacker.liveliness().declare_token(keys.robot_key(TRIAL, "r1"))
+        attacker.put(keys.status_key(TRIAL, "r1"), b"not a status")
+        # The control, after the attack: robot r2's own certificate, declared later.
+        with session_of(lab, "robot", "r2") as control:
+            own = control.liveliness().declare_token(keys.robot_key(TRIAL, "r2"))
+
+            def present() -> set[str]:
+                found = witness.liveliness().get(keys.all_robots(TRIAL), timeout=5.0)
+                return {str(reply.ok.key_expr) for reply in found if reply.ok is not None}
+
+            assert wait_until(lambda: keys.robot_key(TRIAL, "r2") in present(), BOUND_S)
+            assert present() == {keys.robot_key(TRIAL, "r2")}
+            own.undeclare()  # type: ignore[no-untyped-call]
+        assert heard.of("r1") == []
+        token.undeclare()  # type: ignore[no-untyped-call]
+        heard.close()

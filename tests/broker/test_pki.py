@@ -146,7 +146,7 @@ def test_issue_writes_the_pair_and_reads_back_its_id_and_role(ca: Path, role: st
 def test_the_certificate_records_cn_role_names_and_usages(ca: Path) -> None:
     robot = _load(pki.issue(ca, role="robot", id="r1").certificate)
     broker = _load(pki.issue(ca, role="broker", id="b1", sans=("broker.lab", "::1")).certificate)
-    assert robot.subject.rfc4514_string() == "OU=robot,CN=r1"
+    assert robot.subject.rfc4514_string() == "OU=robot,CN=robot:r1"
     assert robot.issuer == _load(ca / "ca.pem").subject
     names = robot.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
     assert names.get_values_for_type(x509.DNSName) == ["localhost"]
@@ -545,3 +545,43 @@ def test_the_cli_issues_identities_and_refuses_with_one_line(tmp_path: Path) -> 
         assert bad.returncode == 2, args
         assert needle in bad.stderr and "Traceback" not in bad.stderr
         assert len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_the_ledger_refuses_a_second_role_for_an_id_after_its_files_moved(ca: Path) -> None:
+    """Issue 26 item 5: the files of r1 moved to its host, a reader certificate for r1
+    was issued all the same.  The ledger remembers every id's role."""
+    pki.issue(ca, role="robot", id="r1")
+    for moved in ca.glob("robot-r1.*"):
+        moved.unlink()
+    with pytest.raises(ConfigError, match="'r1' was issued as a robot before"):
+        pki.issue(ca, role="reader", id="r1")
+    pki.issue(ca, role="robot", id="r1")  # the same role again: a renewal
+    assert [(e["id"], e["role"]) for e in pki.issued(ca)] == [("r1", "robot")] * 2
+
+
+def test_a_certificate_whose_cn_names_no_role_is_refused(ca: Path) -> None:
+    """A certificate of before issue 26 (CN = the id alone) is refused, naming the fix."""
+    from cryptography.hazmat.primitives import hashes, serialization
+
+    identity = pki.issue(ca, role="robot", id="r1")
+    ca_key = serialization.load_pem_private_key((ca / pki.CA_KEY).read_bytes(), None)
+    old = x509.load_pem_x509_certificate(identity.certificate.read_bytes())
+    subject = x509.Name(
+        [
+            x509.NameAttribute(NameOID.COMMON_NAME, "r1"),
+            x509.NameAttribute(NameOID.ORGANIZATIONAL_UNIT_NAME, "robot"),
+        ]
+    )
+    builder = x509.CertificateBuilder(
+        subject_name=subject,
+        issuer_name=old.issuer,
+        public_key=old.public_key(),
+        serial_number=old.serial_number,
+        not_valid_before=old.not_valid_before_utc,
+        not_valid_after=old.not_valid_after_utc,
+        extensions=list(old.extensions),
+    )
+    legacy = builder.sign(ca_key, hashes.SHA256())  # type: ignore[arg-type]
+    identity.certificate.write_bytes(legacy.public_bytes(serialization.Encoding.PEM))
+    with pytest.raises(CertificateError, match=r"names no role .*issue it again"):
+        pki.read_identity(identity.certificate)
