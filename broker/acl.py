@@ -16,7 +16,7 @@ A TOML file naming the trial and its participants::
 
     trial = "t1"                                # the trial the broker serves
     participants = [
-      { id = "r1", role = "robot" },            # ids as in the certificates (CN)
+      { id = "r1", role = "robot", player = "blue_0" },  # player: in a hosted game
       { id = "r2", role = "robot" },
       { id = "c1", role = "coordinator" },
       { id = "op", role = "reader" },           # an operator's 'agents' and 'tree get'
@@ -152,6 +152,10 @@ class Participant:
     """The participant's id: its certificate's common name."""
     role: Role
     """What it may do (module docstring)."""
+    player: str = ""
+    """A robot's player in the trial's hosted game (``blue_0``, ...): the game host
+    started with the roster takes that player's moves from this robot only, and a team
+    coordinator counts the robot in the player's team; "" binds none."""
 
     def __post_init__(self) -> None:
         keys.check_name(self.id, "participant id")
@@ -159,6 +163,10 @@ class Participant:
             raise ConfigError(
                 f"role {self.role!r} of {self.id!r} is not valid: use one of {_VALID_ROLES}"
             )
+        if self.player:
+            keys.check_name(self.player, "player")
+            if self.role != "robot":
+                raise ConfigError(f"{self.id!r} is a {self.role}: only a robot plays a player")
 
 
 @dataclass(frozen=True)
@@ -182,6 +190,14 @@ class Roster:
             if participant.id in seen:
                 raise ConfigError(f"id {participant.id!r} appears twice in the roster")
             seen.add(participant.id)
+        players = [p.player for p in self.participants if p.player]
+        if len(players) != len(set(players)):
+            twice = sorted({p for p in players if players.count(p) > 1})[0]
+            raise ConfigError(f"player {twice!r} is bound to two robots in the roster")
+
+    def players(self) -> dict[str, str]:
+        """Player -> the robot the roster binds to it."""
+        return {p.player: p.id for p in self.participants if p.player}
 
     def ids(self, role: Role) -> list[str]:
         """The ids of the participants of ``role``, in roster order."""
@@ -225,10 +241,12 @@ valid: use one of robot, coordinator, reader, host, broker
         where = f"{source}: participant {number}"
         if not isinstance(entry, dict):
             raise ConfigError(f"{where}: must be a table {{id = ..., role = ...}}, not {entry!r}")
-        if set(entry) != {"id", "role"}:
-            raise ConfigError(f"{where}: has keys {sorted(entry)}: give exactly id and role")
+        if not {"id", "role"} <= set(entry) <= {"id", "role", "player"}:
+            raise ConfigError(
+                f"{where}: has keys {sorted(entry)}: give id and role (and a robot's player)"
+            )
         try:
-            participants.append(Participant(entry["id"], entry["role"]))
+            participants.append(Participant(entry["id"], entry["role"], entry.get("player", "")))
         except ConfigError as error:
             raise ConfigError(f"{where}: {error}") from None
     try:

@@ -91,7 +91,7 @@ from agents.loop import Learner
 from agents.sarsa import Sarsa
 from agents.sharing import EXPERTNESS, TRIM, WEIGHTINGS, expertness, fewest_robust
 from agents.utree.learner import UTree
-from broker import keys, pki, wire
+from broker import acl, keys, pki, wire
 from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, check_security
 from broker.ratelimit import RateLimiter
 from broker.session import open_client, undeclare
@@ -174,7 +174,11 @@ class CoordinatorConf:
     """CLASS balance factor."""
     team: str = ""
     """Coordinate only the robots playing for this team in a hosted game (their heartbeat
-    names it); empty: every robot of the trial."""
+    names it, or with ``roster`` the roster's binding of their player); empty: every robot
+    of the trial."""
+    roster: Path | None = None
+    """With ``team``: the trial's roster (``broker.acl``), whose player bindings say which
+    robots play for the team, instead of what a robot's heartbeat declares."""
     stop_robots: bool = False
     """Send every robot a stop command after the last round."""
     connect: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
@@ -343,6 +347,12 @@ class Coordinator:
         self.released: dict[str, int] = {}
         """Robot -> the version at which this coordinator last gathered it or told it to go
         on: a robot waiting with a newer version stopped at a round's end since."""
+        self.teams: dict[str, str] | None = (
+            {r: p.rpartition("_")[0] for p, r in acl.read_roster(conf.roster).players().items()}
+            if conf.roster is not None
+            else None
+        )
+        """Robot -> its team by the roster (``roster``), or None: their heartbeats say."""
         self.state = self._load_state()
 
     # ------------------------------------------------------------ files
@@ -640,7 +650,11 @@ class Coordinator:
         """Whether a robot is one this coordinator coordinates: any robot of the trial, or
         with ``team`` one whose heartbeat names that team."""
         team = self.conf.team
-        return not team or (seen.status is not None and seen.status.team == team)
+        if not team:
+            return True
+        if self.teams is not None:  # the roster's binding, not the robot's word
+            return seen.status is not None and self.teams.get(seen.status.robot) == team
+        return seen.status is not None and seen.status.team == team
 
     def stalled(self, robot: str) -> bool:
         """Whether the robot's heartbeats stopped (a hung robot keeps its token)."""

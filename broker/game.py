@@ -73,7 +73,7 @@ from typing import IO, Any
 import numpy as np
 import zenoh
 
-from broker import keys, pki, wire
+from broker import acl, keys, pki, wire
 from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, check_security
 from broker.session import open_client, undeclare
 from swarmtree.errors import ConfigError, SwarmtreeError
@@ -184,6 +184,10 @@ class GameConf:
     ``host-<secure_id>.key`` and ``.pem``: connect to a secure broker over mutual TLS,
     as the roster's ``host`` (``broker.acl``)."""
     secure_id: str = HOST_ID
+    roster: Path | None = None
+    """The trial's roster (``broker.acl``): a player it binds to a robot (``player =``)
+    takes moves from that robot only, whoever answers first; None: the first robot to
+    answer for a player holds it."""
     cockroaches: int = 12
     """Society: cockroaches, simulated by the env."""
     robots: int = 4
@@ -361,6 +365,12 @@ class Host:
         self.info = self.describe()
         self.owner: dict[str, str] = {}
         """Player -> the robot holding it."""
+        self.bound: dict[str, str] = (
+            {p: r for p, r in acl.read_roster(conf.roster).players().items() if p in self.players}
+            if conf.roster is not None
+            else {}
+        )
+        """Player -> the only robot whose moves it takes (the roster's binding)."""
         self.last_move: dict[str, float] = {}
         """Player -> monotonic time of its holder's last valid move."""
         self.absent: set[str] = set()
@@ -432,6 +442,9 @@ class Host:
             player = move.player
             if player not in turn.players or (move.episode, move.step) != (turn.episode, turn.step):
                 self.tally.refused += 1
+                continue
+            if not self._may_play(move):
+                self.tally.conflicts += 1
                 continue
             holder = self.owner.get(player)
             if holder is not None and holder != move.robot:
@@ -510,6 +523,15 @@ class Host:
             self.join_round(turn)
             time.sleep(0.1)
 
+    def _may_play(self, move: wire.Move) -> bool:
+        """Whether the roster lets ``move``'s robot (authenticated: the key it replied on
+        is its own) play ``move``'s player: a bound player only by its robot, and a robot
+        bound to a player no other."""
+        robot_of = self.bound.get(move.player)
+        if robot_of is not None:
+            return robot_of == move.robot
+        return move.robot not in self.bound.values()
+
     def join_round(self, turn: wire.Turn) -> None:
         """Ask every playing robot which player it plays (a turn of episode 0)."""
         replies = self.session.get(
@@ -528,6 +550,9 @@ class Host:
                 move = wire.decode_move(sample.payload.to_bytes(), robot=parts.robot)
             except SwarmtreeError:
                 self.tally.refused += 1
+                continue
+            if not self._may_play(move):
+                self.tally.conflicts += 1
                 continue
             if move.player in self.players and move.player not in self.owner:
                 self.owner[move.player] = move.robot

@@ -379,6 +379,14 @@ def add_coordinator(commands: Commands) -> None:
         default="",
         help="coordinate only the robots playing for this team of a hosted game (blue, red)",
     )
+    coord.add_argument(
+        "--roster",
+        type=path,
+        default=None,
+        metavar="FILE",
+        help="with --team: the robots of the team are those the roster binds to its players "
+        "(player = ...), not those whose heartbeat names the team",
+    )
     coord.add_argument("--fault", default="", help=argparse.SUPPRESS)  # tests only
     coord.add_argument("--stop-robots", action="store_true", help="stop every robot at the end")
     coord.add_argument("--out", type=path, required=True, help="rounds.jsonl and checkpoint folder")
@@ -497,6 +505,7 @@ def run_coordinator(args: argparse.Namespace, argv: Sequence[str]) -> int:
             queue_size=args.queue_size,
             stop_robots=args.stop_robots,
             team=args.team,
+            roster=args.roster,
             connect=connect(args),
             config_file=args.config,
             secure=args.secure,
@@ -562,6 +571,14 @@ def add_game(commands: Commands) -> None:
     )
     add_connect(game)
     add_secure(game, "game host", "its key and certificate host-ID.key and .pem")
+    game.add_argument(
+        "--roster",
+        type=path,
+        default=None,
+        metavar="FILE",
+        help="the trial's roster: a player it binds to a robot (player = ...) takes that "
+        "robot's moves only; default: the first robot to answer holds a player",
+    )
     game.add_argument(
         "--id",
         default=None,
@@ -690,6 +707,7 @@ def run_game(args: argparse.Namespace, argv: Sequence[str]) -> int:
             config_file=args.config,
             secure=args.secure,
             secure_id=args.id or game.HOST_ID,
+            roster=args.roster,
             cockroaches=args.cockroaches,
             robots=args.robots,
             shelters=args.shelters,

@@ -640,3 +640,60 @@ def test_the_broker_process_logs_each_denial_with_the_certificates_cn(lab: Lab) 
 
     assert logged("unauthorized", other), "\n".join(log[-20:])
     assert logged("authorized", own)
+
+
+def test_a_roster_binds_players_to_robots_once_each() -> None:
+    """Issue 26 item 4: the roster binds a hosted game's players to robots (``player``),
+    a robot's only, each player once."""
+    bound = acl.parse_roster(
+        {
+            "trial": TRIAL,
+            "participants": [
+                {"id": "a", "role": "robot", "player": "blue_0"},
+                {"id": "b", "role": "robot"},
+            ],
+        }
+    )
+    assert bound.players() == {"blue_0": "a"}
+    for entries, message in (
+        ([{"id": "a", "role": "robot", "player": "blue_0"},
+          {"id": "b", "role": "robot", "player": "blue_0"}], "'blue_0' is bound to two robots"),
+        ([{"id": "op", "role": "reader", "player": "blue_0"}], "only a robot plays a player"),
+        ([{"id": "a", "role": "robot", "team": "blue"}], "give id and role"),
+    ):  # fmt: skip
+        with pytest.raises(ConfigError, match=message):
+            acl.parse_roster({"trial": TRIAL, "participants": entries})
+
+
+def test_a_team_coordinator_with_the_roster_ignores_the_team_a_heartbeat_declares(
+    tmp_path: Path,
+) -> None:
+    """The coordinator of team blue counts the robots the roster binds to blue players,
+    whatever team their heartbeats name; without the roster it believes the heartbeats."""
+    import io
+    import time
+
+    from broker import wire
+    from broker.coordinator import Coordinator, CoordinatorConf, Seen
+
+    path = tmp_path / "roster.toml"
+    path.write_text(
+        f'trial = "{TRIAL}"\nparticipants = [\n'
+        '  { id = "a", role = "robot", player = "blue_0" },\n'
+        '  { id = "b", role = "robot", player = "red_0" },\n]\n'
+    )
+
+    def seen(robot: str, team: str) -> Seen:
+        status = wire.Status(
+            robot=robot, trial=TRIAL, learner="sarsa", criterion=None, pid=1, episode=1,
+            steps=1, leaves=1, round=0, state="learning", version=1, seq=1,
+            sent=time.time(), progress_at=None, recent={"episodes": 1.0}, team=team,
+        )  # fmt: skip
+        return Seen(live=True, status=status)
+
+    for roster, expected in ((path, ["a"]), (None, ["b"])):
+        conf = CoordinatorConf(trial=TRIAL, out=tmp_path / str(roster is None), team="blue",
+                               roster=roster)  # fmt: skip
+        coordinator = Coordinator(conf, None, io.StringIO())  # type: ignore[arg-type]
+        coordinator.robots = {"a": seen("a", "red"), "b": seen("b", "blue")}  # b lies
+        assert coordinator.live() == expected

@@ -57,8 +57,11 @@ ROSTER = "\n".join(
     [
         f'trial = "{TRIAL}"',
         "participants = [",
-        *[f'  {{ id = "{robot}", role = "robot" }},' for robot in (*ROBOTS, FLAPPER, LIAR)],
+        # r1 plays blue_0 in the hosted game of item 4, bound to it by the roster.
+        '  { id = "r1", role = "robot", player = "blue_0" },',
+        *[f'  {{ id = "{robot}", role = "robot" }},' for robot in ("r2", FLAPPER, LIAR)],
         '  { id = "coordinator", role = "coordinator" },',
+        '  { id = "host", role = "host" },',
         f'  {{ id = "{READER}", role = "reader" }},',
         "]",
         "",
@@ -75,6 +78,9 @@ machine."""
 COORDINATOR_TIMEOUT_S = 120.0
 """Longest run of one coordinator (its rounds, on a loaded machine)."""
 
+GAME_EPISODES = 3
+"""Episodes of the hosted game of item 4."""
+
 
 @dataclass(frozen=True)
 class Lab:
@@ -82,6 +88,7 @@ class Lab:
 
     directory: Path
     endpoint: str
+    roster: Path = Path()
 
     def secure(self) -> tuple[str, str]:
         """The flags that make a process a client of this lab."""
@@ -97,6 +104,7 @@ def lab(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Lab]:
     pki.issue(directory, role="broker", id="b1")
     pki.issue(directory, role="coordinator", id="coordinator")
     pki.issue(directory, role="reader", id=READER)
+    pki.issue(directory, role="host", id="host")
     for robot in (*ROBOTS, FLAPPER, LIAR):
         pki.issue(directory, role="robot", id=robot)
     roster = root / "roster.toml"
@@ -108,7 +116,7 @@ def lab(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Lab]:
     )  # fmt: skip
     with process(args) as broker:
         endpoint = broker.wait_for_line(LISTENING, READY_TIMEOUT_S)["endpoints"].split()[0]
-        yield Lab(directory, endpoint)
+        yield Lab(directory, endpoint, roster)
 
 
 @contextlib.contextmanager
@@ -606,3 +614,55 @@ def test_a_reader_certificate_made_for_a_robots_id_gets_none_of_its_rights(
         assert heard.of("r1") == []
         token.undeclare()  # type: ignore[no-untyped-call]
         heard.close()
+
+
+# ---------------------------------------------------------------- item 4
+
+
+def test_a_robot_cannot_take_a_player_the_roster_binds_to_another(lab: Lab, tmp_path: Path) -> None:
+    """Issue 26 item 4: in a secure hosted game robot h1 claimed ``blue_0``, robot r1's
+    player (nothing bound players to robots): r1's moves were refused.  Now a host
+    started with the roster takes a player's moves from the robot the roster binds to it
+    only: h1 answers every turn for ``blue_0`` from before r1 starts, and still r1 plays
+    it, every episode, and h1's moves are counted as conflicts."""
+    import re
+
+    from broker.player import read_turn, reply_move
+    from swarmtree.errors import SwarmtreeError
+
+    host_ready = re.compile(rf"^swarmtree game {TRIAL}: ")
+    out = tmp_path / "game"
+    claims = [0]
+
+    def claim(query: zenoh.Query) -> None:
+        try:
+            turn = read_turn(query, TRIAL)
+        except SwarmtreeError:  # not a turn: the attacker answers what it can
+            return
+        claims[0] += 1
+        reply_move(query, TRIAL, LIAR, "blue_0", turn, action=0)
+
+    with contextlib.ExitStack() as stack:
+        attacker = stack.enter_context(session_of(lab, "robot", LIAR))
+        queryable = attacker.declare_queryable(keys.play_key(TRIAL, LIAR), claim)
+        stack.callback(queryable.undeclare)  # type: ignore[no-untyped-call]
+        host_args = cli_args(
+            "game", "--trial", TRIAL, "--connect", lab.endpoint, *lab.secure(),
+            "--team-size", "1,1", "--scripted", "red_0=static", "--episodes", str(GAME_EPISODES),
+            "--max-cycles", "60", "--start-timeout", "30", "--step-timeout", "10",
+            "--out", str(out), "--roster", str(lab.roster),
+        )  # fmt: skip
+        host = stack.enter_context(process(host_args, host_ready, timeout=3 * READY_TIMEOUT_S))
+        assert wait_until(lambda: claims[0] > 0, BOUND_S), "the host never asked the attacker"
+        robot_args = cli_args(
+            "agent", "--id", "r1", "--trial", TRIAL, "--connect", lab.endpoint, *lab.secure(),
+            "--game", "--player", "blue_0", "--state-dir", str(tmp_path / "r1"),
+            "--learner", "sarsa", "--episodes", str(10 * GAME_EPISODES), "--game-timeout", "30",
+        )  # fmt: skip
+        stack.enter_context(process(robot_args))
+        code = host.wait(COORDINATOR_TIMEOUT_S)
+    summary = json.loads((out / "game.json").read_text())
+    assert code == 0, host.stderr()
+    assert summary["joined"] == {"blue_0": "r1"}, summary
+    assert summary["episodes"] == GAME_EPISODES, summary
+    assert summary["conflicts"] > 0, summary  # the attacker's moves, refused
