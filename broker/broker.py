@@ -239,13 +239,64 @@ def settings_of(conf: BrokerConf) -> dict[str, Any]:
         )
     settings = merge(settings, peer_settings(conf.peers, secure=conf.secure is not None))
     if conf.config_file is not None:
+        built = settings
         settings = merge_file(settings, conf.config_file)
         if settings.get("mode") != "router":
             raise ConfigError(
                 f"{conf.config_file} sets mode {settings.get('mode')!r}: the broker runs only"
                 " as 'router'"
             )
+        if conf.secure is not None or conf.users is not None:
+            check_not_weakened(built, settings, conf.config_file)
     return settings
+
+
+GUARDED: tuple[tuple[str, ...], ...] = (
+    ("access_control",),
+    ("transport", "link", "tls"),
+    ("transport", "link", "protocols"),
+    ("transport", "auth"),
+    ("listen", "endpoints"),
+)
+"""The settings of a secure (or user/password) broker that a ``--config`` file may not
+change: access control, TLS and its client certificates, authentication, and where it
+listens (a ``tcp/`` endpoint beside the ``tls/`` ones would take plain links)."""
+
+
+def check_not_weakened(built: dict[str, Any], merged: dict[str, Any], source: Path) -> None:
+    """Refuse a config file that changes what a secure broker's security rests on
+    (``GUARDED``): laid over ``--secure`` it could switch off access control or client
+    certificates without a word.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and the first setting it changes.
+
+    Examples
+    --------
+    >>> check_not_weakened({"access_control": {"enabled": True}},
+    ...                    {"access_control": {"enabled": False}}, Path("lab.json5"))
+    Traceback (most recent call last):
+    ...
+    swarmtree.errors.ConfigError: lab.json5 changes access_control of a secure broker: \
+refused (it would weaken what --secure or --users set up); leave it out of the file
+    """
+    for path in GUARDED:
+        if _at(built, path) != _at(merged, path):
+            raise ConfigError(
+                f"{source} changes {'/'.join(path)} of a secure broker: refused (it would"
+                " weaken what --secure or --users set up); leave it out of the file"
+            )
+
+
+def _at(settings: dict[str, Any], path: tuple[str, ...]) -> Any:
+    value: Any = settings
+    for name in path:
+        if not isinstance(value, dict):
+            return None
+        value = value.get(name)
+    return value
 
 
 def _listen_endpoints(settings: dict[str, Any]) -> list[str]:

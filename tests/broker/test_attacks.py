@@ -666,3 +666,41 @@ def test_a_robot_cannot_take_a_player_the_roster_binds_to_another(lab: Lab, tmp_
     assert summary["joined"] == {"blue_0": "r1"}, summary
     assert summary["episodes"] == GAME_EPISODES, summary
     assert summary["conflicts"] > 0, summary  # the attacker's moves, refused
+
+
+# ---------------------------------------------------------------- item 10
+
+
+@pytest.mark.parametrize(
+    ("text", "changes"),
+    [
+        ("{access_control: {enabled: false}}", "access_control"),
+        ("{transport: {link: {tls: {enable_mtls: false}}}}", "transport/link/tls"),
+        ("{listen: {endpoints: ['tcp/127.0.0.1:0']}}", "listen/endpoints"),
+    ],
+    ids=["acl-off", "mtls-off", "plain-listen"],
+)
+def test_a_secure_broker_refuses_a_config_file_that_weakens_it(
+    lab: Lab, tmp_path: Path, text: str, changes: str
+) -> None:
+    """Issue 26 item 10: ``--config`` merged over ``--secure`` could switch off access
+    control or client certificates without a word.  Now the secure broker re-checks the
+    merged settings and refuses to start, in one line naming the file and the setting;
+    a file that changes something else (the lease) is still taken (the control)."""
+    weak, benign = tmp_path / "weak.json5", tmp_path / "lease.json5"
+    weak.write_text(text)
+    benign.write_text("{transport: {link: {tx: {lease: 10000}}}}")
+    for path in (weak, benign):
+        args = cli_args(
+            "broker", "--listen", f"tls/127.0.0.1:{free_port()}", *lab.secure(), "--id", "b1",
+            "--roster", str(lab.roster), "--config", str(path),
+        )  # fmt: skip
+        if path is weak:
+            with process(args) as broker:
+                code = broker.wait(READY_TIMEOUT_S)
+                said = broker.stderr().strip().splitlines()
+            assert code != 0 and len(said) == 1, (code, said)
+            assert f"{weak} changes {changes} of a secure broker: refused" in said[0], said
+        else:
+            with process(args, LISTENING):
+                pass  # it started
