@@ -216,7 +216,7 @@ def parse_roster(data: Mapping[str, Any], source: str = "the roster") -> Roster:
     Examples
     --------
     >>> parse_roster({"trial": "t1", "participants": [{"id": "r1", "role": "robot"}]})
-    Roster(trial='t1', participants=(Participant(id='r1', role='robot'),))
+    Roster(trial='t1', participants=(Participant(id='r1', role='robot', player=''),))
     >>> parse_roster({"trial": "t1", "participants": [{"id": "r1", "role": "king"}]})
     Traceback (most recent call last):
     ...
