@@ -36,7 +36,12 @@ tree ever holds up learning.  What the robot does on the network:
 * the queryable ``.../command``: pause, resume, adopt (a learner state, for a
   round), stop; every command is answered with an acknowledgement, and one for
   a round older than the robot's own is refused; an adopt for a round adopted
-  already is acknowledged and not applied again.
+  already is acknowledged and not applied again.  A secure robot (``secure``)
+  obeys only a command signed by the coordinator's identity (``pki.verify`` of
+  the query's attachment): the broker lets a broker's identity send anything;
+* tree queries (a reader's) are bounded: at most ``MAX_TREE_QUERIES`` in the
+  robot, answered from one snapshot per learner version (``TreeGate``); the
+  rest are refused at once and counted in ``events.jsonl`` of the state folder.
 
 A robot started with a controller (``controller``, ``--controller insbot``) learns
 nothing: it drives one body of a hosted game with that controller
@@ -1162,10 +1167,18 @@ def _answer(
             robot.answered(round_)
         return
     payload = query.payload
+    body = payload.to_bytes() if payload is not None else b""
     try:
-        command = wire.decode_command(
-            payload.to_bytes() if payload is not None else b"", trial=conf.trial
-        )
+        if conf.secure is not None:
+            # The broker lets a broker's identity send anything: obey the coordinator's
+            # signature, not the key a command came on.
+            attachment = query.attachment
+            blob = attachment.to_bytes() if attachment is not None else b""
+            try:
+                pki.verify(conf.secure, blob, body, role="coordinator")
+            except ConfigError as error:
+                raise ConfigError(f"not signed by the coordinator: {error}") from None
+        command = wire.decode_command(body, trial=conf.trial)
     except SwarmtreeError as error:
         ack = robot.ack(0, False, f"not a command: {error}")
     else:

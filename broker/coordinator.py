@@ -344,6 +344,9 @@ class Coordinator:
         self.stale = 0
         self.stop = Stop()
         self.paused_s = 0.0
+        self.signer: pki.Identity | None = None
+        """The coordinator's identity (``--secure``): every command is signed with it
+        (``pki.sign``, the query's attachment), and a secure robot obeys no other."""
         self.released: dict[str, int] = {}
         """Robot -> the version at which this coordinator last gathered it or told it to go
         on: a robot waiting with a newer version stopped at a round's end since."""
@@ -1096,6 +1099,7 @@ class Coordinator:
                         keys.command_key(conf.trial, p),
                         payload=data,
                         encoding=wire.COMMAND.encoding,
+                        attachment=pki.sign(self.signer, data) if self.signer else None,
                         timeout=conf.push_timeout,
                         congestion_control=zenoh.CongestionControl.BLOCK,
                     )
@@ -1267,6 +1271,7 @@ def main(
     with session:
         try:
             coordinator = Coordinator(conf, session, stdout)
+            coordinator.signer = identity
         except SwarmtreeError as error:
             print(f"swarmtree coordinator: error: {error}", file=stderr)
             return 2

@@ -433,6 +433,61 @@ def read_identity(path: Path) -> CertificateInfo:
     return _info(_read_certificate(path), Path(path))
 
 
+SIGNATURE_PREFIX = 4
+"""Bytes of the certificate's length at the start of a signature blob (``sign``)."""
+
+
+def sign(identity: Identity, data: bytes) -> bytes:
+    """A signature of ``data`` by ``identity``'s key, with its certificate: the blob a
+    receiver holding only ``ca.pem`` checks with ``verify``.
+
+    A command travels with one (the coordinator's, as the query's attachment), so that
+    a robot obeys the coordinator's identity only, whatever the broker let through: a
+    broker's identity is allowed every message of the trial (issue 26 item 9).
+    """
+    key = _read_key(identity.key)
+    pem = identity.certificate.read_bytes()
+    signature = key.sign(bytes(data), ec.ECDSA(hashes.SHA256()))
+    return len(pem).to_bytes(SIGNATURE_PREFIX, "big") + pem + signature
+
+
+def verify(
+    directory: Path, blob: bytes, data: bytes, *, role: str, now: dt.datetime | None = None
+) -> CertificateInfo:
+    """Check that ``blob`` (``sign``) signs ``data`` with a valid certificate of the CA of
+    ``directory`` of ``role``; what the certificate says.
+
+    Raises
+    ------
+    CertificateError
+        If the blob is malformed, its certificate not a valid one of the CA or not of
+        ``role``, or the signature does not match ``data``.
+    """
+    wanted = check_role(role)
+    size = int.from_bytes(blob[:SIGNATURE_PREFIX], "big") if len(blob) > SIGNATURE_PREFIX else 0
+    pem, signature = (
+        blob[SIGNATURE_PREFIX : SIGNATURE_PREFIX + size],
+        blob[SIGNATURE_PREFIX + size :],
+    )
+    if not size or len(pem) != size or not signature:
+        raise CertificateError("no signature (or a malformed one)")
+    try:
+        leaf = x509.load_pem_x509_certificate(pem)
+    except ValueError:
+        raise CertificateError("the signature's certificate is not a PEM certificate") from None
+    info = _check_leaf(Path(directory), leaf, "the signature's certificate", now)
+    if info.role != wanted:
+        raise CertificateError(f"signed by the {info.role} {info.id!r}, not by a {wanted}")
+    public = leaf.public_key()
+    if not isinstance(public, ec.EllipticCurvePublicKey):
+        raise CertificateError("the signature's certificate holds no EC key")
+    try:
+        public.verify(signature, bytes(data), ec.ECDSA(hashes.SHA256()))
+    except InvalidSignature:
+        raise CertificateError(f"the signature of {info.role} {info.id!r} does not match") from None
+    return info
+
+
 def check_certificate(
     directory: Path, certificate: Path, *, now: dt.datetime | None = None
 ) -> CertificateInfo:
@@ -463,10 +518,16 @@ def check_certificate(
         Naming what is wrong: unreadable, issued by another CA, expired, not
         yet valid, without a valid id or role, or failing path validation.
     """
+    return _check_leaf(Path(directory), _read_certificate(certificate), certificate, now)
+
+
+def _check_leaf(
+    directory: Path, leaf: x509.Certificate, certificate: Path | str, now: dt.datetime | None
+) -> CertificateInfo:
+    """``check_certificate`` of a certificate already read (``certificate`` names it)."""
     at = dt.datetime.now(dt.UTC) if now is None else _start(now)
     ca_path = Path(directory) / CA_CERTIFICATE
     ca = _read_certificate(ca_path)
-    leaf = _read_certificate(certificate)
     info = _info(leaf, Path(certificate))
     try:
         leaf.verify_directly_issued_by(ca)

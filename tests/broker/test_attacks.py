@@ -62,6 +62,8 @@ ROSTER = "\n".join(
         *[f'  {{ id = "{robot}", role = "robot" }},' for robot in ("r2", FLAPPER, LIAR)],
         '  { id = "coordinator", role = "coordinator" },',
         '  { id = "host", role = "host" },',
+        # The brokers of a lab on several hosts are in its roster (item 9's attack).
+        '  { id = "b1", role = "broker" },',
         f'  {{ id = "{READER}", role = "reader" }},',
         "]",
         "",
@@ -149,10 +151,12 @@ def coordinate(lab: Lab, out: Path, *extra: str) -> tuple[list[dict[str, Any]], 
     return read_jsonl(out / "rounds.jsonl"), console
 
 
-def replies(session: zenoh.Session, selector: str, timeout: float = 5.0) -> list[zenoh.Reply]:
+def replies(
+    session: zenoh.Session, selector: str, timeout: float = 5.0, payload: bytes | None = None
+) -> list[zenoh.Reply]:
     """Every reply to one get (a denied get ends at once with none)."""
     block = zenoh.CongestionControl.BLOCK
-    return list(session.get(selector, timeout=timeout, congestion_control=block))
+    return list(session.get(selector, timeout=timeout, congestion_control=block, payload=payload))
 
 
 # ---------------------------------------------------------------- item 1
@@ -704,3 +708,46 @@ def test_a_secure_broker_refuses_a_config_file_that_weakens_it(
         else:
             with process(args, LISTENING):
                 pass  # it started
+
+
+# ---------------------------------------------------------------- item 9
+
+
+def test_a_stop_sent_with_a_brokers_certificate_is_refused_by_the_robot(
+    lab: Lab, tmp_path: Path
+) -> None:
+    """Issue 26 item 9: a client session holding broker b1's certificate sent ``stop`` to
+    r1, which acknowledged it and left (the broker lets a broker's identity send every
+    message of the trial).  Now a secure robot obeys commands signed by the coordinator's
+    identity only (``pki.sign``, the query's attachment): the broker's stop is refused in
+    its acknowledgement and r1 goes on learning; the coordinator's own commands still
+    work (the item 1 test's resume brings r1's round to 1)."""
+    from broker import wire
+
+    command = wire.Command(kind="stop", round=0, trial=TRIAL, sent=time.time())
+    with (
+        robot(lab, "r1", tmp_path) as r1,
+        session_of(lab, "broker", "b1") as broker,
+        session_of(lab, "reader", READER) as witness,
+    ):
+        heard = Heartbeats(witness, TRIAL)
+        got: list[zenoh.Reply] = []
+
+        def ask() -> bool:
+            # A client sends a query only once it has heard of a queryable that matches:
+            # right after the session opens, ask again.
+            got[:] = replies(
+                broker, keys.command_key(TRIAL, "r1"), 5.0, wire.encode_command(command)
+            )
+            return bool(got)
+
+        assert wait_until(ask, BOUND_S, interval=0.2)
+        acks = [wire.decode_ack(reply.ok.payload.to_bytes()) for reply in got if reply.ok]
+        assert [(a.ok, "not signed by the coordinator" in a.reason) for a in acks] == [
+            (False, True)
+        ], acks
+        sent = time.time()
+        assert wait_until(lambda: any(t > sent + 0.2 for t, _ in heard.of("r1")), BOUND_S)
+        assert {s.state for t, s in heard.of("r1") if t > sent + 0.2} == {"learning"}
+        heard.close()
+        assert r1.popen.poll() is None  # still running
