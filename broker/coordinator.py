@@ -50,9 +50,13 @@ publish on its own keys only) costs the coordinator bounded memory and little
 time.  Heartbeats and late results pass a token bucket per robot and kind
 (``broker.ratelimit``: ``rate_limit`` a second, bursts of ``rate_burst``); the
 excess is dropped in the callback, before its payload is read, and counted.
-What passes goes into a queue of at most ``queue_size`` messages, beyond which
-messages are dropped and counted as well.  A round's line in ``rounds.jsonl``
-gives the messages dropped since the round before (``dropped``: robot to count);
+A heartbeat over ``wire.MAX_SMALL_MESSAGE`` is dropped there too, before its payload is
+copied.  What passes goes into a queue of at most ``queue_size`` messages and
+``queue_bytes`` bytes, beyond which messages are dropped and counted as well (per robot
+and reason: ``dropped`` lines in ``events.jsonl`` at each round's end).  Every command
+pushed is signed with the coordinator's identity (``--secure``: ``pki.sign``, the
+query's attachment), which a secure robot checks before it obeys.  A round's line in
+``rounds.jsonl`` gives the messages dropped since the round before (``dropped``: robot to count);
 ``events.jsonl`` says once when a robot starts being limited (``rate_limited``,
 ``messages``: the kind) and when it has kept below its rate again (``rate_limit_over``,
 with the count), and once a round that the queue was full (``queue_full``).  An
