@@ -2,7 +2,8 @@
 
 A secure broker (``swarmtree broker --secure DIR --roster FILE``) knows every
 participant of its trial by the common name of its certificate (``broker.pki``:
-CN = id) and grants each only what its role needs.  Everything else is denied
+CN = ``<role>:<id>``) and grants each only what its role in the roster needs, to a
+certificate of that role only.  Everything else is denied
 (``default_permission: deny``), and a denial is silent: the message is dropped
 at the router, the sender is not told.  A lab broker with user/password
 authentication (``swarmtree broker --users FILE --roster FILE``,
@@ -15,7 +16,7 @@ A TOML file naming the trial and its participants::
 
     trial = "t1"                                # the trial the broker serves
     participants = [
-      { id = "r1", role = "robot" },            # ids as in the certificates (CN)
+      { id = "r1", role = "robot", player = "blue_0" },  # player: in a hosted game
       { id = "r2", role = "robot" },
       { id = "c1", role = "coordinator" },
       { id = "op", role = "reader" },           # an operator's 'agents' and 'tree get'
@@ -33,23 +34,25 @@ What each role may do (T the trial, r the robot's own id)
 robot r
     send (ingress): put its status and late results (``status_key``,
     ``result_key``), declare and answer its queryables (``tree_key``,
-    ``command_key``, ``play_key``), declare its liveliness token
+    ``gather_key``, ``command_key``, ``play_key``), declare its liveliness token
     (``robot_key``), and ask whether the coordinator is alive (liveliness query
     of ``coordinator_key``, which the robot's outbox does before a late result).
-    receive (egress): the queries addressed to it (``all_trees(T)``, as the
-    coordinator asks, and its own tree, command and play keys), the
+    receive (egress): the queries addressed to it (``all_trees(T)``, as a
+    reader may ask, and its own tree, gather, command and play keys), the
     coordinator's token in answer to its liveliness query, and the declarations
     of the subscribers to statuses and results (a Zenoh client sends a put only
     when it knows of a matching subscriber: without them its heartbeats would
     never leave it).
 coordinator
-    send: query every tree (``all_trees(T)``) and send commands (a query of
-    ``command_key(T, r)`` for each robot of the roster); subscribe to statuses
+    send: gather the trees of a round (queries of ``gather_key(T, r)``, granted as
+    ``all_gathers(T)``), query every tree (``all_trees(T)``) and send commands (a
+    query of ``command_key(T, r)`` for each robot of the roster); subscribe to statuses
     and late results; watch and ask the robots' tokens; declare its own token.
     receive: the replies of trees and commands, statuses, late results, tokens.
 reader
     as the coordinator, but only trees, statuses and the robots' tokens: no
-    commands, no token, no late results.
+    gathers (a gather stops a robot until its round's result), no commands, no
+    token, no late results.
 host
     a hosted game's (``swarmtree game``): send its turns to every player
     (queries of ``all_plays(T)``, and of one robot's ``play_key``), serve the
@@ -94,7 +97,7 @@ Examples
 >>> roster = Roster("t1", (Participant("r1", "robot"), Participant("c1", "coordinator")))
 >>> acl = access_control(roster)
 >>> acl["default_permission"], acl["subjects"][0]
-('deny', {'id': 'r1', 'cert_common_names': ['r1']})
+('deny', {'id': 'r1', 'cert_common_names': ['robot:r1']})
 >>> [rule["id"] for rule in acl["rules"] if rule["id"].startswith("r1/")][:2]
 ['r1/publish', 'r1/serve']
 """
@@ -149,6 +152,10 @@ class Participant:
     """The participant's id: its certificate's common name."""
     role: Role
     """What it may do (module docstring)."""
+    player: str = ""
+    """A robot's player in the trial's hosted game (``blue_0``, ...): the game host
+    started with the roster takes that player's moves from this robot only, and a team
+    coordinator counts the robot in the player's team; "" binds none."""
 
     def __post_init__(self) -> None:
         keys.check_name(self.id, "participant id")
@@ -156,6 +163,10 @@ class Participant:
             raise ConfigError(
                 f"role {self.role!r} of {self.id!r} is not valid: use one of {_VALID_ROLES}"
             )
+        if self.player:
+            keys.check_name(self.player, "player")
+            if self.role != "robot":
+                raise ConfigError(f"{self.id!r} is a {self.role}: only a robot plays a player")
 
 
 @dataclass(frozen=True)
@@ -179,6 +190,14 @@ class Roster:
             if participant.id in seen:
                 raise ConfigError(f"id {participant.id!r} appears twice in the roster")
             seen.add(participant.id)
+        players = [p.player for p in self.participants if p.player]
+        if len(players) != len(set(players)):
+            twice = sorted({p for p in players if players.count(p) > 1})[0]
+            raise ConfigError(f"player {twice!r} is bound to two robots in the roster")
+
+    def players(self) -> dict[str, str]:
+        """Player -> the robot the roster binds to it."""
+        return {p.player: p.id for p in self.participants if p.player}
 
     def ids(self, role: Role) -> list[str]:
         """The ids of the participants of ``role``, in roster order."""
@@ -197,7 +216,7 @@ def parse_roster(data: Mapping[str, Any], source: str = "the roster") -> Roster:
     Examples
     --------
     >>> parse_roster({"trial": "t1", "participants": [{"id": "r1", "role": "robot"}]})
-    Roster(trial='t1', participants=(Participant(id='r1', role='robot'),))
+    Roster(trial='t1', participants=(Participant(id='r1', role='robot', player=''),))
     >>> parse_roster({"trial": "t1", "participants": [{"id": "r1", "role": "king"}]})
     Traceback (most recent call last):
     ...
@@ -222,10 +241,12 @@ valid: use one of robot, coordinator, reader, host, broker
         where = f"{source}: participant {number}"
         if not isinstance(entry, dict):
             raise ConfigError(f"{where}: must be a table {{id = ..., role = ...}}, not {entry!r}")
-        if set(entry) != {"id", "role"}:
-            raise ConfigError(f"{where}: has keys {sorted(entry)}: give exactly id and role")
+        if not {"id", "role"} <= set(entry) <= {"id", "role", "player"}:
+            raise ConfigError(
+                f"{where}: has keys {sorted(entry)}: give id and role (and a robot's player)"
+            )
         try:
-            participants.append(Participant(entry["id"], entry["role"]))
+            participants.append(Participant(entry["id"], entry["role"], entry.get("player", "")))
         except ConfigError as error:
             raise ConfigError(f"{where}: {error}") from None
     try:
@@ -270,6 +291,7 @@ _ROBOT_KEYS: tuple[Callable[[str, str], str], ...] = (
     keys.robot_key,
     keys.status_key,
     keys.tree_key,
+    keys.gather_key,
     keys.command_key,
     keys.result_key,
     keys.play_key,
@@ -297,8 +319,12 @@ def owned_keys(roster: Roster, participant: Participant) -> list[str]:
 
 
 def _robot_rules(trial: str, robot: str) -> list[dict[str, Any]]:
-    own_queryables = [keys.tree_key(trial, robot), keys.command_key(trial, robot)]
-    own_queryables.append(keys.play_key(trial, robot))
+    own_queryables = [
+        keys.tree_key(trial, robot),
+        keys.gather_key(trial, robot),
+        keys.command_key(trial, robot),
+        keys.play_key(trial, robot),
+    ]
     return [
         _rule(
             f"{robot}/publish",
@@ -403,6 +429,8 @@ def _reader_rules(trial: str, who: str) -> list[dict[str, Any]]:
 def _coordinator_rules(trial: str, who: str, robots: Sequence[str]) -> list[dict[str, Any]]:
     commands = [keys.command_key(trial, robot) for robot in robots]
     rules = _reader_rules(trial, who)
+    rules.append(_rule(f"{who}/gather", "allow", "ingress", ["query"], [keys.all_gathers(trial)]))
+    rules.append(_rule(f"{who}/gathered", "allow", "egress", ["reply"], [keys.all_gathers(trial)]))
     if commands:
         rules.append(_rule(f"{who}/command", "allow", "ingress", ["query"], commands))
         rules.append(_rule(f"{who}/acks", "allow", "egress", ["reply"], commands))
@@ -486,7 +514,14 @@ def access_control(roster: Roster, match: str = "cert_common_names") -> dict[str
     for participant in roster.participants:
         own = rules_of(roster, participant)
         rules.extend(own)
-        subjects.append({"id": participant.id, match: [participant.id]})
+        # A certificate's CN names its role with its id: the roster's role must be the
+        # certificate's, or the subject matches nothing (a reader's cert for a robot's id).
+        name = (
+            f"{participant.role}:{participant.id}"
+            if match == "cert_common_names"
+            else participant.id
+        )
+        subjects.append({"id": participant.id, match: [name]})
         policies.append(
             {
                 "id": participant.id,

@@ -9,11 +9,12 @@ A round r has four stages, each timed in its ``rounds.jsonl`` line:
    their episodes at the deadline are *late*.  The others take part.  With
    ``team`` (a hosted game), only the robots whose heartbeat names that team
    count at all: the other team's robots are neither waited for nor asked.
-2. **gather**: one wildcard query for the participants' trees, tagged with the
-   round, sent with ``BLOCK`` (the replies take the query's congestion
+2. **gather**: one query of each participant's gather key (``keys.gather_key``,
+   which the broker lets only the coordinator ask), all sent at once, tagged
+   with the round, sent with ``BLOCK`` (the replies take the query's congestion
    control), until every participant has answered or the timeout (a robot that
-   is not taking part, even a hung one, is not waited for).  Each reply is
-   checked: it must come from the key of the robot it names, for this round,
+   is not taking part, even a hung one, is not asked).  Each reply is
+   checked: it must come from the gather key of the robot asked, for this round,
    with a version newer than the last one accepted from that robot; anything
    else is rejected and counted (``stale_rejected``), as is a late result a
    robot puts after its query was gone.  A participant's error reply (its tree
@@ -49,16 +50,24 @@ publish on its own keys only) costs the coordinator bounded memory and little
 time.  Heartbeats and late results pass a token bucket per robot and kind
 (``broker.ratelimit``: ``rate_limit`` a second, bursts of ``rate_burst``); the
 excess is dropped in the callback, before its payload is read, and counted.
-What passes goes into a queue of at most ``queue_size`` messages, beyond which
-messages are dropped and counted as well.  A round's line in ``rounds.jsonl``
-gives the messages dropped since the round before (``dropped``: robot to count);
+A heartbeat over ``wire.MAX_SMALL_MESSAGE`` is dropped there too, before its payload is
+copied.  What passes goes into a queue of at most ``queue_size`` messages and
+``queue_bytes`` bytes, beyond which messages are dropped and counted as well (per robot
+and reason: ``dropped`` lines in ``events.jsonl`` at each round's end).  Every command
+pushed is signed with the coordinator's identity (``--secure``: ``pki.sign``, the
+query's attachment), which a secure robot checks before it obeys.  A round's line in
+``rounds.jsonl`` gives the messages dropped since the round before (``dropped``: robot to count);
 ``events.jsonl`` says once when a robot starts being limited (``rate_limited``,
 ``messages``: the kind) and when it has kept below its rate again (``rate_limit_over``,
 with the count), and once a round that the queue was full (``queue_full``).  An
 honest robot's heartbeats (two a second) never reach the limit.  Liveliness
-events are never dropped: they have their own queue, and the loop applies both
-queues in the order their samples arrived, only what was queued when it looked
-(a stream faster than the loop cannot hold it in ``drain``).
+changes are coalesced per token instead of queued: the loop sees each token's latest
+state since it last looked (a robot flapping its token costs one entry however fast it
+flaps, and ``token_flapping`` in ``events.jsonl`` counts its changes once a round), and
+confirms the vanished ones all at once, with one liveliness query and one link settle
+per drain.  The loop applies them and the heartbeats in the order their samples
+arrived, only what was there when it looked (a stream faster than the loop cannot hold
+it in ``drain``).
 """
 
 from __future__ import annotations
@@ -71,7 +80,7 @@ import sys
 import threading
 import time
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
@@ -84,9 +93,9 @@ from agents.combine import check_robust, class_round, same_structure, wss_tables
 from agents.learners import restore
 from agents.loop import Learner
 from agents.sarsa import Sarsa
-from agents.sharing import EXPERTNESS, WEIGHTINGS, expertness
+from agents.sharing import EXPERTNESS, TRIM, WEIGHTINGS, expertness, fewest_robust
 from agents.utree.learner import UTree
-from broker import keys, pki, wire
+from broker import acl, keys, pki, wire
 from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, check_security
 from broker.ratelimit import RateLimiter
 from broker.session import open_client, undeclare
@@ -97,9 +106,17 @@ from swarmtree.files import write_atomic
 _T = TypeVar("_T")
 
 LINK_SETTLE_S = 0.2
-"""How long a robot's vanished token waits for the router link to change before the robot
-is declared lost (``Coordinator._gone``): a killed robot is lost 0.2 s later, a killed
-router is not taken for the loss of every robot."""
+"""How long the robots' vanished tokens wait for the router link to change before they are
+declared lost (``Coordinator._confirm_gone``, once per drain for all of them): a killed
+robot is lost 0.2 s later, a killed router is not taken for the loss of every robot."""
+
+MAX_TOKEN_KEYS = 4096
+"""Most distinct token keys waiting for the loop; a change of another key beyond them is
+ignored (only a plain broker lets a client declare tokens of other robots' keys)."""
+
+FLAPPING = 20
+"""Token changes of one robot between two rounds beyond which ``events.jsonl`` says it is
+flapping (a restart is two)."""
 
 MODES = ("class", "wss", "none")
 """What a round does with the trees it gathers."""
@@ -154,12 +171,18 @@ class CoordinatorConf:
     coordinate-wise median (or trimmed mean) of the tables or leaf values, ignoring
     expertness, so that one robot inflating its reward sums or sending extreme values
     cannot take the whole share (``agents.combine.wss_tables``); ``""``: weighted
-    strategy sharing by ``weighting``."""
+    strategy sharing by ``weighting``.  It needs a ``quorum`` of at least
+    ``agents.sharing.fewest_robust`` (3 for the median, 4 trimmed): over fewer tables
+    one liar is not bounded."""
     factor: str = "similarity"
     """CLASS balance factor."""
     team: str = ""
     """Coordinate only the robots playing for this team in a hosted game (their heartbeat
-    names it); empty: every robot of the trial."""
+    names it, or with ``roster`` the roster's binding of their player); empty: every robot
+    of the trial."""
+    roster: Path | None = None
+    """With ``team``: the trial's roster (``broker.acl``), whose player bindings say which
+    robots play for the team, instead of what a robot's heartbeat declares."""
     stop_robots: bool = False
     """Send every robot a stop command after the last round."""
     connect: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
@@ -187,6 +210,10 @@ class CoordinatorConf:
     """Most heartbeats and late results waiting for the round loop; more are dropped and
     counted (the robots' liveliness events have their own queue and are never dropped).
     0: unbounded (test only)."""
+    queue_bytes: int = 16 << 20
+    """Most bytes of heartbeats waiting for the round loop (16 MiB: 256 heartbeats of the
+    64 KiB limit, thousands of honest ones); more are dropped and counted.  A heartbeat
+    over ``wire.MAX_SMALL_MESSAGE`` is dropped in the callback, before it is copied."""
     fault: str = ""
     """Test only: ``gather-drop`` sends the gather with ``CongestionControl.DROP`` (its
     replies then may be dropped on a full queue)."""
@@ -222,6 +249,13 @@ class CoordinatorConf:
         for name in ("rounds", "round_episodes", "quorum"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
+        # A round combines at least quorum tables; below fewest_robust one liar moves the
+        # robust value as far as it likes (a median of two is their mean), silently.
+        if self.robust and self.quorum < (fewest := fewest_robust(self.robust, TRIM)):
+            raise ConfigError(
+                f"--robust {self.robust} needs --quorum {fewest} or more, not {self.quorum}: "
+                f"over fewer tables one liar moves the {self.robust} as far as it likes"
+            )
         for name in ("deadline", "gather_timeout", "push_timeout", "stall_after"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
@@ -233,6 +267,11 @@ class CoordinatorConf:
             raise ConfigError(f"rate_burst must be at least 1, got {self.rate_burst}")
         if self.queue_size < 0:
             raise ConfigError(f"queue_size must be 0 (unbounded) or more, got {self.queue_size}")
+        if self.queue_bytes < wire.MAX_SMALL_MESSAGE:
+            raise ConfigError(
+                f"queue_bytes must be at least one heartbeat's limit, {wire.MAX_SMALL_MESSAGE:,}"
+                f" bytes, got {self.queue_bytes:,}"
+            )
 
 
 @dataclass
@@ -283,15 +322,22 @@ class Coordinator:
         self.robots: dict[str, Seen] = {}
         self.events: queue.Queue[tuple[str, Any, float]] = queue.Queue(conf.queue_size)
         """Heartbeats and late results, bounded (``listen``)."""
-        self.tokens: queue.Queue[tuple[str, Any, float]] = queue.Queue()
-        """Liveliness events: never dropped (a robot's token changes seldom)."""
+        self.tokens: dict[str, tuple[bool, frozenset[str], float]] = {}
+        """Liveliness: each token's latest change (present, the router link then, when),
+        coalesced per key under ``hand_lock``: a robot flapping its token costs one entry,
+        and the loop confirms a loss once per drain, not once per change."""
+        self.token_changes: dict[str, int] = {}
+        """Token changes per robot key since the last round (``token_flapping``)."""
         self.arrived = threading.Event()
         """Set by the callbacks when they queue something (``drain`` waits on it)."""
         self.limiter: RateLimiter[tuple[str, str]] | None = (
             RateLimiter(conf.rate_limit, conf.rate_burst) if conf.rate_limit > 0 else None
         )
-        self.overflow: dict[str, int] = {}
-        """Messages dropped on a full ``events`` queue per robot, since the last round."""
+        self.overflow: dict[tuple[str, str], int] = {}
+        """Messages dropped in the callbacks per (robot, why: ``queue full``, ``too large``,
+        ``token keys``), since the last round."""
+        self.queued_bytes = 0
+        """Bytes of the heartbeats in ``events`` (at most ``conf.queue_bytes``)."""
         self.full_noted = False
         """Whether the overflow of this round is in ``events.jsonl``."""
         self.hand_lock = threading.Lock()
@@ -302,9 +348,18 @@ class Coordinator:
         self.stale = 0
         self.stop = Stop()
         self.paused_s = 0.0
+        self.signer: pki.Identity | None = None
+        """The coordinator's identity (``--secure``): every command is signed with it
+        (``pki.sign``, the query's attachment), and a secure robot obeys no other."""
         self.released: dict[str, int] = {}
         """Robot -> the version at which this coordinator last gathered it or told it to go
         on: a robot waiting with a newer version stopped at a round's end since."""
+        self.teams: dict[str, str] | None = (
+            {r: p.rpartition("_")[0] for p, r in acl.read_roster(conf.roster).players().items()}
+            if conf.roster is not None
+            else None
+        )
+        """Robot -> its team by the roster (``roster``), or None: their heartbeats say."""
         self.state = self._load_state()
 
     # ------------------------------------------------------------ files
@@ -383,7 +438,16 @@ class Coordinator:
             # Whether the link was up when the token went: a router outage removes every
             # token, and the loop may get to the event only after the link is back.
             alive = sample.kind == zenoh.SampleKind.PUT
-            self.tokens.put(("token", (str(sample.key_expr), alive, self.link()), time.time()))
+            key = str(sample.key_expr)
+            change = (alive, self.link(), time.time())
+            with self.hand_lock:
+                if key not in self.tokens and len(self.tokens) >= MAX_TOKEN_KEYS:
+                    # A session declaring ever new keys (the ACL stops it when secure).
+                    chunks = key.split("/")
+                    self._dropped(chunks[3] if len(chunks) > 3 else "", "token keys")
+                    return
+                self.tokens[key] = change
+                self.token_changes[key] = self.token_changes.get(key, 0) + 1
             self.arrived.set()
 
         def late(sample: zenoh.Sample) -> None:
@@ -400,39 +464,105 @@ class Coordinator:
 
     def hand_over(self, kind: str, sample: zenoh.Sample) -> None:
         """The callback of a heartbeat (``status``) or a late result (``late``): queue it
-        for the loop, or drop it, its payload unread, when its robot is over its rate or the
-        queue is full (counted per robot either way)."""
+        for the loop, or drop it, its payload uncopied, when its robot is over its rate, a
+        heartbeat is over its size limit, or the queue is full in count or in bytes
+        (counted per robot either way)."""
         t = time.time()
         key = str(sample.key_expr)
         chunks = key.split("/")  # swarmtree/<trial>/robots/<id>/<kind>: checked by _apply
         robot = chunks[3] if len(chunks) > 3 else ""
-        if self.limiter is not None:
-            with self.hand_lock:
-                if not self.limiter.allow((robot, kind), t):
-                    return
         # A late result's tree is not read: the loop only counts it.
+        size = len(sample.payload) if kind == "status" else 0
+        with self.hand_lock:
+            if self.limiter is not None and not self.limiter.allow((robot, kind), t):
+                return
+            if size > wire.MAX_SMALL_MESSAGE:  # decode_status would refuse it anyway
+                self._dropped(robot, "too large")
+                return
+            if self.queued_bytes + size > self.conf.queue_bytes:
+                self._dropped(robot, "queue full")
+                return
+            self.queued_bytes += size
         data = (key, sample.payload.to_bytes()) if kind == "status" else (key,)
         try:
             self.events.put_nowait((kind, data, t))
         except queue.Full:
             with self.hand_lock:
-                self.overflow[robot] = self.overflow.get(robot, 0) + 1
+                self.queued_bytes -= size
+                self._dropped(robot, "queue full")
             return
         self.arrived.set()
+
+    def _dropped(self, robot: str, why: str) -> None:
+        """Count one message dropped in a callback (``hand_lock`` held)."""
+        self.overflow[robot, why] = self.overflow.get((robot, why), 0) + 1
+
+    def _take_events(self) -> list[tuple[str, Any, float]]:
+        """The heartbeats and late results queued now, their bytes released."""
+        taken = _take(self.events)
+        size = sum(len(data[1]) for kind, data, _t in taken if kind == "status")
+        with self.hand_lock:
+            self.queued_bytes -= size
+        return taken
 
     def drain(self, timeout: float = 0.0) -> None:
         """Apply the events that arrived (waiting up to ``timeout`` for the first), in the
         order they arrived: only those queued when it looks, so that messages coming faster
         than the loop applies them cannot hold it here."""
         self.arrived.clear()  # before looking: what comes after sets it again
-        items = _take(self.tokens) + _take(self.events)
+        items = self._take_tokens() + self._take_events()
         if not items and timeout > 0 and self.arrived.wait(timeout):
             self.arrived.clear()
-            items = _take(self.tokens) + _take(self.events)
+            items = self._take_tokens() + self._take_events()
         items.sort(key=lambda item: item[2])  # stable: each queue is in order already
-        for item in items:
-            self._apply(*item)
+        gone = self._confirm_gone(items)
+        for kind, data, t in items:
+            if kind == "token" and not data[1]:
+                data = (data[0], False, data[0] in gone)
+            self._apply(kind, data, t)
         self._note_drops()
+
+    def _take_tokens(self) -> list[tuple[str, Any, float]]:
+        """The latest change of every token that changed since the last look, as events."""
+        with self.hand_lock:
+            changes, self.tokens = self.tokens, {}
+        return [("token", (key, alive, link), t) for key, (alive, link, t) in changes.items()]
+
+    def _confirm_gone(self, items: list[tuple[str, Any, float]]) -> set[str]:
+        """The keys among the vanished tokens of ``items`` whose robot was live and whose
+        token is really gone: one liveliness query for all of them, over a link that has
+        not changed since (see ``LINK_SETTLE_S``), whatever the number of changes."""
+        suspects: dict[str, frozenset[str]] = {}
+        for kind, data, _t in items:
+            if kind != "token" or data[1] or not data[2]:
+                continue
+            with suppress(ConfigError):
+                parts = keys.parse_key(data[0])
+                seen = self.robots.get(parts.robot or "")
+                if parts.trial == self.conf.trial and seen is not None and seen.live:
+                    suspects[data[0]] = data[2]
+        if not suspects:
+            return set()
+        present = self._present_keys(timeout=1.0)
+        unseen = {key: link for key, link in suspects.items() if key not in present}
+        if not unseen:
+            return set()
+        # A dying router's deletions, and its empty answer, can come before the session
+        # sees the link close (50 ms once under load): give the link that long to change.
+        settle = time.monotonic() + LINK_SETTLE_S
+        now = self.link()
+        while now in unseen.values() and time.monotonic() < settle:
+            time.sleep(0.01)
+            now = self.link()
+        gone = set()
+        for key, link in unseen.items():
+            if now and now != link:
+                # Linked to another (restarted) router, where the robot may not have
+                # re-declared yet: rebuild the live set after the outage instead.
+                self.resync_due = True
+            elif now:
+                gone.add(key)
+        return gone
 
     def _note_drops(self) -> None:
         """Log the spells of rate limiting that began or ended, once each, and a full
@@ -441,7 +571,7 @@ class Coordinator:
         with self.hand_lock:
             started = limiter.take_started() if limiter is not None else []
             ended = limiter.take_ended() if limiter is not None else []
-            full = bool(self.overflow)
+            full = any(why == "queue full" for _robot, why in self.overflow)
         for (robot, kind), t in started:
             self.event("rate_limited", t, robot=robot, messages=kind, rate=self.conf.rate_limit)
             self.say(
@@ -456,12 +586,21 @@ class Coordinator:
             self.say(f"  event queue full ({self.conf.queue_size}): messages dropped")
 
     def take_dropped(self) -> dict[str, int]:
-        """The messages dropped per robot (over its rate or on a full queue) since the last
-        call: the round line's ``dropped``."""
+        """The messages dropped per robot (over its rate, too large, or on a full queue)
+        since the last call: the round line's ``dropped``; ``events.jsonl`` gets a
+        ``dropped`` line per robot and reason with the count."""
         with self.hand_lock:
             limited = self.limiter.take_dropped() if self.limiter is not None else {}
-            dropped, self.overflow = self.overflow, {}
+            overflow, self.overflow = self.overflow, {}
+            changes, self.token_changes = self.token_changes, {}
         self.full_noted = False
+        for key, n in sorted(changes.items()):
+            if n > FLAPPING:  # coalesced to one change a drain: said here, once a round
+                self.event("token_flapping", key=key, changes=n)
+        dropped: dict[str, int] = {}
+        for (robot, why), n in sorted(overflow.items()):
+            self.event("dropped", robot=robot, why=why, count=n)
+            dropped[robot] = dropped.get(robot, 0) + n
         for (robot, _kind), n in limited.items():
             dropped[robot] = dropped.get(robot, 0) + n
         return dict(sorted(dropped.items()))
@@ -476,12 +615,12 @@ class Coordinator:
             return
         seen = self.robots.setdefault(parts.robot, Seen())
         if kind == "token":
-            alive, link = bool(data[1]), data[2]
+            alive, gone = bool(data[1]), bool(data[2])
             if alive and not seen.live:
                 seen.live = True
                 seen.heard = time.monotonic()
                 self.event("joined", t, robot=parts.robot)
-            elif not alive and seen.live and link and self._gone(key, link):
+            elif not alive and seen.live and gone:
                 seen.live = False
                 leaving = seen.status is not None and seen.status.state == "leaving"
                 self.event("left" if leaving else "lost", robot=parts.robot)
@@ -497,28 +636,6 @@ class Coordinator:
         if kind == "late":
             self.stale += 1
             self.event("stale", t, robot=parts.robot, why="late result put after its query closed")
-
-    def _gone(self, key: str, link: frozenset[str]) -> bool:
-        """Whether the token at ``key`` is really gone: a liveliness query over the link
-        the deletion came on (the same router) finds nothing.  When the router dies every
-        token vanishes, and the link may still look up when the deletions arrive; by the
-        time of the query the session may be linked to the restarted router, where the
-        robot has not re-declared yet: then the live set is rebuilt after the outage
-        (``resync_due``, with the reconnect grace), not the robot declared lost."""
-        replies = list(self.session.liveliness().get(key, timeout=1.0))
-        if any(reply.ok is not None for reply in replies):
-            return False
-        # A dying router's deletions, and its empty answer, can come before the session
-        # sees the link close (50 ms once under load): give the link that long to change.
-        settle = time.monotonic() + LINK_SETTLE_S
-        now = self.link()
-        while now == link and time.monotonic() < settle:
-            time.sleep(0.01)
-            now = self.link()
-        if now and now != link:
-            self.resync_due = True
-            return False
-        return bool(now)
 
     def link(self) -> frozenset[str]:
         """The ids of the routers this session is linked to now (empty: no link)."""
@@ -540,7 +657,11 @@ class Coordinator:
         """Whether a robot is one this coordinator coordinates: any robot of the trial, or
         with ``team`` one whose heartbeat names that team."""
         team = self.conf.team
-        return not team or (seen.status is not None and seen.status.team == team)
+        if not team:
+            return True
+        if self.teams is not None:  # the roster's binding, not the robot's word
+            return seen.status is not None and self.teams.get(seen.status.robot) == team
+        return seen.status is not None and seen.status.team == team
 
     def stalled(self, robot: str) -> bool:
         """Whether the robot's heartbeats stopped (a hung robot keeps its token)."""
@@ -571,15 +692,17 @@ class Coordinator:
     def _present(self) -> set[str]:
         """Robots whose token a liveliness query finds now."""
         present = set()
-        for reply in self.session.liveliness().get(keys.all_robots(self.conf.trial), timeout=5):
-            if reply.ok is not None:
-                try:
-                    parts = keys.parse_key(str(reply.ok.key_expr))
-                except ConfigError:
-                    continue
-                if parts.robot is not None:
-                    present.add(parts.robot)
+        for key in self._present_keys(timeout=5.0):
+            with suppress(ConfigError):
+                robot = keys.parse_key(key).robot
+                if robot is not None:
+                    present.add(robot)
         return present
+
+    def _present_keys(self, timeout: float) -> set[str]:
+        """The keys of the robots' tokens a liveliness query finds now."""
+        replies = self.session.liveliness().get(keys.all_robots(self.conf.trial), timeout=timeout)
+        return {str(reply.ok.key_expr) for reply in replies if reply.ok is not None}
 
     def _resync(self) -> None:
         """Rebuild the live set after an outage: a robot live before it is lost only if its
@@ -759,43 +882,51 @@ class Coordinator:
     def gather(
         self, r: int, participants: list[str]
     ) -> tuple[dict[str, wire.Snapshot], dict[str, str], set[str]]:
-        """One wildcard query for the participants' trees: the accepted snapshots, what
-        was rejected and why, and the participants that answered with an error."""
+        """One gather query per participant (``keys.gather_key``), all sent at once: the
+        accepted snapshots, what was rejected and why, and the participants that answered
+        with an error."""
         conf = self.conf
         samples = 0 if conf.mode == "none" else 1
         while True:
             with self.outage_guard():
                 deadline = time.time() + conf.gather_timeout
-                selector = (
-                    f"{keys.all_trees(conf.trial)}?round={r};samples={samples};"
-                    f"deadline={deadline:.3f};only={','.join(participants)}"
-                )
-                replies = self._ask(selector, participants, conf.gather_timeout)
+                selectors = {
+                    p: f"{keys.gather_key(conf.trial, p)}?round={r};samples={samples};"
+                    f"deadline={deadline:.3f}"
+                    for p in participants
+                }
+                replies = self._ask(selectors, conf.gather_timeout)
             if self.connected():
                 break  # else the router went away during the gather: ask again after it
         accepted: dict[str, wire.Snapshot] = {}
         rejected: dict[str, str] = {}
         refused: set[str] = set()
-        for reply in replies:
+        for asked, reply in replies:
             if reply.ok is None:
-                robot, why = _error_of(reply)
-                if robot in participants:
-                    refused.add(robot)
-                    rejected[robot] = f"answered with an error: {why}"
+                # Only the asked robot's queryable gets its gather (the broker lets no one
+                # else declare it), and a robot names itself first; an error without its
+                # name is Zenoh's own ("Timeout" when the get ends unanswered): late.
+                why = _error_of(reply, asked)
+                if why is not None:
+                    refused.add(asked)
+                    rejected[asked] = f"answered with an error: {why}"
                 continue
             key = str(reply.ok.key_expr)
             try:
                 parts = keys.parse_key(key)
-                if parts.kind != "tree" or parts.robot is None:
-                    raise ConfigError(f"a reply on {key}, not a tree key")
+                if parts.kind != "gather" or parts.robot != asked:
+                    raise ConfigError(f"a reply on {key}, not the gather key of {asked}")
                 snap = wire.decode_snapshot(
                     reply.ok.payload.to_bytes(),
                     robot=parts.robot,
                     trial=conf.trial,
                     max_bytes=conf.max_message_size,
                 )
-            except SwarmtreeError as error:
-                rejected[key] = str(error)
+            except (SwarmtreeError, MemoryError) as error:
+                # The codec's bounds refuse a bomb before it is built; a MemoryError still
+                # (a large honest tree on a machine short of memory) costs one robot's
+                # tree, not the coordinator.
+                rejected[key] = str(error) or "too large to decode here (out of memory)"
                 continue
             why = self._stale(snap, r, participants)
             if why:
@@ -808,36 +939,49 @@ class Coordinator:
         # depend on which reply came first
         return dict(sorted(accepted.items())), dict(sorted(rejected.items())), refused
 
-    def _ask(self, selector: str, participants: list[str], timeout: float) -> list[zenoh.Reply]:
-        """The replies to one get, until every participant has answered (a tree on its
-        key, or an error naming it), every queryable is done, or ``timeout`` passes."""
-        replies: queue.Queue[zenoh.Reply | None] = queue.Queue()
+    def _ask(self, selectors: dict[str, str], timeout: float) -> list[tuple[str, zenoh.Reply]]:
+        """The replies to one get per robot (``selectors``: robot -> selector), each with
+        the robot asked, until every robot has answered, every get is done, or ``timeout``
+        passes."""
+        replies: queue.Queue[tuple[str, zenoh.Reply | None]] = queue.Queue()
         congestion = (
             zenoh.CongestionControl.DROP
             if self.conf.fault == "gather-drop"
             else zenoh.CongestionControl.BLOCK
         )
-        self.session.get(
-            selector,
-            zenoh.handlers.Callback(replies.put, lambda: replies.put(None)),
-            timeout=timeout,
-            congestion_control=congestion,
-            # Each reply as it comes: the default consolidation holds them all until the
-            # last queryable is done, and a hung robot's never is.
-            consolidation=zenoh.ConsolidationMode.NONE,
-        )
-        waiting = set(participants)
-        got: list[zenoh.Reply] = []
-        deadline = time.monotonic() + timeout + 1.0  # the query's own end comes first
+
+        def handler(robot: str) -> zenoh.handlers.Callback[zenoh.Reply]:
+            def reply(answer: zenoh.Reply) -> None:
+                replies.put((robot, answer))
+
+            def done() -> None:
+                replies.put((robot, None))
+
+            return zenoh.handlers.Callback(reply, done)
+
+        for robot, selector in selectors.items():
+            self.session.get(
+                selector,
+                handler(robot),
+                timeout=timeout,
+                congestion_control=congestion,
+                # Each reply as it comes: the default consolidation holds them back until
+                # the queryable is done.
+                consolidation=zenoh.ConsolidationMode.NONE,
+            )
+        waiting = set(selectors)
+        got: list[tuple[str, zenoh.Reply]] = []
+        deadline = time.monotonic() + timeout + 1.0  # the queries' own end comes first
         while waiting and (left := deadline - time.monotonic()) > 0:
             try:
-                reply = replies.get(timeout=left)
+                robot, reply = replies.get(timeout=left)
             except queue.Empty:
                 break
             if reply is None:
-                break  # the query is finished
-            got.append(reply)
-            waiting.discard(_replier(reply))
+                waiting.discard(robot)  # its get is finished
+                continue
+            got.append((robot, reply))
+            waiting.discard(robot)
         return got
 
     def _stale(self, snap: wire.Snapshot, r: int, participants: list[str]) -> str:
@@ -959,6 +1103,7 @@ class Coordinator:
                         keys.command_key(conf.trial, p),
                         payload=data,
                         encoding=wire.COMMAND.encoding,
+                        attachment=pki.sign(self.signer, data) if self.signer else None,
                         timeout=conf.push_timeout,
                         congestion_control=zenoh.CongestionControl.BLOCK,
                     )
@@ -1041,7 +1186,11 @@ class Coordinator:
         self.state.pending = None
         self.state.next_round = r + 1
         self.save()
-        gone = ", ".join(f"{p} {why}" for p, why in sorted(missing.items()))
+        rejected = line.get("rejected", {})
+        gone = ", ".join(
+            f"{p} {why}" + (f": {_why(p, rejected)}" if _why(p, rejected) else "")
+            for p, why in sorted(missing.items())
+        )
         self.say(
             f"round {r}/{self.conf.rounds}: {status}, {len(participants)} robots"
             + (f" ({gone})" if gone else "")
@@ -1070,22 +1219,25 @@ def _take(items: queue.Queue[_T]) -> list[_T]:
     return taken
 
 
-def _error_of(reply: zenoh.Reply) -> tuple[str, str]:
-    """The robot an error reply names (robots start them with ``"<id>: "``) and the rest."""
+def _error_of(reply: zenoh.Reply, robot: str) -> str | None:
+    """Why ``robot`` answered with an error (the text after the ``"<id>: "`` robots start
+    an error with), or None for an error that does not name it (Zenoh's own)."""
     err = reply.err
     text = err.payload.to_string() if err is not None else ""
-    robot, sep, why = text.partition(": ")
-    return (robot, why) if sep else ("", text)
+    head = f"{robot}: "
+    return text[len(head) :] if text.startswith(head) else None
 
 
-def _replier(reply: zenoh.Reply) -> str:
-    """The robot a reply comes from: its tree key's, or the one its error names."""
-    if reply.ok is None:
-        return _error_of(reply)[0]
-    try:
-        return keys.parse_key(str(reply.ok.key_expr)).robot or ""
-    except ConfigError:
-        return ""
+def _why(robot: str, rejected: dict[str, str]) -> str:
+    """Why ``robot``'s answer was rejected in a round (``rejected`` is keyed by robot, or by
+    the reply's key when the reply could not be read), or ""."""
+    if robot in rejected:
+        return rejected[robot]
+    for key, why in rejected.items():
+        with suppress(ConfigError):
+            if keys.parse_key(key).robot == robot:
+                return why
+    return ""
 
 
 def _plain(value: Any) -> Any:
@@ -1123,6 +1275,7 @@ def main(
     with session:
         try:
             coordinator = Coordinator(conf, session, stdout)
+            coordinator.signer = identity
         except SwarmtreeError as error:
             print(f"swarmtree coordinator: error: {error}", file=stderr)
             return 2

@@ -4,7 +4,7 @@
 --attack ATTACK[,ATTACK...]`` opens a client session with the robot's identity (as
 ``broker/agent.py`` does), declares the robot's liveliness token, publishes status
 heartbeats claiming a fast learner (the coordinator counts it as live and ready for
-any round), answers the tree queries on its own tree key and acknowledges every
+any round), answers the tree and gather queries on its own keys and acknowledges every
 command (an adopt too, without adopting anything).
 
 Its tree is a real learner's (``--learner``, trained ``--episodes`` on the task
@@ -60,6 +60,7 @@ ATTACKS = (
     "action-count",
     "expertness",
     "extreme-q",
+    "bomb",
 )
 """How the tree is corrupted:
 
@@ -74,8 +75,15 @@ ATTACKS = (
 * ``action-count``: the snapshot names one action more than the learner has;
 * ``expertness``: reward sums of 1e300 with a table (or leaf values) preferring the
   action ``USELESS`` by 1 over every other (a poisoning: valid, accepted);
-* ``extreme-q``: honest reward sums with values of +-1e6 preferring ``USELESS``.
+* ``extreme-q``: honest reward sums with values of +-1e6 preferring ``USELESS``;
+* ``bomb``: a msgpack bomb (issue 26 item 2): the state holds ``BOMB_BYTES`` of empty
+  maps in lists of a thousand lists of a thousand, a byte each on the wire, about a
+  hundred in memory.
 """
+
+BOMB_BYTES = 6 << 20
+"""The size of the ``bomb`` attack's state: 6 MiB of empty maps (issue 26 measured 6 MB
+of them at +808 MB of the coordinator's memory)."""
 
 USELESS = "Put"
 """The action the poisoned values prefer: putting down a ball the robot does not hold
@@ -245,6 +253,11 @@ def craft(attack: str, learner: Learner, task: RewardTap) -> Crafted:
         state["tree"]["feature"][0] = len(features)  # one past the last feature
     elif attack == "action-count":
         actions = [*actions, "Wait"]
+    elif attack == "bomb":
+        # Lists of a thousand lists of a thousand empty maps, no list longer than the
+        # bounds allow: only counting what is built stops it.  One object packed many times.
+        inner: list[Any] = [[{}] * 1000] * 1000
+        state = {"kind": state["kind"], "bomb": [inner] * (BOMB_BYTES // 1_003_003)}
     elif attack in ("expertness", "extreme-q"):
         magnitude = 1.0 if attack == "expertness" else 1e6
         if attack == "expertness":
@@ -346,6 +359,7 @@ def main(argv: list[str] | None = None) -> int:
     with session:
         token = session.liveliness().declare_token(keys.robot_key(trial, rid))
         tree_q = session.declare_queryable(keys.tree_key(trial, rid), handler("tree"))
+        gather_q = session.declare_queryable(keys.gather_key(trial, rid), handler("gather"))
         command_q = session.declare_queryable(keys.command_key(trial, rid), handler("command"))
         status_pub = session.declare_publisher(
             keys.status_key(trial, rid), encoding=wire.STATUS.encoding
@@ -380,15 +394,16 @@ def main(argv: list[str] | None = None) -> int:
                         kind, query = inbox.get(timeout=min(left, 0.1))
                     except queue.Empty:
                         continue
-                    if kind == "tree":
+                    if kind in ("tree", "gather"):
                         params = parameters(query)
-                        asked = int(params.get("round", "0") or 0)
+                        asked = int(params.get("round", "0") or 0) if kind == "gather" else 0
                         attack = attacks[min(max(asked, 1), len(attacks)) - 1]
                         data = payload(crafted[attack], rid, trial, asked, version)
                         with query:
-                            query.reply(
-                                keys.tree_key(trial, rid), data, encoding=wire.SNAPSHOT.encoding
+                            key = (keys.gather_key if kind == "gather" else keys.tree_key)(
+                                trial, rid
                             )
+                            query.reply(key, data, encoding=wire.SNAPSHOT.encoding)
                         print(
                             json.dumps({"answered": asked, "attack": attack, "bytes": len(data)}),
                             flush=True,
@@ -412,7 +427,7 @@ def main(argv: list[str] | None = None) -> int:
                             encoding=wire.ACK.encoding,
                         )
         finally:
-            undeclare(status_pub, command_q, tree_q, token)
+            undeclare(status_pub, command_q, gather_q, tree_q, token)
     return 0
 
 
