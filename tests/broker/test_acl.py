@@ -127,7 +127,7 @@ def test_the_roster_may_use_an_array_of_tables(tmp_path: Path) -> None:
         ('trial = "t1"\nparticipants = [{id = "a"}]', "participant 1: has keys ['id']"),
         (
             'trial = "t1"\nparticipants = [{id = "a", role = "robot", x = 1}]',
-            "give exactly id and role",
+            "give id and role (and a robot's player)",
         ),
         ('trial = "t1"\nparticipants = [{id = "*", role = "robot"}]', "participant id '*'"),
         ('trial = "t1"\nparticipants = [{id = 7, role = "robot"}]', "participant id 7"),
