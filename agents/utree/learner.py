@@ -41,6 +41,18 @@ EXAMINE = ("all", "changed")
 """Rules for the leaves a processing phase examines (``UTreeConfig.examine``)."""
 
 
+def _finite(value: Any) -> bool:
+    """Whether ``value`` is one finite number: a list is not (``np.isfinite`` of an empty
+    one has no truth value, which a received configuration must not turn into a crash).
+
+    Examples
+    --------
+    >>> _finite(0.5), _finite(float("inf")), _finite([]), _finite([1.0])
+    (True, False, False, False)
+    """
+    return np.ndim(value) == 0 and bool(np.isfinite(value))
+
+
 @dataclass(frozen=True)
 class UTreeConfig:
     """Hyper-parameters of U-Tree (defaults: thesis sec. 4.6 where it gives them)."""
@@ -86,11 +98,11 @@ class UTreeConfig:
     def __post_init__(self) -> None:
         if self.criterion not in CRITERIA:
             raise ConfigError(f"unknown criterion {self.criterion!r}; valid: {', '.join(CRITERIA)}")
-        if self.threshold is not None and not np.isfinite(self.threshold):
+        if self.threshold is not None and not _finite(self.threshold):
             raise ConfigError(f"threshold must be a finite number, got {self.threshold!r}")
-        if not (np.isfinite(self.tie_tolerance) and self.tie_tolerance >= 0):
+        if not (_finite(self.tie_tolerance) and self.tie_tolerance >= 0):
             raise ConfigError(f"tie_tolerance must be a number >= 0, got {self.tie_tolerance!r}")
-        if not (np.isfinite(self.value_resolution) and self.value_resolution >= 0):
+        if not (_finite(self.value_resolution) and self.value_resolution >= 0):
             raise ConfigError(
                 f"value_resolution must be a number >= 0, got {self.value_resolution!r}"
             )

@@ -142,6 +142,11 @@ def test_children_start_from_the_parent_values_and_share_its_samples() -> None:
         ({"tie_tolerance": -0.1}, "tie_tolerance must be a number >= 0"),
         ({"tie_tolerance": float("nan")}, "tie_tolerance must be a number >= 0"),
         ({"value_resolution": -0.01}, "value_resolution must be a number >= 0"),
+        # lists (a received configuration): np.isfinite([]) has no truth value
+        ({"threshold": []}, "threshold must be a finite number"),
+        ({"threshold": [0.5]}, "threshold must be a finite number"),
+        ({"tie_tolerance": []}, "tie_tolerance must be a number >= 0"),
+        ({"value_resolution": [0.1]}, "value_resolution must be a number >= 0"),
     ],
 )
 def test_bad_config(kwargs, message: str) -> None:
