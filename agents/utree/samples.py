@@ -225,8 +225,8 @@ class SampleStore:
         self.n_blocks = 0
         self.free: list[int] = []
         self.track_refs = track_refs
-        self.refs: dict[int, dict[int, int]] = {}
-        """node -> {block: non-terminal samples of the block whose next_leaf is node}."""
+        self._refs: dict[int, dict[int, int]] | None = {}
+        # None: not built yet (``load`` defers it), built from the rows when first needed
         self._allocate_blocks(4)
         self._allocate_rows(MIN_ROWS)
         self.top = 0
@@ -339,6 +339,27 @@ class SampleStore:
         names = (*_ROW_ARRAYS, "owner", "fill", "added", "start", "room")
         return sum(getattr(self, name).nbytes for name in names)
 
+    @property
+    def refs(self) -> dict[int, dict[int, int]]:
+        """node -> {block: non-terminal samples of the block whose next_leaf is node}.
+
+        After ``load`` it is built from the rows when first read or before the rows
+        first change (``refs_from_rows``): a store decoded only to be read (a gathered
+        tree that CLASS merges) never pays for it.
+        """
+        if self._refs is None:
+            self._refs = self.refs_from_rows()
+        return self._refs
+
+    @refs.setter
+    def refs(self, value: dict[int, dict[int, int]]) -> None:
+        self._refs = value
+
+    def _settle(self) -> None:
+        """Build a deferred ``refs`` from the rows before they change."""
+        if self._refs is None:
+            self._refs = self.refs_from_rows()
+
     # ------------------------------------------------------------ blocks
 
     def allocate(self) -> int:
@@ -366,6 +387,7 @@ class SampleStore:
 
     def release(self, block: int) -> None:
         """Give ``block`` back (its leaf was split)."""
+        self._settle()
         self._drop_runs(block)
         self.added[block] = 0
         self.free.append(block)
@@ -395,6 +417,8 @@ class SampleStore:
         rng: np.random.Generator,
     ) -> None:
         """Store one transition, replacing a random old one when the list is full."""
+        if self._refs is None:
+            self._settle()
         segment = action if self.unbiased else 0
         n = int(self.fill[block, segment])
         if n < self.per_segment:
@@ -444,6 +468,7 @@ class SampleStore:
     ) -> None:
         """Fill an empty ``block`` with these samples; a list over capacity keeps a
         uniformly random subset (in the given order)."""
+        self._settle()
         segment = action if self.unbiased else np.zeros(len(action), dtype=np.int64)
         given = {
             "obs": obs,
@@ -483,6 +508,7 @@ class SampleStore:
         blocks, the same samples in the same order, and a list over capacity keeps
         the same random subset (drawn group by group, segment by segment).
         """
+        self._settle()
         blocks = np.array([self.allocate() for _ in range(n_groups)], dtype=np.int64)
         segment = action if self.unbiased else np.zeros(len(action), dtype=np.int64)
         key = np.asarray(group, dtype=np.int64) * self.segments + segment
@@ -544,6 +570,7 @@ class SampleStore:
 
         Relative order within each segment is kept.  The old block is released.
         """
+        self._settle()
         rows = self.rows(block)
         # Copied out first: placing the children may move every run.
         held = {name: getattr(self, name)[rows] for name in _ROW_ARRAYS}
@@ -604,6 +631,7 @@ class SampleStore:
 
     def retarget(self, rows: NDArray[np.int64], next_leaf: NDArray[np.int64]) -> None:
         """Set the cached ``next_leaf`` of ``rows`` (keeping ``refs`` in step)."""
+        self._settle()
         if self.track_refs:
             blocks = self.owner[rows]
             for block in np.unique(blocks).tolist():
@@ -668,4 +696,4 @@ class SampleStore:
         self.waste = 0
         for name in _ROW_ARRAYS:
             getattr(self, name)[:total] = arrays[name]
-        self.refs = self.refs_from_rows() if self.track_refs else {}
+        self._refs = None if self.track_refs else {}
