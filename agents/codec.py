@@ -133,9 +133,15 @@ def pack_value(
     return value
 
 
-def unpack_array(spec: Any, error: type[CodecError] = CodecError) -> NDArray[Any]:
+def unpack_array(
+    spec: Any, error: type[CodecError] = CodecError, copy: bool = True
+) -> NDArray[Any]:
     """The array of a ``[dtype, shape, bytes]`` or compact ``[dtype, shape, bytes, "<f8"]``
-    entry, every part checked."""
+    entry, every part checked.
+
+    Without ``copy`` a plain entry's array is a read-only view of its bytes (no copy);
+    a compact entry's is always a new array, converted.
+    """
     if not (isinstance(spec, list) and len(spec) in (3, 4)):
         raise error("an array entry must be [dtype, shape, bytes] or [dtype, shape, bytes, '<f8']")
     code, shape, data = spec[:3]
@@ -160,24 +166,31 @@ def unpack_array(spec: Any, error: type[CodecError] = CodecError) -> NDArray[Any
     if count * np.dtype(code).itemsize != len(data):
         raise error(f"array of shape {shape} and dtype {code} cannot hold {len(data)} bytes")
     stored = np.frombuffer(data, dtype=code).reshape(shape)
-    array = stored.astype(COMPACT_TARGET) if compact else stored.copy()
+    array = stored  # a view of the bytes: read-only
+    if compact:
+        array = stored.astype(COMPACT_TARGET)
+    elif copy:
+        array = stored.copy()
     if array.dtype.kind == "f" and not np.all(np.isfinite(array)):
         raise error("array holds NaN or infinite values")
     return array
 
 
-def unpack_value(value: Any, error: type[CodecError] = CodecError, depth: int = 0) -> Any:
-    """A decoded msgpack value with its array entries rebuilt, every value checked."""
+def unpack_value(
+    value: Any, error: type[CodecError] = CodecError, depth: int = 0, copy: bool = True
+) -> Any:
+    """A decoded msgpack value with its array entries rebuilt, every value checked
+    (``copy``: as ``unpack_array``)."""
     if depth > MAX_DEPTH:
         raise error(f"document nests deeper than {MAX_DEPTH} levels")
     if isinstance(value, dict):
         if set(value) == {"__array__"}:
-            return unpack_array(value["__array__"], error)
+            return unpack_array(value["__array__"], error, copy)
         if not all(isinstance(k, str) for k in value):
             raise error("map keys must be strings")  # msgpack's strict_map_key lets bytes in
-        return {k: unpack_value(v, error, depth + 1) for k, v in value.items()}
+        return {k: unpack_value(v, error, depth + 1, copy) for k, v in value.items()}
     if isinstance(value, list):
-        return [unpack_value(v, error, depth + 1) for v in value]
+        return [unpack_value(v, error, depth + 1, copy) for v in value]
     if isinstance(value, float) and not math.isfinite(value):
         raise error(f"non-finite number {value} in the document")
     if value is None or isinstance(value, bool | int | float | str):
@@ -260,10 +273,13 @@ def decode(
     error: type[CodecError] = CodecError,
     max_payload: int = MAX_PAYLOAD,
     label: str | None = None,
+    copy: bool = True,
 ) -> dict[str, Any]:
     """Unpack a document of ``format`` and ``version``; ``error`` for anything else.
 
-    ``label`` names the document in messages (default: ``format``).
+    ``label`` names the document in messages (default: ``format``).  Without ``copy``
+    the arrays not stored compact are read-only views of the document's bytes: for a
+    reader that copies what it keeps (a learner restored from them does).
     """
     what = label or format
     if not isinstance(data, bytes | bytearray | memoryview):
@@ -295,7 +311,7 @@ def decode(
             raise error(f"{what} payload does not inflate ({exc})") from None
     elif compression != "none":
         raise error(f"unknown compression {compression!r}; valid: {', '.join(COMPRESSIONS)}")
-    state = unpack_value(_loads(payload, error), error)
+    state = unpack_value(_loads(payload, error), error, copy=copy)
     if not isinstance(state, dict):
         raise error(f"{what} payload must be a map")
     return state

@@ -80,13 +80,21 @@ def _kind(value: Any, what: str = "learner kind") -> str:
 # ---------------------------------------------------------------- documents
 
 
-def _document(data: Any, fmt: Format, max_bytes: int) -> dict[str, Any]:
-    """The checked document of a message of format ``fmt``; ``WireError`` for anything else."""
+def _document(data: Any, fmt: Format, max_bytes: int, copy: bool = True) -> dict[str, Any]:
+    """The checked document of a message of format ``fmt``; ``WireError`` for anything else.
+
+    Without ``copy`` its arrays may be read-only views of ``data`` (``agents.codec.decode``).
+    """
     if not isinstance(data, bytes | bytearray | memoryview):
         raise WireError(f"a message is bytes, not {type(data).__name__}")
     check_size(data, max_bytes, fmt.name)
     return codec.decode(
-        bytes(data), format=fmt.name, version=fmt.version, error=WireError, max_payload=max_bytes
+        bytes(data),
+        format=fmt.name,
+        version=fmt.version,
+        error=WireError,
+        max_payload=max_bytes,
+        copy=copy,
     )
 
 

@@ -119,7 +119,8 @@ class Snapshot:
     """Sums of the rewards since the last round: normal, absolute, positive, negative
     (``agents.sharing.HISTORY_COLUMNS``); the last three are >= 0."""
     state: dict[str, Any] = field(repr=False, compare=False)
-    """The learner's ``state()``."""
+    """The learner's ``state()``; in a decoded snapshot its arrays are read-only (views of
+    the received bytes, or new where they were sent compact)."""
     restored: Learner | None = field(default=None, repr=False, compare=False)
     """The learner rebuilt from ``state`` by ``decode_snapshot`` (None on one built to send);
     it shares no array with ``state``."""
@@ -262,7 +263,9 @@ def decode_snapshot(
 
 def _snapshot_fields(data: bytes, robot: str | None, trial: str | None, max_bytes: int) -> Snapshot:
     """The snapshot in ``data`` with every field but ``state`` checked, and its sender."""
-    doc = _document(data, SNAPSHOT, max_bytes)
+    # Views, not copies: restoring the learner or its trees copies what it keeps, and a
+    # snapshot's arrays are read, never written (they are read-only: writing raises).
+    doc = _document(data, SNAPSHOT, max_bytes, copy=False)
     _fields(doc, SNAPSHOT_FIELDS, "a snapshot")
     snapshot = Snapshot(**doc)
     for name, expected in (("robot", robot), ("trial", trial)):
