@@ -40,6 +40,7 @@ import csv
 import gc
 import json
 import os
+import queue
 import re
 import resource
 import signal
@@ -329,6 +330,19 @@ class Service:
             time.sleep(0.2)
         raise RuntimeError(f"robot {robot} did not acknowledge {kind}")
 
+    def warm(self, selector: str, expect: int, timeout: float = 60.0) -> None:
+        """Get ``selector`` until ``expect`` replies come: a queryable's route through the
+        router can lag its ready line on a loaded machine."""
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                self.fetch(selector, expect)
+                return
+            except RuntimeError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.2)
+
     def fetch(self, selector: str, expect: int = 1) -> list[tuple[str, bytes]]:
         """The replies (key, payload) to a get; ``RuntimeError`` unless ``expect`` came."""
         out = []
@@ -488,7 +502,8 @@ def fetch_part(sizes: Sequence[int], per_leaf: float, repeats: int) -> None:
                 raw[samples] = data
                 (folder / f"s{samples}").write_bytes(data)
                 service.raw_server(raw_key(trial, f"s{samples}"), folder / f"s{samples}")
-            service.fetch(raw_key(trial, "s0"))  # routes warm
+            service.warm(raw_key(trial, "s0"), 1)
+            service.warm(raw_key(trial, "s1"), 1)
             m = fetch_times(service, trial, robot, repeats)
             ours = m["get0"] + m["tree"]
             tree_rows.append(
@@ -539,19 +554,49 @@ def decode_all(replies: list[tuple[str, bytes]], trial: str) -> dict[str, wire.S
     return out
 
 
+def gather_decoding(
+    service: Service, selector: str, n: int, trial: str
+) -> dict[str, wire.Snapshot]:
+    """The coordinator's gather (``Coordinator.gather``): one wildcard get whose replies
+    are decoded (``decode_snapshot``) as each comes, while the others are on their way."""
+    replies: queue.Queue[zenoh.Reply | None] = queue.Queue()
+    service.session.get(
+        selector,
+        zenoh.handlers.Callback(replies.put, lambda: replies.put(None)),
+        timeout=120.0,
+        congestion_control=zenoh.CongestionControl.BLOCK,
+        consolidation=zenoh.ConsolidationMode.NONE,
+    )
+    out: dict[str, wire.Snapshot] = {}
+    while len(out) < n:
+        reply = replies.get(timeout=120.0)
+        if reply is None:
+            break
+        if reply.ok is not None:
+            robot = keys.parse_key(str(reply.ok.key_expr)).robot
+            assert robot is not None
+            out[robot] = wire.decode_snapshot(reply.ok.payload.to_bytes(), robot=robot, trial=trial)
+    if len(out) != n:
+        raise RuntimeError(f"{selector}: {len(out)} snapshots, not {n}")
+    return out
+
+
 def gather_times(service: Service, trial: str, n: int, repeats: int) -> dict[str, float]:
     """Median seconds of the raw wildcard get (``raw``), the robots' wildcard get
-    (``get``) and the decodes (``decode``, and the CPU time they took in this process,
-    ``user`` and ``sys``); and the mean leaves of the trees gathered (``leaves``)."""
+    (``get``) and the decodes after it (``decode``, and the CPU time they took in this
+    process, ``user`` and ``sys``), and of the coordinator's gather, decoding each reply
+    as it comes (``gather``); and the mean leaves of the trees gathered (``leaves``)."""
     times: dict[str, list[float]] = {}
 
     def add(name: str, seconds: float) -> None:
         times.setdefault(name, []).append(seconds)
 
     leaves = 0.0
+    selector = f"{keys.all_trees(trial)}?samples=1"
     for _ in range(repeats):
         add("raw", timed(partial(service.fetch, raw_key(trial, "*"), expect=n))[0])
-        selector = f"{keys.all_trees(trial)}?samples=1"
+        add("gather", timed(partial(gather_decoding, service, selector, n, trial))[0])
+        gc.collect()
         seconds, replies = timed(partial(service.fetch, selector, expect=n))
         add("get", seconds)
         before = resource.getrusage(resource.RUSAGE_SELF)
@@ -592,28 +637,31 @@ def gather_part(counts: Sequence[int], leaves: int, repeats: int, cache: Path) -
                 size += len(data)
             for robot in robots:
                 service.raw_server(raw_key(trial, robot), folder / f"{robot}.bytes")
-            service.fetch(raw_key(trial, "*"), expect=n)  # routes warm
+            service.warm(raw_key(trial, "*"), n)
             rows.append((n, size, gather_times(service, trial, n, repeats)))
     print(
-        "| robots | leaves each | MB | raw get s | gather s (get + decode) | get s | decode s "
-        "| decode CPU user / sys s | ratio to raw | growth from the first (raw's) |"
+        "| robots | leaves each | MB | raw get s | gather s (decoding as they come) | ratio to raw "
+        "| growth from the first (raw's) | get s | decode after it s | decode / raw get "
+        "| decode CPU user / sys s |"
     )
-    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
+    print("| ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: |")
     first = rows[0][2]
-    base_ours = first["get"] + first["decode"]
     for n, size, m in rows:
-        ours = m["get"] + m["decode"]
         print(
-            f"| {n} | {m['leaves']:,.0f} | {size / 1e6:.1f} | {m['raw']:.3f} | {ours:.3f} | "
-            f"{m['get']:.3f} | {m['decode']:.3f} | {m['user']:.2f} / {m['sys']:.2f} | "
-            f"{ours / m['raw']:.2f} | {ours / base_ours:.2f} ({m['raw'] / first['raw']:.2f}) |"
+            f"| {n} | {m['leaves']:,.0f} | {size / 1e6:.1f} | {m['raw']:.3f} | {m['gather']:.3f} | "
+            f"{m['gather'] / m['raw']:.2f} | {m['gather'] / first['gather']:.2f} "
+            f"({m['raw'] / first['raw']:.2f}) | {m['get']:.3f} | {m['decode']:.3f} | "
+            f"{m['decode'] / m['raw']:.2f} | {m['user']:.2f} / {m['sys']:.2f} |"
         )
     last = rows[-1][2]
-    growth = (last["get"] + last["decode"]) / base_ours
+    growth = last["gather"] / first["gather"]
     verdict = "met" if growth <= 4 else "MISSED"
+    slowest = max(m["decode"] / m["raw"] for _, _, m in rows)
     print(
         f"\n{rows[-1][0]} robots cost {growth:.2f} times {rows[0][0]} (target at most 4: "
-        f"{verdict}); the raw gets grew {last['raw'] / first['raw']:.2f} times.\n"
+        f"{verdict}); the raw gets grew {last['raw'] / first['raw']:.2f} times.  The decode "
+        f"alone is at most {slowest:.2f} times the raw get (target at most 1: "
+        f"{'met' if slowest <= 1 else 'MISSED'}).\n"
     )
 
 

@@ -70,7 +70,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -763,6 +763,26 @@ class Coordinator:
         was rejected and why, and the participants that answered with an error."""
         conf = self.conf
         samples = 0 if conf.mode == "none" else 1
+
+        def decode(reply: zenoh.Reply) -> tuple[zenoh.Reply, wire.Snapshot | str | None]:
+            # Called as each reply comes, so that decoding one overlaps the transfer of
+            # the others (the decode was most of the gather: issue 25).
+            if reply.ok is None:
+                return reply, None
+            key = str(reply.ok.key_expr)
+            try:
+                parts = keys.parse_key(key)
+                if parts.kind != "tree" or parts.robot is None:
+                    raise ConfigError(f"a reply on {key}, not a tree key")
+                return reply, wire.decode_snapshot(
+                    reply.ok.payload.to_bytes(),
+                    robot=parts.robot,
+                    trial=conf.trial,
+                    max_bytes=conf.max_message_size,
+                )
+            except SwarmtreeError as error:
+                return reply, str(error)
+
         while True:
             with self.outage_guard():
                 deadline = time.time() + conf.gather_timeout
@@ -770,32 +790,22 @@ class Coordinator:
                     f"{keys.all_trees(conf.trial)}?round={r};samples={samples};"
                     f"deadline={deadline:.3f};only={','.join(participants)}"
                 )
-                replies = self._ask(selector, participants, conf.gather_timeout)
+                decoded = self._ask(selector, participants, conf.gather_timeout, decode)
             if self.connected():
                 break  # else the router went away during the gather: ask again after it
         accepted: dict[str, wire.Snapshot] = {}
         rejected: dict[str, str] = {}
         refused: set[str] = set()
-        for reply in replies:
-            if reply.ok is None:
+        for reply, snap in decoded:
+            if snap is None:
                 robot, why = _error_of(reply)
                 if robot in participants:
                     refused.add(robot)
                     rejected[robot] = f"answered with an error: {why}"
                 continue
-            key = str(reply.ok.key_expr)
-            try:
-                parts = keys.parse_key(key)
-                if parts.kind != "tree" or parts.robot is None:
-                    raise ConfigError(f"a reply on {key}, not a tree key")
-                snap = wire.decode_snapshot(
-                    reply.ok.payload.to_bytes(),
-                    robot=parts.robot,
-                    trial=conf.trial,
-                    max_bytes=conf.max_message_size,
-                )
-            except SwarmtreeError as error:
-                rejected[key] = str(error)
+            if isinstance(snap, str):
+                assert reply.ok is not None
+                rejected[str(reply.ok.key_expr)] = snap
                 continue
             why = self._stale(snap, r, participants)
             if why:
@@ -808,9 +818,16 @@ class Coordinator:
         # depend on which reply came first
         return dict(sorted(accepted.items())), dict(sorted(rejected.items())), refused
 
-    def _ask(self, selector: str, participants: list[str], timeout: float) -> list[zenoh.Reply]:
-        """The replies to one get, until every participant has answered (a tree on its
-        key, or an error naming it), every queryable is done, or ``timeout`` passes."""
+    def _ask(
+        self,
+        selector: str,
+        participants: list[str],
+        timeout: float,
+        each: Callable[[zenoh.Reply], _T],
+    ) -> list[_T]:
+        """``each`` of the replies to one get, as they come, until every participant has
+        answered (a tree on its key, or an error naming it), every queryable is done, or
+        ``timeout`` passes."""
         replies: queue.Queue[zenoh.Reply | None] = queue.Queue()
         congestion = (
             zenoh.CongestionControl.DROP
@@ -827,7 +844,7 @@ class Coordinator:
             consolidation=zenoh.ConsolidationMode.NONE,
         )
         waiting = set(participants)
-        got: list[zenoh.Reply] = []
+        got: list[_T] = []
         deadline = time.monotonic() + timeout + 1.0  # the query's own end comes first
         while waiting and (left := deadline - time.monotonic()) > 0:
             try:
@@ -836,7 +853,7 @@ class Coordinator:
                 break
             if reply is None:
                 break  # the query is finished
-            got.append(reply)
+            got.append(each(reply))
             waiting.discard(_replier(reply))
         return got
 
