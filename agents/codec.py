@@ -85,6 +85,11 @@ def compact_form(array: NDArray[np.float64]) -> NDArray[np.signedinteger[Any]] |
     """
     if array.size == 0:
         return None
+    # A fraction among the first values settles it without a pass over the whole array
+    # (action values, thresholds k + 0.5): no integer dtype holds it.
+    head = array.reshape(-1)[:64]
+    if np.any(head != np.trunc(head)):
+        return None
     low, high = float(array.min()), float(array.max())
     for code in COMPACT_DTYPES:
         limits = np.iinfo(np.dtype(code))
@@ -99,12 +104,22 @@ def compact_form(array: NDArray[np.float64]) -> NDArray[np.signedinteger[Any]] |
     return None
 
 
+def _raw(array: NDArray[Any]) -> bytes | memoryview:
+    """The bytes of a C-contiguous array for msgpack, which packs a memoryview as the
+    bytes it shows: no copy (``tobytes`` is one, of every array of every message)."""
+    if array.size == 0:
+        return b""  # a memoryview cannot be cast with a zero in its shape
+    return memoryview(array.reshape(-1)).cast("B")  # type: ignore[arg-type]  # numpy stubs
+
+
 def pack_value(
     value: Any, error: type[CodecError] = CodecError, depth: int = 0, compact: bool = False
 ) -> Any:
     """``value`` with its numpy arrays and scalars made msgpack-ready; refuses NaN.
 
     ``compact`` stores integral float64 arrays as small integers (``compact_form``).
+    An array's bytes are a memoryview of it (or of its converted copy): pack the result
+    before changing the arrays.
     """
     if depth > MAX_DEPTH:
         raise error(f"value nests deeper than {MAX_DEPTH} levels")
@@ -119,9 +134,9 @@ def pack_value(
         if compact and code == COMPACT_TARGET:
             small = compact_form(data)
             if small is not None:
-                entry = [small.dtype.str, list(data.shape), small.tobytes(), COMPACT_TARGET]
+                entry = [small.dtype.str, list(data.shape), _raw(small), COMPACT_TARGET]
                 return {"__array__": entry}
-        return {"__array__": [code, list(data.shape), data.tobytes()]}
+        return {"__array__": [code, list(data.shape), _raw(data)]}
     if isinstance(value, dict):
         return {str(k): pack_value(v, error, depth + 1, compact) for k, v in value.items()}
     if isinstance(value, list | tuple):
