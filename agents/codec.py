@@ -274,10 +274,31 @@ def encode(
         "version": version,
         "compression": compression,
         "sha256": hashlib.sha256(payload).hexdigest(),
-        "payload": payload,
     }
-    blob: bytes = msgpack.packb(envelope, use_bin_type=True)
-    return blob
+    # The envelope's map as msgpack packs it, the payload last: its head packed, then the
+    # payload joined once (packing the whole map copied the payload twice more).
+    if len(payload) >= 1 << 32:
+        raise error(f"a payload of {len(payload):,} bytes is more than msgpack's 4 GiB")
+    head = bytearray(msgpack.packb(envelope, use_bin_type=True))
+    head[0] += 1  # one more entry: a fixmap of 4 becomes one of 5
+    head += msgpack.packb("payload") + _bin_header(len(payload))
+    return bytes(head) + payload
+
+
+def _bin_header(size: int) -> bytes:
+    """The msgpack head of a bin of ``size`` bytes, the smallest that holds it (as msgpack's
+    own packer chooses).
+
+    Examples
+    --------
+    >>> all(_bin_header(n) + bytes(n) == msgpack.packb(bytes(n)) for n in (0, 255, 256, 70000))
+    True
+    """
+    if size < 1 << 8:
+        return b"\xc4" + size.to_bytes(1, "big")
+    if size < 1 << 16:
+        return b"\xc5" + size.to_bytes(2, "big")
+    return b"\xc6" + size.to_bytes(4, "big")
 
 
 def decode(
