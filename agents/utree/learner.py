@@ -605,7 +605,7 @@ def check_block_map(
         or not distinct(blocks)
         or np.any(blocks < 0)
         or np.any(blocks >= n_blocks)
-        or set(blocks.tolist()) & free
+        or (free and not free.isdisjoint(blocks.tolist()))  # no free block: no set to build
     ):
         raise CheckpointError("leaf-to-sample-block map does not match the tree")
     if np.any(dirty < 0) or np.any(dirty >= tree.n_nodes) or not np.all(leaves[dirty]):

@@ -76,7 +76,6 @@ def show(args: argparse.Namespace, argv: Sequence[str]) -> int:
 
 def get(args: argparse.Namespace, argv: Sequence[str]) -> int:
     """``swarmtree tree get``: fetch a robot's tree, print it, and with ``--out`` save it."""
-    from agents.learners import restore
     from agents.utree import render
     from broker import keys
     from broker.client import fetch_tree
@@ -89,7 +88,8 @@ def get(args: argparse.Namespace, argv: Sequence[str]) -> int:
         connect(args), config_file=args.config, identity=identity, login=login_
     ) as session:
         snap = fetch_tree(session, args.trial, args.robot, samples=args.samples)
-    learner = restore(snap.state)
+    learner = snap.restored  # decode_snapshot restored it: restoring again doubled the decode
+    assert learner is not None
     print(
         f"robot {snap.robot} of trial {snap.trial}: {snap.learner} "
         f"({snap.criterion or 'table'}), episode {snap.episode}, version {snap.version}, "
