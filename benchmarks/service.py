@@ -447,7 +447,8 @@ def fetch_times(service: Service, trial: str, robot: str, repeats: int) -> dict[
     """Median seconds of each step of a tree fetch, the raw gets interleaved with ours.
 
     ``raw0``/``raw1``: raw get of the bytes without/with samples; ``get0``/``get1``: the
-    robot's tree query without/with samples; ``tree``: ``decode_tree`` of the first;
+    robot's tree query without/with samples; ``tree``: ``decode_tree`` of the first (and
+    ``tree_cpu``, the CPU time of this thread it took);
     ``snap0``/``snap1``: ``decode_snapshot`` of each.
     """
     selector = keys.tree_key(trial, robot)
@@ -461,7 +462,9 @@ def fetch_times(service: Service, trial: str, robot: str, repeats: int) -> dict[
         seconds, replies = timed(partial(service.fetch, f"{selector}?samples=0"))
         add("get0", seconds)
         data = replies[0][1]
+        cpu = time.thread_time()
         add("tree", timed(partial(wire.decode_tree, data, robot=robot))[0])
+        add("tree_cpu", time.thread_time() - cpu)
         add("snap0", timed(partial(wire.decode_snapshot, data))[0])
         add("raw1", timed(partial(service.fetch, raw_key(trial, "s1")))[0])
         seconds, replies = timed(partial(service.fetch, f"{selector}?samples=1"))
@@ -508,7 +511,8 @@ def fetch_part(sizes: Sequence[int], per_leaf: float, repeats: int) -> None:
             ours = m["get0"] + m["tree"]
             tree_rows.append(
                 f"| {leaves:,} | {len(raw[0]) / 1e6:.1f} | {m['raw0'] * 1e3:.0f} | "
-                f"{m['get0'] * 1e3:.0f} | {m['tree'] * 1e3:.0f} | {ours * 1e3:.0f} | "
+                f"{m['get0'] * 1e3:.0f} | {m['tree'] * 1e3:.0f} ({m['tree_cpu'] * 1e3:.0f}) | "
+                f"{ours * 1e3:.0f} | "
                 f"{ours / m['raw0']:.2f} | {'met' if ours <= 1.5 * m['raw0'] else 'MISSED'} | "
                 f"{(m['get0'] + m['snap0']) / m['raw0']:.2f} | {inside['state0'] * 1e3:.0f} | "
                 f"{inside['encode0'] * 1e3:.0f} |"
@@ -522,7 +526,7 @@ def fetch_part(sizes: Sequence[int], per_leaf: float, repeats: int) -> None:
             )
     print("`tree get`: query without samples + `decode_tree`, against a raw get of the bytes\n")
     print(
-        "| leaves | MB | raw get ms | service get ms | decode_tree ms | ours ms | ratio | "
+        "| leaves | MB | raw get ms | service get ms | decode_tree ms (CPU) | ours ms | ratio | "
         "<= 1.5 | ratio with decode_snapshot | robot: snapshot ms | robot: encode ms |"
     )
     print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: |")
