@@ -9,7 +9,13 @@ Run ``python benchmarks/wire_decode.py`` from the repository root.  In one proce
    ``msgpack.unpackb`` of the envelope and of its payload, and the payload's SHA-256;
 2. ``--mutations`` payloads made from them by changing bytes inside the envelope
    (its checksum made right again, so that the decoder reads the payload): the
-   median and slowest decode, in wall time and in this thread's CPU time.
+   median and slowest decode, in wall time and in this thread's CPU time;
+3. snapshots of the service's sizes (``--leaves``: random valid SANDS U-Trees of
+   ``benchmarks/service.py``, about 44 samples per leaf as learned trees hold), in
+   this thread's CPU time (best of ``--repeats``), what a loaded machine stretches
+   least: the robot's ``encode_snapshot`` and the receiver's ``decode_snapshot``
+   (with samples: a gather) and ``decode_tree`` (without: ``tree get``), each beside
+   the anchor of the same bytes.
 
 The fuzz test asserts only the CPU time of its slowest decode (under 1 s): wall
 time on a loaded machine measures the machine (1.26 s was seen for a decode that
@@ -20,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import importlib.util
 import random
 import statistics
 import sys
@@ -151,10 +158,55 @@ def mutated_table(payloads: dict[str, bytes], count: int, seed: int) -> None:
         )
 
 
-def main(mutations: int, repeats: int, seed: int) -> None:
+def cpu_best(fn: Callable[[], Any], repeats: int) -> float:
+    """The least CPU time of this thread over ``repeats`` calls, in seconds."""
+    return min(timed(fn)[1] for _ in range(repeats))
+
+
+def sized_table(sizes: list[int], repeats: int) -> None:
+    # By path: importing benchmarks.service would make mypy see service.py twice.
+    spec = importlib.util.spec_from_file_location("service", Path(__file__).with_name("service.py"))
+    assert spec is not None and spec.loader is not None
+    service = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(service)
+    synthetic_learner = service.synthetic_learner
+
+    print(f"\n## Snapshots of the service's sizes (CPU time of this thread, best of {repeats})\n")
+    print(
+        "| leaves | samples | MB with / without samples | encode with / without ms "
+        "| anchor ms | decode_snapshot ms | ratio | anchor without ms | decode_tree ms | ratio |"
+    )
+    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    for leaves in sizes:
+        learner = synthetic_learner(leaves, 44.0, seed=leaves, threshold=1e9)
+        snap = wire.snapshot_of(
+            learner, robot="a", trial="t1", episode=0, version=1, round=1, sent=1.7e9,
+            feature_names=[f"f{i}" for i in range(9)], action_names=[f"a{i}" for i in range(6)],
+            expertness=(0.0, 0.0, 0.0, 0.0),
+        )  # fmt: skip
+        full, bare = wire.encode_snapshot(snap), wire.encode_snapshot(snap, samples=False)
+        enc1 = cpu_best(partial(wire.encode_snapshot, snap), repeats)
+        enc0 = cpu_best(partial(wire.encode_snapshot, snap, samples=False), repeats)
+        anchor1, anchor0 = (
+            cpu_best(partial(parse, full), repeats),
+            cpu_best(partial(parse, bare), repeats),
+        )
+        snap1 = cpu_best(partial(wire.decode_snapshot, full), repeats)
+        tree0 = cpu_best(partial(wire.decode_tree, bare), repeats)
+        print(
+            f"| {leaves:,} | {wire.samples_held(learner):,} | {len(full) / 1e6:.1f} / "
+            f"{len(bare) / 1e6:.1f} | {enc1 * 1e3:.1f} / {enc0 * 1e3:.1f} | {anchor1 * 1e3:.1f} | "
+            f"{snap1 * 1e3:.1f} | {snap1 / anchor1:.1f} | {anchor0 * 1e3:.1f} | "
+            f"{tree0 * 1e3:.1f} | {tree0 / anchor0:.1f} |"
+        )
+
+
+def main(mutations: int, repeats: int, seed: int, sizes: list[int]) -> None:
     payloads = snapshots()
     valid_table(payloads, repeats)
     mutated_table(payloads, mutations, seed)
+    if sizes:
+        sized_table(sizes, repeats)
 
 
 if __name__ == "__main__":
@@ -162,5 +214,8 @@ if __name__ == "__main__":
     parser.add_argument("--mutations", type=int, default=2000, help="mutated payloads decoded")
     parser.add_argument("--repeats", type=int, default=20, help="timings of each valid one")
     parser.add_argument("--seed", type=int, default=0, help="seed of the mutations")
+    parser.add_argument(
+        "--leaves", default="2000,10000", help="sizes of the third table ('' for none)"
+    )
     args = parser.parse_args()
-    main(args.mutations, args.repeats, args.seed)
+    main(args.mutations, args.repeats, args.seed, [int(x) for x in args.leaves.split(",") if x])
