@@ -417,7 +417,7 @@ class SampleStore:
         rng: np.random.Generator,
     ) -> None:
         """Store one transition, replacing a random old one when the list is full."""
-        if self._refs is None:
+        if self._refs is None:  # checked here, not in a call: add runs for every sample
             self._settle()
         segment = action if self.unbiased else 0
         n = int(self.fill[block, segment])
