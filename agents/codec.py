@@ -159,6 +159,11 @@ def compact_form(array: NDArray[np.float64]) -> NDArray[np.signedinteger[Any]] |
     """
     if array.size == 0:
         return None
+    # A fraction among the first values settles it without a pass over the whole array
+    # (action values, thresholds k + 0.5): no integer dtype holds it.
+    head = array.reshape(-1)[:64]
+    if np.any(head != np.trunc(head)):
+        return None
     low, high = float(array.min()), float(array.max())
     for code in COMPACT_DTYPES:
         limits = np.iinfo(np.dtype(code))
@@ -173,12 +178,22 @@ def compact_form(array: NDArray[np.float64]) -> NDArray[np.signedinteger[Any]] |
     return None
 
 
+def _raw(array: NDArray[Any]) -> bytes | memoryview:
+    """The bytes of a C-contiguous array for msgpack, which packs a memoryview as the
+    bytes it shows: no copy (``tobytes`` is one, of every array of every message)."""
+    if array.size == 0:
+        return b""  # a memoryview cannot be cast with a zero in its shape
+    return memoryview(array.reshape(-1)).cast("B")  # type: ignore[arg-type]  # numpy stubs
+
+
 def pack_value(
     value: Any, error: type[CodecError] = CodecError, depth: int = 0, compact: bool = False
 ) -> Any:
     """``value`` with its numpy arrays and scalars made msgpack-ready; refuses NaN.
 
     ``compact`` stores integral float64 arrays as small integers (``compact_form``).
+    An array's bytes are a memoryview of it (or of its converted copy): pack the result
+    before changing the arrays.
     """
     if depth > MAX_DEPTH:
         raise error(f"value nests deeper than {MAX_DEPTH} levels")
@@ -193,9 +208,9 @@ def pack_value(
         if compact and code == COMPACT_TARGET:
             small = compact_form(data)
             if small is not None:
-                entry = [small.dtype.str, list(data.shape), small.tobytes(), COMPACT_TARGET]
+                entry = [small.dtype.str, list(data.shape), _raw(small), COMPACT_TARGET]
                 return {"__array__": entry}
-        return {"__array__": [code, list(data.shape), data.tobytes()]}
+        return {"__array__": [code, list(data.shape), _raw(data)]}
     if isinstance(value, dict):
         return {str(k): pack_value(v, error, depth + 1, compact) for k, v in value.items()}
     if isinstance(value, list | tuple):
@@ -207,9 +222,15 @@ def pack_value(
     return value
 
 
-def unpack_array(spec: Any, error: type[CodecError] = CodecError) -> NDArray[Any]:
+def unpack_array(
+    spec: Any, error: type[CodecError] = CodecError, copy: bool = True
+) -> NDArray[Any]:
     """The array of a ``[dtype, shape, bytes]`` or compact ``[dtype, shape, bytes, "<f8"]``
-    entry, every part checked."""
+    entry, every part checked.
+
+    Without ``copy`` a plain entry's array is a read-only view of its bytes (no copy);
+    a compact entry's is always a new array, converted.
+    """
     if not (isinstance(spec, list) and len(spec) in (3, 4)):
         raise error("an array entry must be [dtype, shape, bytes] or [dtype, shape, bytes, '<f8']")
     code, shape, data = spec[:3]
@@ -234,24 +255,31 @@ def unpack_array(spec: Any, error: type[CodecError] = CodecError) -> NDArray[Any
     if count * np.dtype(code).itemsize != len(data):
         raise error(f"array of shape {shape} and dtype {code} cannot hold {len(data)} bytes")
     stored = np.frombuffer(data, dtype=code).reshape(shape)
-    array = stored.astype(COMPACT_TARGET) if compact else stored.copy()
+    array = stored  # a view of the bytes: read-only
+    if compact:
+        array = stored.astype(COMPACT_TARGET)
+    elif copy:
+        array = stored.copy()
     if array.dtype.kind == "f" and not np.all(np.isfinite(array)):
         raise error("array holds NaN or infinite values")
     return array
 
 
-def unpack_value(value: Any, error: type[CodecError] = CodecError, depth: int = 0) -> Any:
-    """A decoded msgpack value with its array entries rebuilt, every value checked."""
+def unpack_value(
+    value: Any, error: type[CodecError] = CodecError, depth: int = 0, copy: bool = True
+) -> Any:
+    """A decoded msgpack value with its array entries rebuilt, every value checked
+    (``copy``: as ``unpack_array``)."""
     if depth > MAX_DEPTH:
         raise error(f"document nests deeper than {MAX_DEPTH} levels")
     if isinstance(value, dict):
         if set(value) == {"__array__"}:
-            return unpack_array(value["__array__"], error)
+            return unpack_array(value["__array__"], error, copy)
         if not all(isinstance(k, str) for k in value):
             raise error("map keys must be strings")  # msgpack's strict_map_key lets bytes in
-        return {k: unpack_value(v, error, depth + 1) for k, v in value.items()}
+        return {k: unpack_value(v, error, depth + 1, copy) for k, v in value.items()}
     if isinstance(value, list):
-        return [unpack_value(v, error, depth + 1) for v in value]
+        return [unpack_value(v, error, depth + 1, copy) for v in value]
     if isinstance(value, float) and not math.isfinite(value):
         raise error(f"non-finite number {value} in the document")
     if value is None or isinstance(value, bool | int | float | str):
@@ -334,10 +362,31 @@ def encode(
         "version": version,
         "compression": compression,
         "sha256": hashlib.sha256(payload).hexdigest(),
-        "payload": payload,
     }
-    blob: bytes = msgpack.packb(envelope, use_bin_type=True)
-    return blob
+    # The envelope's map as msgpack packs it, the payload last: its head packed, then the
+    # payload joined once (packing the whole map copied the payload twice more).
+    if len(payload) >= 1 << 32:
+        raise error(f"a payload of {len(payload):,} bytes is more than msgpack's 4 GiB")
+    head = bytearray(msgpack.packb(envelope, use_bin_type=True))
+    head[0] += 1  # one more entry: a fixmap of 4 becomes one of 5
+    head += msgpack.packb("payload") + _bin_header(len(payload))
+    return bytes(head) + payload
+
+
+def _bin_header(size: int) -> bytes:
+    """The msgpack head of a bin of ``size`` bytes, the smallest that holds it (as msgpack's
+    own packer chooses).
+
+    Examples
+    --------
+    >>> all(_bin_header(n) + bytes(n) == msgpack.packb(bytes(n)) for n in (0, 255, 256, 70000))
+    True
+    """
+    if size < 1 << 8:
+        return b"\xc4" + size.to_bytes(1, "big")
+    if size < 1 << 16:
+        return b"\xc5" + size.to_bytes(2, "big")
+    return b"\xc6" + size.to_bytes(4, "big")
 
 
 def decode(
@@ -349,11 +398,14 @@ def decode(
     max_payload: int = MAX_PAYLOAD,
     label: str | None = None,
     bounds: Bounds = Bounds(),
+    copy: bool = True,
 ) -> dict[str, Any]:
     """Unpack a document of ``format`` and ``version``; ``error`` for anything else.
 
     ``label`` names the document in messages (default: ``format``); ``bounds`` limits
-    what msgpack builds of its payload before it is checked (``Bounds``).
+    what msgpack builds of its payload before it is checked (``Bounds``).  Without
+    ``copy`` the arrays not stored compact are read-only views of the document's bytes:
+    for a reader that copies what it keeps (a learner restored from them does).
     """
     what = label or format
     if not isinstance(data, bytes | bytearray | memoryview):
@@ -385,7 +437,7 @@ def decode(
             raise error(f"{what} payload does not inflate ({exc})") from None
     elif compression != "none":
         raise error(f"unknown compression {compression!r}; valid: {', '.join(COMPRESSIONS)}")
-    state = unpack_value(_loads(payload, error, bounds, what), error)
+    state = unpack_value(_loads(payload, error, bounds, what), error, copy=copy)
     if not isinstance(state, dict):
         raise error(f"{what} payload must be a map")
     return state

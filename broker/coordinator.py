@@ -79,7 +79,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -887,6 +887,34 @@ class Coordinator:
         with an error."""
         conf = self.conf
         samples = 0 if conf.mode == "none" else 1
+
+        def decode(asked: str, reply: zenoh.Reply) -> tuple[str, zenoh.Reply, Any]:
+            # Called as each reply comes, so that decoding one overlaps the transfer of the
+            # others (the decode was most of the gather: issue 25).  The result: a
+            # snapshot, the text of why it was refused, or None for an error reply.
+            if reply.ok is None:
+                return asked, reply, None
+            key = str(reply.ok.key_expr)
+            try:
+                parts = keys.parse_key(key)
+                if parts.kind != "gather" or parts.robot != asked:
+                    raise ConfigError(f"a reply on {key}, not the gather key of {asked}")
+                return (
+                    asked,
+                    reply,
+                    wire.decode_snapshot(
+                        reply.ok.payload.to_bytes(),
+                        robot=parts.robot,
+                        trial=conf.trial,
+                        max_bytes=conf.max_message_size,
+                    ),
+                )
+            except (SwarmtreeError, MemoryError) as error:
+                # The codec's bounds refuse a bomb before it is built; a MemoryError still
+                # (a large honest tree on a machine short of memory) costs one robot's
+                # tree, not the coordinator.
+                return asked, reply, str(error) or "too large to decode here (out of memory)"
+
         while True:
             with self.outage_guard():
                 deadline = time.time() + conf.gather_timeout
@@ -895,14 +923,14 @@ class Coordinator:
                     f"deadline={deadline:.3f}"
                     for p in participants
                 }
-                replies = self._ask(selectors, conf.gather_timeout)
+                decoded = self._ask(selectors, conf.gather_timeout, decode)
             if self.connected():
                 break  # else the router went away during the gather: ask again after it
         accepted: dict[str, wire.Snapshot] = {}
         rejected: dict[str, str] = {}
         refused: set[str] = set()
-        for asked, reply in replies:
-            if reply.ok is None:
+        for asked, reply, snap in decoded:
+            if snap is None:
                 # Only the asked robot's queryable gets its gather (the broker lets no one
                 # else declare it), and a robot names itself first; an error without its
                 # name is Zenoh's own ("Timeout" when the get ends unanswered): late.
@@ -911,22 +939,9 @@ class Coordinator:
                     refused.add(asked)
                     rejected[asked] = f"answered with an error: {why}"
                 continue
-            key = str(reply.ok.key_expr)
-            try:
-                parts = keys.parse_key(key)
-                if parts.kind != "gather" or parts.robot != asked:
-                    raise ConfigError(f"a reply on {key}, not the gather key of {asked}")
-                snap = wire.decode_snapshot(
-                    reply.ok.payload.to_bytes(),
-                    robot=parts.robot,
-                    trial=conf.trial,
-                    max_bytes=conf.max_message_size,
-                )
-            except (SwarmtreeError, MemoryError) as error:
-                # The codec's bounds refuse a bomb before it is built; a MemoryError still
-                # (a large honest tree on a machine short of memory) costs one robot's
-                # tree, not the coordinator.
-                rejected[key] = str(error) or "too large to decode here (out of memory)"
+            if isinstance(snap, str):
+                assert reply.ok is not None
+                rejected[str(reply.ok.key_expr)] = snap
                 continue
             why = self._stale(snap, r, participants)
             if why:
@@ -939,10 +954,15 @@ class Coordinator:
         # depend on which reply came first
         return dict(sorted(accepted.items())), dict(sorted(rejected.items())), refused
 
-    def _ask(self, selectors: dict[str, str], timeout: float) -> list[tuple[str, zenoh.Reply]]:
-        """The replies to one get per robot (``selectors``: robot -> selector), each with
-        the robot asked, until every robot has answered, every get is done, or ``timeout``
-        passes."""
+    def _ask(
+        self,
+        selectors: dict[str, str],
+        timeout: float,
+        each: Callable[[str, zenoh.Reply], _T],
+    ) -> list[_T]:
+        """``each`` (robot asked, reply) of the replies to one get per robot (``selectors``:
+        robot -> selector), as they come, until every robot has answered, every get is
+        done, or ``timeout`` passes."""
         replies: queue.Queue[tuple[str, zenoh.Reply | None]] = queue.Queue()
         congestion = (
             zenoh.CongestionControl.DROP
@@ -970,7 +990,7 @@ class Coordinator:
                 consolidation=zenoh.ConsolidationMode.NONE,
             )
         waiting = set(selectors)
-        got: list[tuple[str, zenoh.Reply]] = []
+        got: list[_T] = []
         deadline = time.monotonic() + timeout + 1.0  # the queries' own end comes first
         while waiting and (left := deadline - time.monotonic()) > 0:
             try:
@@ -980,7 +1000,7 @@ class Coordinator:
             if reply is None:
                 waiting.discard(robot)  # its get is finished
                 continue
-            got.append((robot, reply))
+            got.append(each(robot, reply))
             waiting.discard(robot)
         return got
 

@@ -102,9 +102,12 @@ BOUNDS = {SNAPSHOT.name: LEARNER_BOUNDS, COMMAND.name: LEARNER_BOUNDS}
 """Bounds by format name; any other format: ``SMALL_BOUNDS``."""
 
 
-def _document(data: Any, fmt: Format, max_bytes: int) -> dict[str, Any]:
+def _document(data: Any, fmt: Format, max_bytes: int, copy: bool = True) -> dict[str, Any]:
     """The checked document of a message of format ``fmt``; ``WireError`` for anything else
-    (also for a document larger than its kind's ``BOUNDS``, refused before it is built)."""
+    (also for a document larger than its kind's ``BOUNDS``, refused before it is built).
+
+    Without ``copy`` its arrays may be read-only views of ``data`` (``agents.codec.decode``).
+    """
     if not isinstance(data, bytes | bytearray | memoryview):
         raise WireError(f"a message is bytes, not {type(data).__name__}")
     check_size(data, max_bytes, fmt.name)
@@ -115,6 +118,7 @@ def _document(data: Any, fmt: Format, max_bytes: int) -> dict[str, Any]:
         error=WireError,
         max_payload=max_bytes,
         bounds=BOUNDS.get(fmt.name, SMALL_BOUNDS),
+        copy=copy,
     )
 
 
