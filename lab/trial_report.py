@@ -449,6 +449,11 @@ def write_seeds(
     optimum = _optimum(conf)
     timing = {
         "seconds": seconds,
+        "arm_seconds_total": sum(
+            float(v)
+            for s in summaries.values()
+            for v in s.get("timing", {}).get("arm_seconds", {}).values()
+        ),
         "arm_seconds": {
             k: s.get("timing", {}).get("arm_seconds", {}) for k, s in summaries.items()
         },
@@ -572,9 +577,18 @@ def _seeds_markdown(
 def _seeds_time(summaries: dict[str, dict[str, Any]], arms: list[str], seconds: float) -> list[str]:
     add = ["## Time\n"]
     a = add.append
+    # A rerun that keeps finished replicates takes seconds: the arms' own times, taken
+    # when each ran, say what the replicates cost.
+    total = sum(
+        float(v)
+        for s in summaries.values()
+        for v in s.get("timing", {}).get("arm_seconds", {}).values()
+    )
     a(
         f"Written {datetime.now(UTC):%Y-%m-%d %H:%M} UTC, load average "
-        f"{os.getloadavg()[0]:.1f}; the whole trial took {seconds:.0f} s.\n"
+        f"{os.getloadavg()[0]:.1f}; this run of the trial took {seconds:.0f} s; the arms of its "
+        f"{len(summaries)} replicates took {total:.0f} s, each timed when it ran (a rerun "
+        "keeps the replicates finished before).\n"
     )
     a("| seed | arm | wall s | episodes per second |")
     a("| --- | --- | --- | --- |")
