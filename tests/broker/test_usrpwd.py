@@ -18,6 +18,7 @@ import contextlib
 import json
 import os
 import re
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -353,14 +354,22 @@ def test_the_acl_by_user_name_lets_a_robot_speak_only_for_itself(lab: Lab) -> No
 
 def test_control_without_the_acl_the_impersonation_gets_through(lab: Lab) -> None:
     """The same exchange with the roster's access control switched off (a --config file):
-    r1's statuses under r2's key arrive, so the test above would see a broken ACL."""
+    r1's statuses under r2's key arrive, so the test above would see a broken ACL.  A
+    --users broker refuses such a file since issue 26 (``check_not_weakened``): the
+    control's broker is started with that check taken out, as the code was before."""
     off = lab.folder / "acl-off.json5"
     off.write_text("{access_control: {enabled: false}}\n")
     listen = f"tcp/127.0.0.1:{free_port()}"
-    args = cli_args(
+    flags = cli_args(
         "broker", "--listen", listen, "--users", str(lab.folder / "users.txt"),
         "--roster", str(lab.folder / "roster.toml"), "--config", str(off),
-    )  # fmt: skip
+    )[3:]  # fmt: skip
+    assert cli_args()[1:3] == ["-m", "swarmtree"]  # the flags follow the module
+    unchecked = (
+        "import sys, broker.broker as b; b.check_not_weakened = lambda *a: None;"
+        " from swarmtree.cli import main; sys.exit(main(sys.argv[1:]))"
+    )
+    args = [sys.executable, "-c", unchecked, *flags]
     with process(args, ready=LISTENING) as broker:
         posed, delivered = _impersonation(Lab(lab.folder, listen, broker.stdout_lines))
     assert posed == 10 and delivered
