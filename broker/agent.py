@@ -83,7 +83,7 @@ from agents.observation import Observation
 from broker import keys, pki, wire
 from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, check_security
 from broker.player import GameTask, make_driver, read_turn, reply_move
-from broker.session import open_client, undeclare
+from broker.session import open_for, undeclare
 from broker.usrpwd import Login
 from swarmtree.errors import ConfigError, SwarmtreeError
 from swarmtree.run.checkpoints import load, run_state, save
@@ -804,14 +804,7 @@ def main(conf: RobotConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys
     task: GameTask | None = None
     if conf.game:  # the learner's shape comes from the game: ask its host first
         try:
-            session = open_client(
-                conf.connect,
-                conf.lease_ms,
-                conf.max_message_size,
-                conf.config_file,
-                identity,
-                login=conf.login,
-            )
+            session = open_for(conf, identity, conf.login)
         except ConfigError as error:
             print(f"swarmtree agent {conf.robot}: error: {error}", file=stderr)
             return 1
@@ -844,14 +837,7 @@ def main(conf: RobotConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys
     robot.log, robot.writer = log, (csv.writer(log, lineterminator="\n") if log else None)
     if session is None:
         try:
-            session = open_client(
-                conf.connect,
-                conf.lease_ms,
-                conf.max_message_size,
-                conf.config_file,
-                identity,
-                login=conf.login,
-            )
+            session = open_for(conf, identity, conf.login)
         except ConfigError as error:
             print(f"swarmtree agent {conf.robot}: error: {error}", file=stderr)
             return 1
@@ -875,14 +861,7 @@ def _drive(
 
     trial, rid = conf.trial, conf.robot
     try:
-        session = open_client(
-            conf.connect,
-            conf.lease_ms,
-            conf.max_message_size,
-            conf.config_file,
-            identity,
-            login=conf.login,
-        )
+        session = open_for(conf, identity, conf.login)
     except ConfigError as error:
         print(f"swarmtree agent {rid}: error: {error}", file=stderr)
         return 1

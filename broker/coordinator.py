@@ -98,7 +98,7 @@ from agents.utree.learner import UTree
 from broker import acl, keys, pki, wire
 from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, check_security
 from broker.ratelimit import RateLimiter
-from broker.session import open_client, undeclare
+from broker.session import open_for, undeclare
 from broker.usrpwd import Login
 from swarmtree.errors import ConfigError, SwarmtreeError
 from swarmtree.files import write_atomic
@@ -1281,14 +1281,7 @@ def main(
         identity = None
         if conf.secure is not None:  # checked first: one line naming the problem
             identity = pki.load_identity(conf.secure, role="coordinator", id=conf.secure_id)
-        session = open_client(
-            conf.connect,
-            conf.lease_ms,
-            conf.max_message_size,
-            conf.config_file,
-            identity,
-            login=conf.login,
-        )
+        session = open_for(conf, identity, conf.login)
     except ConfigError as error:
         print(f"swarmtree coordinator: error: {error}", file=stderr)
         return 1

@@ -75,7 +75,7 @@ import zenoh
 
 from broker import acl, keys, pki, wire
 from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE, check_security
-from broker.session import open_client, undeclare
+from broker.session import open_for, undeclare
 from swarmtree.errors import ConfigError, SwarmtreeError
 from swarmtree.files import write_atomic
 
@@ -917,9 +917,7 @@ def main(conf: GameConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys.
             if conf.secure is None
             else pki.load_identity(conf.secure, role="host", id=conf.secure_id)
         )
-        session = open_client(
-            conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file, identity
-        )
+        session = open_for(conf, identity)
     except ConfigError as error:
         print(f"swarmtree game: error: {error}", file=stderr)
         return 1

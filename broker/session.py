@@ -4,7 +4,9 @@
 operator's Zenoh session to the broker: plain, over mutual TLS (``broker.secure``)
 or with a user and password (``broker.usrpwd``), from the settings of
 ``broker.config``; when no session opens it says why in one line.
-``undeclare`` ends declared entities (subscribers, queryables, tokens).
+``open_for`` opens one from a process's configuration (``RobotConf``,
+``CoordinatorConf``, ``GameConf``).  ``undeclare`` ends declared entities
+(subscribers, queryables, tokens).
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import zenoh
 
@@ -21,6 +23,31 @@ from broker.config import DEFAULT_LEASE_MS, DEFAULT_MAX_MESSAGE_SIZE
 from broker.pki import Identity
 from broker.usrpwd import Login
 from swarmtree.errors import ConfigError
+
+
+class ClientConf(Protocol):
+    """What a process's configuration holds of how it connects to the broker."""
+
+    @property
+    def connect(self) -> Sequence[str]: ...
+
+    @property
+    def lease_ms(self) -> int: ...
+
+    @property
+    def max_message_size(self) -> int: ...
+
+    @property
+    def config_file(self) -> Path | None: ...
+
+
+def open_for(
+    conf: ClientConf, identity: Identity | None = None, login: Login | None = None
+) -> zenoh.Session:
+    """``open_client`` with the endpoints, lease, message limit and file of ``conf``."""
+    return open_client(
+        conf.connect, conf.lease_ms, conf.max_message_size, conf.config_file, identity, login
+    )
 
 
 def open_client(
