@@ -447,13 +447,10 @@ def write_seeds(
     summaries = _seed_figures(out, seeds, arms)
     table = over_seeds(summaries, arms)
     optimum = _optimum(conf)
+    arm_total = _arm_seconds(summaries)
     timing = {
         "seconds": seconds,
-        "arm_seconds_total": sum(
-            float(v)
-            for s in summaries.values()
-            for v in s.get("timing", {}).get("arm_seconds", {}).values()
-        ),
+        "arm_seconds_total": arm_total,
         "arm_seconds": {
             k: s.get("timing", {}).get("arm_seconds", {}) for k, s in summaries.items()
         },
@@ -480,7 +477,7 @@ def write_seeds(
     _seeds_csv(out / "seeds.csv", summaries, arms)
     figure = _seed_plot(out, summaries, arms, optimum)
     lines = _seeds_markdown(conf, summaries, arms, table, optimum, figure)
-    lines += _seeds_time(summaries, arms, seconds)
+    lines += _seeds_time(summaries, arms, seconds, arm_total)
     report = out / "report.md"
     report.write_text("\n".join(lines) + "\n")
     return report
@@ -574,16 +571,22 @@ def _seeds_markdown(
     return add
 
 
-def _seeds_time(summaries: dict[str, dict[str, Any]], arms: list[str], seconds: float) -> list[str]:
-    add = ["## Time\n"]
-    a = add.append
-    # A rerun that keeps finished replicates takes seconds: the arms' own times, taken
-    # when each ran, say what the replicates cost.
-    total = sum(
+def _arm_seconds(summaries: dict[str, dict[str, Any]]) -> float:
+    """The arms' wall times of every replicate, summed (each timed when it ran)."""
+    return sum(
         float(v)
         for s in summaries.values()
         for v in s.get("timing", {}).get("arm_seconds", {}).values()
     )
+
+
+def _seeds_time(
+    summaries: dict[str, dict[str, Any]], arms: list[str], seconds: float, total: float
+) -> list[str]:
+    add = ["## Time\n"]
+    a = add.append
+    # A rerun that keeps finished replicates takes seconds: the arms' own times, taken
+    # when each ran, say what the replicates cost.
     a(
         f"Written {datetime.now(UTC):%Y-%m-%d %H:%M} UTC, load average "
         f"{os.getloadavg()[0]:.1f}; this run of the trial took {seconds:.0f} s; the arms of its "
