@@ -13,7 +13,8 @@ values blend theirs by weighted strategy sharing with *leaf expertness*
 leaf's weight is the magnitude of the rewards it has received).  T3 takes
 T1's row of the weight matrix (T1 learns from T2, which matters only for
 ``weighting="experts"``).  Its visits and reward history are the inputs'
-shares, split in proportion to each input's samples inside it.
+shares, split in proportion to each input's samples inside it; at the end of a fold of
+n trees they are divided by n (``per_robot``).
 """
 
 from __future__ import annotations
@@ -118,3 +119,20 @@ def merge(
     """
     sharing.weighting(weighting)  # an unknown weighting fails before any work
     return blend(t1, t2, overlay(t1, t2), share1, share2, expertness, weighting)
+
+
+def per_robot(tree: Tree, n: int) -> Tree:
+    """``tree`` (the fold of ``n`` trees) with its visits and reward history divided by
+    ``n``, in place: the record of one robot of the ``n``, not their sum.
+
+    Every robot adopts the merged tree and the next round merges their trees again, so
+    a summed record would count the shared part once per robot in every round: it grew
+    ``n``-fold a round (measured: visit counts past the wire's limit, 2**48, after 35
+    rounds of two robots).  Divided, it grows by the robots' mean new experience a
+    round.  Within one merge the scale is uniform, so the leaves' weights (ratios of
+    history) and masses are unchanged; visits are rounded to integers.
+    """
+    m = tree.n_nodes
+    tree.visits[:m] = np.rint(tree.visits[:m] / n).astype(np.int64)
+    tree.history[:m] /= n
+    return tree

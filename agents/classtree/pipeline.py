@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from agents.classtree import compiled
 from agents.classtree.balance import balance
-from agents.classtree.merge import blend, overlay
+from agents.classtree.merge import blend, overlay, per_robot
 from agents.classtree.prune import prune_mapped
 from agents.utree.learner import UTree
 from agents.utree.tree import Tree
@@ -201,7 +201,8 @@ def class_many(
     ``T = bp(T + bp(Tk))`` (``+`` is Algorithm 1's merge, T's structure on top),
     every merge weighing leaves by the samples of the inputs folded in so far.
     The samples of all inputs are pooled once and become the result's sample
-    lists.  With two inputs this is ``run_class`` exactly.  The result has the
+    lists; its visits and reward history are those of one robot (``merge.per_robot``).
+    With two inputs this is ``run_class`` exactly.  The result has the
     first input's settings, exploration rate and episode count.
 
     ``stages``: ``inputs`` and ``inputs_pruned`` (leaves of each input before and
@@ -246,6 +247,7 @@ def class_many(
         stages["folds"].append(folded.n_leaves)
     stages["merged"] = merged_leaves
     stages["merged_pruned"] = folded.n_leaves
+    per_robot(folded, len(learners))
     where = (leaf, descend(folded, samples.next_obs))
     learner = _learner(learners[0], folded, samples, np.random.default_rng(seed), where)
     return ClassResult(learner, stages)

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from agents import sharing
 from agents.classtree.balance import FACTORS
-from agents.classtree.merge import MergeResult
+from agents.classtree.merge import MergeResult, per_robot
 from agents.classtree.pipeline import ClassResult, Samples
 from agents.utree.learner import UTree
 from agents.utree.tree import Tree
@@ -506,6 +506,7 @@ def class_many(
         stages["folds"].append(folded.n_leaves)
     stages["merged"] = merged_leaves
     stages["merged_pruned"] = folded.n_leaves
+    per_robot(folded, len(learners))  # not as it stood: the record of one robot, as above
     return ClassResult(_learner(learners[0], folded, samples, np.random.default_rng(seed)), stages)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import itertools
 
 import numpy as np
 import pytest
@@ -119,3 +120,38 @@ def test_wss_over_trees_needs_one_structure(trees: list[UTree]) -> None:
     leaves = shared[0].tree.leaves()
     np.testing.assert_allclose(shared[0].tree.q[leaves], twins[0].tree.q[leaves] + 0.5)
     np.testing.assert_allclose(shared[1].tree.q[leaves], shared[0].tree.q[leaves])
+
+
+def _merged_visits_over_rounds(trees: list[UTree], rounds: int) -> list[int]:
+    """Total visits of the merged tree after each of ``rounds`` CLASS rounds in which
+    every robot adopts the merge and learns nothing new before the next."""
+    robots = list(trees[:2])
+    totals = []
+    for r in range(rounds):
+        merged = class_round(robots, seed=r).learner
+        totals.append(int(merged.tree.visits[merged.tree.leaves()].sum()))
+        robots = [adopt(robot, merged) for robot in robots]
+    return totals
+
+
+def test_repeated_class_rounds_do_not_count_the_shared_tree_again(trees: list[UTree]) -> None:
+    """Robots that adopt a merge and merge again without new experience get the same
+    record back (rounding aside), not twice it: summed, the record doubled every round
+    and a service's visit counts passed the wire's limit (2**48) after 35 rounds."""
+    totals = _merged_visits_over_rounds(trees, 4)
+    own = [int(t.tree.visits[t.tree.leaves()].sum()) for t in trees[:2]]
+    assert abs(totals[0] - sum(own) / 2) <= trees[0].tree.n_nodes + trees[1].tree.n_nodes
+    for later in totals[1:]:
+        assert abs(later - totals[0]) <= 0.02 * totals[0], totals
+
+
+def test_control_a_summed_record_doubles_every_round(
+    trees: list[UTree], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The control: with ``per_robot`` taken out, the same rounds double the record."""
+    from agents.classtree import pipeline
+
+    monkeypatch.setattr(pipeline, "per_robot", lambda tree, n: tree)
+    totals = _merged_visits_over_rounds(trees, 4)
+    for before, after in itertools.pairwise(totals):
+        assert after >= 1.9 * before, totals
