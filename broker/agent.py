@@ -169,7 +169,9 @@ class RobotConf:
     before carrying out every command (a straggler, slow to acknowledge too);
     ``stop-at-gather:R`` stops the whole process (SIGSTOP to itself) when the gather
     query of round R arrives, before answering it, after printing the time (a robot
-    frozen with a query open, at a moment the test does not have to race for)."""
+    frozen with a query open, at a moment the test does not have to race for);
+    ``refuse-adopt:R`` refuses the adopt command of round R (an ack that says so), as a
+    robot does whose learner cannot take a merged one."""
 
     def __post_init__(self) -> None:
         keys.check_name(self.robot, "robot id")
@@ -202,7 +204,8 @@ class RobotConf:
         kind, _, value = self.fault.partition(":")
         if self.fault and (kind not in FAULTS or not _number(value)):
             raise ConfigError(
-                f"unknown fault {self.fault!r}; valid: hang-after:N, slow:S, stop-at-gather:R"
+                f"unknown fault {self.fault!r}; valid: hang-after:N, slow:S, stop-at-gather:R,"
+                " refuse-adopt:R"
             )
 
 
@@ -213,7 +216,7 @@ the coordinator's resume of that round (a command, which only the coordinator ma
 brings its round up to date for the next one.  A bound, so that not even the coordinator's
 identity can push a robot's round out of reach of every later round."""
 
-FAULTS = ("hang-after", "slow", "stop-at-gather")
+FAULTS = ("hang-after", "slow", "stop-at-gather", "refuse-adopt")
 """The test-only faults of ``RobotConf.fault``."""
 
 
@@ -1161,7 +1164,10 @@ def _answer(
     except SwarmtreeError as error:
         ack = robot.ack(0, False, f"not a command: {error}")
     else:
-        ack = robot.command(command)
+        if command.kind == "adopt" and conf.fault == f"refuse-adopt:{command.round}":
+            ack = robot.ack(command.round, False, "fault: refusing this adopt")
+        else:
+            ack = robot.command(command)
     data = wire.encode_ack(ack)
     outbox.send(query, keys.command_key(conf.trial, conf.robot), lambda: (data, wire.ACK.encoding))
 

@@ -320,6 +320,8 @@ class Coordinator:
         self.session = session
         self.log = log
         self.robots: dict[str, Seen] = {}
+        self.refused: set[str] = set()
+        """The robots that refused the last push's adopt (and were sent a resume)."""
         self.events: queue.Queue[tuple[str, Any, float]] = queue.Queue(conf.queue_size)
         """Heartbeats and late results, bounded (``listen``)."""
         self.tokens: dict[str, tuple[bool, frozenset[str], float]] = {}
@@ -816,7 +818,9 @@ class Coordinator:
         self._write_pending(r, commands | resume)
         self.save()
         acked = self.push(r, commands | resume)
-        missing.update({p: "no ack" for p in commands if p not in acked})
+        missing.update(
+            {p: "refused" if p in self.refused else "no ack" for p in commands if p not in acked}
+        )
         line["push_s"] = time.monotonic() - t3
         status = "merged" if conf.mode != "none" else "gathered"
         self._close(r, line, status, sorted(snaps), missing, snaps, stale_before)
@@ -1111,10 +1115,17 @@ class Coordinator:
             write_atomic(folder / f"{robot}.cmd", wire.encode_command(command))
 
     def push(self, r: int, commands: dict[str, wire.Command]) -> set[str]:
-        """Send every command and collect the acknowledgements; the robots that acked."""
+        """Send every command and collect the acknowledgements; the robots that acked.
+
+        A robot that refuses an ``adopt`` (its ack says why: ``refused`` in
+        ``events.jsonl``) is sent a ``resume`` of the round at once: it waits for its
+        round's command and would answer no gather again otherwise.  It is not among
+        the robots returned; ``self.refused`` names it.
+        """
         conf = self.conf
         payloads = {p: wire.encode_command(c) for p, c in commands.items()}
         acked: set[str] = set()
+        refused: set[str] = set()
         todo = dict(payloads)
         for _attempt in range(3):
             with self.outage_guard():
@@ -1140,12 +1151,19 @@ class Coordinator:
                         if ack.ok:
                             acked.add(robot)
                         else:
+                            refused.add(robot)
                             self.event("refused", robot=robot, round=r, reason=ack.reason)
             todo = {
-                p: d for p, d in todo.items() if p not in acked and self.robots.get(p, Seen()).live
+                p: d
+                for p, d in todo.items()
+                if p not in acked | refused and self.robots.get(p, Seen()).live
             }
             if not todo or self.connected():
                 break
+        adopts = sorted(p for p in refused - acked if commands[p].kind == "adopt")
+        if adopts:
+            self.push(r, {p: self._resume(r) for p in adopts})
+        self.refused = set(adopts)
         return acked
 
     def finish_push(self) -> None:

@@ -421,6 +421,33 @@ def test_a_straggler_is_left_out_at_the_deadline(tmp_path: Path) -> None:
         assert row["gather_s"] < 8.0  # within its timeout: every robot asked answered
 
 
+def test_a_robot_that_refuses_an_adopt_is_resumed_and_takes_the_next_round(
+    tmp_path: Path,
+) -> None:
+    """r1 refuses the adopt of round 2 (``--fault refuse-adopt:2``): the coordinator logs
+    why, sends it a resume, and r1 answers the gathers of rounds 3 and 4.  Without the
+    resume r1 waited for round 2's command for ever and every later round found it
+    ``late`` (seen when visit counts passed the wire's limit after 35 rounds)."""
+    out = tmp_path / "coordinator"
+    with service() as s:
+        refusing = {"r1": ["--fault", "refuse-adopt:2"]}
+        start_agents(s, s.endpoint, TRIAL, tmp_path, ["r0", "r1"], extra=refusing)
+        coord = coordinator(
+            s, out, "--rounds", "4", "--round-episodes", "5", "--quorum", "2", "--expect", "2",
+            "--deadline", "20", "--gather-timeout", "8", "--push-timeout", "8",
+        )  # fmt: skip
+        finish(coord)
+    rounds = rounds_of(out)
+    assert [row["status"] for row in rounds] == ["merged"] * 4, rounds
+    assert rounds[1]["missing"] == {"r1": "refused"}, rounds[1]
+    for row in (rounds[0], rounds[2], rounds[3]):
+        assert (row["participants"], row["missing"]) == (["r0", "r1"], {}), row
+    (refused,) = events_of(out, "refused", "r1")
+    assert refused["round"] == 2 and "fault: refusing this adopt" in refused["reason"]
+    counters = robot_counters(tmp_path / "r1")
+    assert counters["adopted"] == 4 and counters["round"] == 4, counters
+
+
 # ---------------------------------------------------------------- 7. below quorum
 
 
