@@ -104,6 +104,7 @@ Examples
 
 from __future__ import annotations
 
+import math
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -477,6 +478,49 @@ def rules_of(roster: Roster, participant: Participant) -> list[dict[str, Any]]:
             _rule(f"{participant.id}/not-others", "deny", "ingress", IMPERSONATION, others)
         )
     return rules
+
+
+def publish_limits(roster: Roster, freq: float) -> list[dict[str, Any]]:
+    """The router's ``downsampling`` settings: at most ``freq`` puts a second forwarded
+    on each key a roster's robot (or its coordinator) publishes on, per link.
+
+    One rule per concrete key, not one wildcard rule: Zenoh keeps one clock per rule
+    and link, and a peer broker's link carries every robot of its host, so a wildcard
+    would make them share one allowance.  The limit is Zenoh's: a put less than
+    ``1 / freq`` s after the last one forwarded on its key is dropped at the router,
+    uncounted (the coordinator's own limiter, ``broker.ratelimit``, counts what passes).
+    Ingress only: what a router forwards has been limited where it came in.
+
+    Raises
+    ------
+    ConfigError
+        If ``freq`` is not positive and finite.
+
+    Examples
+    --------
+    >>> roster = Roster("t1", (Participant("r1", "robot"),))
+    >>> [rule["key_expr"] for rule in publish_limits(roster, 50.0)[0]["rules"]]
+    ['swarmtree/t1/robots/r1/status', 'swarmtree/t1/robots/r1/result']
+    """
+    if not math.isfinite(freq) or freq <= 0:
+        raise ConfigError(f"a publish limit is a positive number of puts a second, not {freq}")
+    published = [
+        key
+        for robot in roster.ids("robot")
+        for key in (keys.status_key(roster.trial, robot), keys.result_key(roster.trial, robot))
+    ]
+    if roster.ids("coordinator"):
+        published.append(keys.coordinator_status_key(roster.trial))
+    if not published:
+        return []
+    return [
+        {
+            "id": "publish-limit",
+            "flows": ["ingress"],
+            "messages": ["put"],
+            "rules": [{"key_expr": key, "freq": float(freq)} for key in published],
+        }
+    ]
 
 
 SUBJECT_MATCHES: tuple[str, ...] = ("cert_common_names", "usernames")

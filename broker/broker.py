@@ -35,6 +35,11 @@ too (``insecure`` to listen beyond, with a warning).  With
 it refused a client ("Invalid password.", "Invalid user.", "Expected
 extension." for no credentials).
 
+With a roster (either way) the router also forwards at most ``publish_limit`` puts a
+second on each key a robot publishes on (its heartbeats and late results), from each
+link, and drops the rest uncounted (``broker.acl.publish_limits``): a robot flooding its
+own keys never queues ahead of the other robots' traffic on the coordinator's link.
+
 Zenoh's log goes to stdout when ``RUST_LOG`` is set: with
 ``RUST_LOG=zenoh::net::routing::interceptor::access_control=trace`` every
 message the access control denies is logged ("... CertCommonName(r1) ... is
@@ -68,6 +73,7 @@ from broker.config import (
     DEFAULT_LEASE_MS,
     DEFAULT_LISTEN,
     DEFAULT_MAX_MESSAGE_SIZE,
+    DEFAULT_PUBLISH_LIMIT,
     check_endpoint,
     endpoint_host,
     merge,
@@ -111,6 +117,12 @@ class BrokerConf:
     challenge/response, the traffic is in the clear).  Excludes ``secure``."""
     insecure: bool = False
     """Without ``secure``, listen beyond loopback all the same (with a warning)."""
+    publish_limit: float = DEFAULT_PUBLISH_LIMIT
+    """With a roster (``secure`` or ``users``): most puts a second the router forwards
+    on each key a robot publishes on (its heartbeats, its late results), from each link
+    (``broker.acl.publish_limits``); 0: no limit.  Above the robots' two heartbeats a
+    second and the coordinator's ``rate_limit`` (20), so that an honest robot never meets
+    it and the coordinator still sees, and logs, a robot that sends too much."""
     peers: tuple[str, ...] = ()
     """Other hosts' brokers to connect to, router to router (``--peer``): the mesh of
     a lab on several hosts (``peer_settings``); with ``secure`` TLS endpoints only."""
@@ -121,6 +133,11 @@ class BrokerConf:
         object.__setattr__(self, "listen", tuple(self.listen))
         peer_settings(self.peers, secure=self.secure is not None)
         object.__setattr__(self, "peers", tuple(self.peers))
+        if not 0 <= self.publish_limit < float("inf"):  # also refuses NaN
+            raise ConfigError(
+                f"--publish-limit is a number of puts a second, 0 or more (0: no limit), not"
+                f" {self.publish_limit}"
+            )
         for name in ("config_file", "secure", "roster", "users"):
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, Path(getattr(self, name)))
@@ -228,12 +245,16 @@ def settings_of(conf: BrokerConf) -> dict[str, Any]:
             usrpwd.router_settings(conf.users),
             {"access_control": acl.access_control(roster, match="usernames")},
         )
+        auth = merge(auth, _limits(roster, conf.publish_limit))
         settings = router_settings(conf.listen, conf.lease_ms, conf.max_message_size, auth)
     elif conf.secure is None or conf.secure_id is None or conf.roster is None:
         settings = router_settings(conf.listen, conf.lease_ms, conf.max_message_size)
     else:
         identity = pki.load_identity(conf.secure, role="broker", id=conf.secure_id)
-        access = {"access_control": acl.access_control(acl.read_roster(conf.roster))}
+        roster = acl.read_roster(conf.roster)
+        access = merge(
+            {"access_control": acl.access_control(roster)}, _limits(roster, conf.publish_limit)
+        )
         settings = secure.router_settings(
             identity, conf.listen, conf.lease_ms, conf.max_message_size, access
         )
@@ -251,8 +272,15 @@ def settings_of(conf: BrokerConf) -> dict[str, Any]:
     return settings
 
 
+def _limits(roster: acl.Roster, publish_limit: float) -> dict[str, Any]:
+    """The ``downsampling`` settings of a roster's router; none for ``publish_limit`` 0."""
+    rules = acl.publish_limits(roster, publish_limit) if publish_limit else []
+    return {"downsampling": rules} if rules else {}
+
+
 GUARDED: tuple[tuple[str, ...], ...] = (
     ("access_control",),
+    ("downsampling",),
     ("transport", "link", "tls"),
     ("transport", "link", "protocols"),
     ("transport", "auth"),
@@ -260,7 +288,8 @@ GUARDED: tuple[tuple[str, ...], ...] = (
 )
 """The settings of a secure (or user/password) broker that a ``--config`` file may not
 change: access control, TLS and its client certificates, authentication, and where it
-listens (a ``tcp/`` endpoint beside the ``tls/`` ones would take plain links)."""
+listens (a ``tcp/`` endpoint beside the ``tls/`` ones would take plain links), and the
+publish limit (``--publish-limit`` sets it)."""
 
 
 def check_not_weakened(built: dict[str, Any], merged: dict[str, Any], source: Path) -> None:

@@ -70,6 +70,10 @@ DEFAULT_LEASE_MS = 2_000
 DEFAULT_MAX_MESSAGE_SIZE = 256 * 2**20
 """Largest message a session accepts, in bytes: 256 MiB (see above)."""
 
+DEFAULT_PUBLISH_LIMIT = 50.0
+"""Puts a second a roster's broker forwards on each robot key from each link, by default
+(``broker.broker.BrokerConf.publish_limit``, ``broker.acl.publish_limits``)."""
+
 PROTOCOLS = ("tcp", "tls", "udp", "quic")
 """The link protocols an endpoint may name."""
 

@@ -99,7 +99,12 @@ heartbeat: learner, episode, leaves, round, state and the heartbeat's age.
 
 def add_broker(commands: Commands) -> None:
     """``swarmtree broker``: where it listens, its links, its access control."""
-    from broker.config import DEFAULT_LEASE_MS, DEFAULT_LISTEN, DEFAULT_MAX_MESSAGE_SIZE
+    from broker.config import (
+        DEFAULT_LEASE_MS,
+        DEFAULT_LISTEN,
+        DEFAULT_MAX_MESSAGE_SIZE,
+        DEFAULT_PUBLISH_LIMIT,
+    )
 
     parser = sub(commands, "broker", "run the broker (a Zenoh router)", BROKER_HELP, run_broker)
     parser.add_argument(
@@ -131,6 +136,16 @@ def add_broker(commands: Commands) -> None:
         help=f"largest message; default {DEFAULT_MAX_MESSAGE_SIZE}",
     )
     _add_broker_access(parser)
+    parser.add_argument(
+        "--publish-limit",
+        type=nonnegative_float,
+        default=DEFAULT_PUBLISH_LIMIT,
+        metavar="HZ",
+        help="with --roster: most puts a second forwarded on each robot key (heartbeats, late"
+        " results) from each link, the rest dropped at the router, so that one robot's flood"
+        " never queues ahead of the others' traffic; 0: no limit; default"
+        f" {DEFAULT_PUBLISH_LIMIT:g}",
+    )
     parser.add_argument(
         "--peer",
         action="append",
@@ -198,6 +213,7 @@ def run_broker(args: argparse.Namespace, argv: Sequence[str]) -> int:
             roster=args.roster,
             users=args.users,
             insecure=args.insecure,
+            publish_limit=args.publish_limit,
             peers=tuple(args.peer),
         )
     )

@@ -286,6 +286,36 @@ def test_the_broker_builds_tls_with_the_rosters_access_control(tmp_path: Path) -
         )
 
 
+def test_the_broker_limits_each_robot_key_from_the_roster(tmp_path: Path) -> None:
+    """One downsampling rule per key a robot publishes on (not one wildcard: a peer
+    broker's link carries many robots), ingress only, and none with ``publish_limit`` 0."""
+    directory = tmp_path / "pki"
+    pki.init_ca(directory)
+    pki.issue(directory, role="broker", id="b1")
+    roster_file = _write(tmp_path, ROSTER)
+
+    def built(limit: float) -> dict[str, Any]:
+        return settings_of(
+            BrokerConf(listen=("tls/127.0.0.1:0",), secure=directory, secure_id="b1",
+                       roster=roster_file, publish_limit=limit)
+        )  # fmt: skip
+
+    (item,) = built(12.5)["downsampling"]
+    assert (item["flows"], item["messages"]) == (["ingress"], ["put"])
+    assert {rule["freq"] for rule in item["rules"]} == {12.5}
+    assert [rule["key_expr"] for rule in item["rules"]] == [
+        keys.status_key(TRIAL, "a"),
+        keys.result_key(TRIAL, "a"),
+        keys.status_key(TRIAL, "b"),
+        keys.result_key(TRIAL, "b"),
+        keys.coordinator_status_key(TRIAL),
+    ]
+    assert "downsampling" not in built(0)
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(ConfigError, match="--publish-limit is a number of puts a second"):
+            BrokerConf(publish_limit=bad)
+
+
 # --- a real router ----------------------------------------------------------------------
 
 

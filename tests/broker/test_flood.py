@@ -9,58 +9,56 @@ them.  After the first round, the authenticated robot ``r3``
 valid heartbeats whose episode count keeps rising (so the coordinator finds it
 ready, asks it for its tree in every round and finds it ``late``: it has none),
 garbage heartbeats and garbage late results, all on its own keys, with
-``CongestionControl.BLOCK`` (every message it counts as sent reaches the
-coordinator's session).  The test reads the coordinator's VmRSS in
-``/proc/PID/status`` every second.
+``CongestionControl.BLOCK``.  The broker's publish limit (``--publish-limit``, 50 a
+second per robot key by default: ``broker.acl.publish_limits``) lets at most 50 of them
+a second and key through to the coordinator and drops the rest at the router.  The test
+reads the coordinator's VmRSS in ``/proc/PID/status`` every second.
 
 It checks that every round closed during the flood merged ``r1`` and ``r2`` within
 the time its deadline and timeouts allow and dropped nothing of theirs, that the
-coordinator's RSS grew by less than ``RSS_GROWTH_MB`` after the first round, and
-that the drops of ``r3`` logged in ``rounds.jsonl`` are the flooder's messages less
-at most what its rate let through, with a ``rate_limited`` event per spell of
+coordinator's RSS grew by less than ``RSS_GROWTH_MB`` after the first round, that the
+drops of ``r3`` logged in ``rounds.jsonl`` are at most what the router may have
+forwarded (and at least what that is above the coordinator's own rate limit, so the
+coordinator still counts and logs the flood), that the flooder sent at least
+``ROUTER_SHARE`` times that, and that there is a ``rate_limited`` event per spell of
 limiting in ``events.jsonl`` (one per kind unless the flood stalled).
 
-Measured here, three runs (2 cores shared with other engineers' tests, load
-average 8 to 15; the test prints the line with ``-s``):
+Measured here on an idle machine (load 0.4; the test prints the line with ``-s``):
 
-=========  ========  ======  ===========  =========  ==================
-sent       a second  rounds  longest (s)  dropped    RSS (MB)
-=========  ========  ======  ===========  =========  ==================
-825,729    27,520    10      5.9          824,399    137.9, max +5.7
-1,067,952  35,513    11      5.2          1,066,640  136.9, max +11.7
-671,031    22,261    10      6.7          669,622    137.2, max +9.5
-=========  ========  ======  ===========  =========  ==================
+==============================  ==========  ========  ======  ===========  =========  ========
+run                             sent        a second  rounds  longest (s)  dropped    RSS (MB)
+==============================  ==========  ========  ======  ===========  =========  ========
+the limit (this test)           12,993,123  433,103   59      2.1          1,530      +24.8
+the limit, ``FLOOD_S=90``       40,440,159  449,327   168     2.1          4,810      +71.4
+``--publish-limit 0``           2,279,004   75,967    34      1.8          2,277,706  +27.8
+==============================  ==========  ========  ======  ===========  =========  ========
 
-On an idle machine the flooder is five times faster (two runs, 30 s and 90 s):
+(The 90 s run's RSS went up and down between 210 and 264 MB from its 40th second on:
+its trees had grown over 168 rounds; 220 MB at the end.)  With the limit the flooder is
+not held back by the coordinator's backlog (its puts are
+dropped at the router), so it sends six times faster, and the coordinator sees 1,530
+of 13 million.  Without it, every message reaches the coordinator (BLOCK), which drops
+them unread in its callbacks (``broker.ratelimit``).
 
-==========  ========  ======  ===========  ==========  ==================
-sent        a second  rounds  longest (s)  dropped     RSS (MB)
-==========  ========  ======  ===========  ==========  ==================
-4,568,604   152,152   33      2.0          4,567,314   138.2, max +51.6
-15,809,007  175,592   39      15.0         15,805,319  138.2, max +55.1
-==========  ========  ======  ===========  ==========  ==================
+History: this test failed on idle machines from round 35 on (push acks "no ack", then
+quorum lost), which looked like the flood's backlog.  It was not: two robots' CLASS
+merges summed their visit counts every round, which doubled them, and after 35 rounds
+they passed the wire's limit and both robots refused the adopt (reproduced with no
+flood at all).  Fixed in ``agents.classtree.merge.per_robot``; a robot that refuses an
+adopt is now resumed (``Coordinator.push``).
 
-The RSS samples of the 90 s run rose to 170 MB in the first 30 s and stayed at 170 to
-174 MB for the last 60 s: bounded.  In that run the last five rounds, after 60 s
-of flooding, lost their quorum: at 176,000 messages a second the flooder, the router
-and the coordinator's callbacks take both cores and the honest robots' rounds miss
-the deadline.  Limiting the flood at the router (zenoh's downsampling, per key) is
-what would remove that; it is not built.
+Earlier, under load (2 cores shared with other tests, load 8 to 15, before the router
+limit): 671,031 to 1,067,952 sent, 22,000 to 36,000 a second, all of it reaching the
+coordinator, 10 to 11 rounds, longest 5.2 to 6.7 s, RSS +5.7 to +11.7 MB.
 
-(rounds: closed during the flood, every one merged; dropped: ``r3``'s in
-``rounds.jsonl``; the rest, 1,310 to 1,410, is what its two buckets let
-through while its messages arrived, 32 to 34 s.)  The test takes 80 to 90 s at
-that load, 32 s of it the flood.
-
-The control (the rate limit off and the queue unbounded:
-``--rate-limit 0 --queue-size 0``) is not run in CI (slow and memory-hungry);
-``SWARMTREE_FLOOD_CONTROL=1`` runs it.  Measured once: the coordinator's RSS
-grew from 138.3 to 284.5 MB (+146 MB, still growing when the flood ended), one
-round closed during the flood and it took 46.1 s (the deadline is 15 s, with the
-gather and push timeouts 35 s), and the flooder, held back by the backlog
-(``BLOCK``), sent only 379,359 (12,419 a second).  Both assertions of the test
-above would fail.  The cheap control that fails without the limiter is in
-``tests/broker/test_ratelimit.py``.
+The control with every limit off (``--publish-limit 0`` at the broker,
+``--rate-limit 0 --queue-size 0`` at the coordinator) is not run in CI (slow and
+memory-hungry); ``SWARMTREE_FLOOD_CONTROL=1`` runs it.  Measured once, before the
+router limit: the coordinator's RSS grew from 138.3 to 284.5 MB (+146 MB, still
+growing when the flood ended), one round closed during the flood and it took 46.1 s
+(the deadline is 15 s, with the gather and push timeouts 35 s).  The cheap controls
+are ``tests/broker/test_publish_limit.py`` (the router's) and
+``tests/broker/test_ratelimit.py`` (the coordinator's).
 """
 
 from __future__ import annotations
@@ -79,6 +77,7 @@ from typing import Any
 import pytest
 
 from broker import pki
+from broker.config import DEFAULT_PUBLISH_LIMIT
 from broker.coordinator import CoordinatorConf
 from tests.broker.service import (
     LISTENING,
@@ -111,6 +110,9 @@ RSS_GROWTH_MB = 80.0
 flood (measured: 5.7 to 11.7 MB at 22,000 to 36,000 messages a second, 47 to 52 MB at
 152,000 to 176,000 a second, flat after 30 s; 146 MB and still growing without the limit
 at only 12,000 a second)."""
+ROUTER_SHARE = 20
+"""What r3 sends is at least this many times what the router may forward of it (measured
+at idle: 565,000 a second sent, 100 forwarded; 22,000 a second on a loaded machine)."""
 ROUND_WAIT_S = 60.0
 """Longest wait for a round line on a loaded machine."""
 
@@ -166,7 +168,7 @@ def _settled(coordinator: Process, t: float, out: Path) -> None:
     raise AssertionError(f"the drops went on for {ROUND_WAIT_S} s after the flood")
 
 
-def _flooded(tmp_path: Path, *coordinator_flags: str) -> Flood:
+def _flooded(tmp_path: Path, *coordinator_flags: str, broker_flags: tuple[str, ...] = ()) -> Flood:
     directory = tmp_path / "pki"
     pki.init_ca(directory)
     for role, ident in [("broker", "b1"), ("coordinator", "coordinator")] + [
@@ -181,7 +183,7 @@ def _flooded(tmp_path: Path, *coordinator_flags: str) -> Flood:
     with contextlib.ExitStack() as stack:
         broker = stack.enter_context(
             process(cli_args("broker", "--listen", listen, *secure, "--id", "b1",
-                             "--roster", str(roster)))
+                             "--roster", str(roster), *broker_flags))
         )  # fmt: skip
         endpoint = broker.wait_for_line(LISTENING, READY_TIMEOUT_S)["endpoints"].split()[0]
         # The coordinator starts beside the robots (it waits for both): a loaded machine
@@ -252,17 +254,22 @@ def test_a_flooding_robot_is_limited_and_the_others_rounds_complete(tmp_path: Pa
         assert set(line["dropped"]) <= {"r3"}, line  # never an honest robot's message
     rss = [mb for _, mb in flood.rss_mb]
     assert max(rss) - rss[0] < RSS_GROWTH_MB, flood.rss_mb
-    # Every message r3 sent reached the coordinator (BLOCK); what it did not drop is at
-    # most the burst and the rate, per kind, over the time its messages were arriving
-    # (from the flood's start until the coordinator had them all: it may lag behind).
+    # The router forwards at most PUBLISH_LIMIT puts a second on each of r3's two keys
+    # (and one at the start); the coordinator drops what its own limiter does not let
+    # through, so its count is at most what the router forwarded, over the time r3's
+    # messages were arriving (from the flood's start until the coordinator had them all).
     conf = CoordinatorConf(trial=TRIAL, out=tmp_path)
     dropped = sum(line["dropped"].get("r3", 0) for line in flood.rounds)
     arriving = flood.settled - flood.began
-    passed_at_most = 2 * (conf.rate_burst + conf.rate_limit * arriving)
-    assert flood.sent["sent"] - passed_at_most <= dropped <= flood.sent["sent"], (
-        dropped,
-        flood.sent,
-    )
+    forwarded_at_most = 2 * (DEFAULT_PUBLISH_LIMIT * arriving + 1)
+    assert dropped <= forwarded_at_most, (dropped, forwarded_at_most, flood.sent)
+    # ... which is a small part of what r3 sent: the router dropped the rest.
+    assert flood.sent["sent"] >= ROUTER_SHARE * forwarded_at_most, flood.sent
+    # What r3 sent above the coordinator's rate for FLOOD_S reached it and was dropped
+    # there: the router's limit is above the coordinator's, so the coordinator still
+    # sees, counts and logs a robot that sends too much.
+    surplus = 2 * ((DEFAULT_PUBLISH_LIMIT - conf.rate_limit) * FLOOD_S / 2 - conf.rate_burst)
+    assert dropped >= surplus, (dropped, surplus)
     limited = [(e["robot"], e["messages"]) for e in flood.events if e["event"] == "rate_limited"]
     assert sorted(set(limited)) == [("r3", "late"), ("r3", "status")], limited
     # A spell per kind, not a line per message: a new spell of a kind needs its bucket
@@ -275,9 +282,12 @@ def test_a_flooding_robot_is_limited_and_the_others_rounds_complete(tmp_path: Pa
     not os.environ.get("SWARMTREE_FLOOD_CONTROL"), reason="the control: SWARMTREE_FLOOD_CONTROL=1"
 )
 def test_control_without_the_limit_the_flood_shows(tmp_path: Path) -> None:
-    """``--rate-limit 0 --queue-size 0``: the memory grows or the rounds take longer
-    than their deadline and timeouts allow (the assertions of the test above would fail)."""
-    flood = _flooded(tmp_path, "--rate-limit", "0", "--queue-size", "0")
+    """``--publish-limit 0`` and ``--rate-limit 0 --queue-size 0``: the memory grows or
+    the rounds take longer than their deadline and timeouts allow (the assertions of the
+    test above would fail)."""
+    flood = _flooded(
+        tmp_path, "--rate-limit", "0", "--queue-size", "0", broker_flags=("--publish-limit", "0")
+    )
     print(_figures(flood))
     rss = [mb for _, mb in flood.rss_mb]
     took = [line["finished"] - line["started"] for line in flood.during()]

@@ -189,8 +189,14 @@ def test_a_killed_robots_token_vanishes_at_once(endpoint: str) -> None:
         args = [sys.executable, "-c", HOLDER, endpoint, token]
         with process(args, ready=re.compile("^holding$")) as holder:
             assert wait_until(lambda: len(events) == 1, timeout=GET_TIMEOUT_S)
-            present = coordinator.liveliness().get(keys.all_robots(TRIAL), timeout=1.0)
-            assert [str(reply.ok.key_expr) for reply in present if reply.ok] == [token]
+
+            def present() -> bool:
+                replies = coordinator.liveliness().get(keys.all_robots(TRIAL), timeout=1.0)
+                return [str(reply.ok.key_expr) for reply in replies if reply.ok] == [token]
+
+            # Asked again, not once: a get of a loaded CI machine once came back empty
+            # although the subscriber had the token already.
+            assert wait_until(present, timeout=GET_TIMEOUT_S)
             killed = time.monotonic()
             holder.send(signal.SIGKILL)
             assert wait_until(lambda: len(events) == 2, timeout=GET_TIMEOUT_S)
