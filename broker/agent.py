@@ -38,7 +38,9 @@ tree ever holds up learning.  What the robot does on the network:
   a round older than the robot's own is refused; an adopt for a round adopted
   already is acknowledged and not applied again.  A secure robot (``secure``)
   obeys only a command signed by the coordinator's identity (``pki.verify`` of
-  the query's attachment): the broker lets a broker's identity send anything;
+  the query's attachment): the broker lets a broker's identity send anything.
+  Likewise it answers only a gather whose selector the coordinator signed, and
+  signs its gather reply with its own key (the coordinator checks it);
 * tree queries (a reader's) are bounded: at most ``MAX_TREE_QUERIES`` in the
   robot, answered from one snapshot per learner version (``TreeGate``); the
   rest are refused at once and counted in ``events.jsonl`` of the state folder.
@@ -648,15 +650,23 @@ class _Outgoing(NamedTuple):
     make: Callable[[], tuple[bytes, zenoh.Encoding]]
     deadline: float
     done: Callable[[], None] | None
+    signed: bool
 
 
 class Outbox:
     """A thread that encodes answers and replies, so the loop never waits on the network."""
 
     def __init__(
-        self, session: zenoh.Session, late_key: str, robot: str, coordinator_key: str
+        self,
+        session: zenoh.Session,
+        late_key: str,
+        robot: str,
+        coordinator_key: str,
+        signer: pki.Identity | None = None,
     ) -> None:
         self.session = session
+        self.signer = signer
+        """The robot's identity (``--secure``): its gather replies carry its signature."""
         self.late_key = late_key
         self.robot = robot
         self.coordinator_key = coordinator_key
@@ -671,15 +681,18 @@ class Outbox:
         make: Callable[[], tuple[bytes, zenoh.Encoding]],
         deadline: float = 0.0,
         done: Callable[[], None] | None = None,
+        signed: bool = False,
     ) -> None:
         """Reply to ``query`` on ``key`` (the robot's own key: a wildcard query's key names
         no robot) with what ``make`` encodes; ``deadline``: unix time, 0 for none;
-        ``done`` is called once the reply (or an error) has gone.
+        ``done`` is called once the reply (or an error) has gone; ``signed``: the reply
+        (and its late put) carries the robot's signature of its payload, if it has an
+        identity.
 
         Unbounded, but bounded by what feeds it: the coordinator's gathers and commands
         (one each a round) and at most ``MAX_TREE_QUERIES`` tree queries, whose replies
         share one snapshot (``TreeGate``)."""
-        self.queue.put(_Outgoing(query, key, make, deadline, done))
+        self.queue.put(_Outgoing(query, key, make, deadline, done, signed))
 
     def _run(self) -> None:
         while True:
@@ -693,18 +706,19 @@ class Outbox:
                     item.done()
 
     def _reply(self, item: _Outgoing) -> None:
-        query, key, make, deadline, _done = item
+        query, key, make, deadline, _done, signed = item
         try:
             payload, encoding = make()
         except SwarmtreeError as error:
             with query:
                 query.reply_err(f"{self.robot}: {error}")
             return
+        signature = pki.sign(self.signer, payload) if signed and self.signer else None
         late = deadline > 0 and time.time() > deadline
         try:
             with query:
                 # The reply's congestion control is the query's (BLOCK from the coordinator).
-                query.reply(key, payload, encoding=encoding)
+                query.reply(key, payload, encoding=encoding, attachment=signature)
         except zenoh.ZError:
             late = deadline > 0  # the query is gone: its querier stopped waiting
         if late and self._coordinator_reachable():
@@ -712,6 +726,7 @@ class Outbox:
                 self.late_key,
                 payload,
                 encoding=encoding,
+                attachment=signature,
                 congestion_control=zenoh.CongestionControl.BLOCK,
             )
 
@@ -845,7 +860,7 @@ def main(conf: RobotConf, *, stdout: IO[str] = sys.stdout, stderr: IO[str] = sys
             print(f"swarmtree agent {conf.robot}: error: {error}", file=stderr)
             return 1
     with session:
-        code = _serve(conf, robot, session, stop, ckpt, stdout, task)
+        code = _serve(conf, robot, session, stop, ckpt, stdout, task, identity)
     if log is not None:
         log.close()
     return code
@@ -953,6 +968,7 @@ def _serve(
     ckpt: Path | None,
     stdout: IO[str],
     game: GameTask | None = None,
+    identity: pki.Identity | None = None,
 ) -> int:
     trial, rid = conf.trial, conf.robot
     inbox = Inbox()
@@ -977,7 +993,9 @@ def _serve(
         game.inbox = inbox.queue
         game.beat = heart.beat
         game.stopped = stop.requested
-    outbox = Outbox(session, keys.result_key(trial, rid), rid, keys.coordinator_key(trial))
+    outbox = Outbox(
+        session, keys.result_key(trial, rid), rid, keys.coordinator_key(trial), identity
+    )
     notes = _TreeNotes(conf.state_dir, inbox.trees)
     where = f", resumed at episode {robot.resumed_from}" if robot.resumed_from else ""
     playing = f" as {conf.player} in the hosted game" if game is not None else ""
@@ -1121,7 +1139,7 @@ def _answer(
             _refuse(query, robot, str(error))
             return
         if kind == "gather":
-            why = robot.refuses_round(round_)
+            why = robot.refuses_round(round_) or _unsigned_gather(query, conf)
             if why:
                 _refuse(query, robot, why)
                 return
@@ -1144,7 +1162,7 @@ def _answer(
             return data, wire.SNAPSHOT.encoding
 
         key = (keys.gather_key if kind == "gather" else keys.tree_key)(conf.trial, conf.robot)
-        outbox.send(query, key, make_tree, deadline)
+        outbox.send(query, key, make_tree, deadline, signed=kind == "gather")
         if kind == "gather":
             robot.answered(round_)
         return
@@ -1170,6 +1188,30 @@ def _answer(
             ack = robot.command(command)
     data = wire.encode_ack(ack)
     outbox.send(query, keys.command_key(conf.trial, conf.robot), lambda: (data, wire.ACK.encoding))
+
+
+def gather_selector(query: zenoh.Query) -> bytes:
+    """What the coordinator signs of a gather: its selector, ``key?parameters``."""
+    return f"{query.key_expr}?{query.parameters}".encode()
+
+
+def _unsigned_gather(query: zenoh.Query, conf: RobotConf) -> str:
+    """Why a secure robot does not take ``query`` for its coordinator's gather ("" if it
+    does): its selector must carry the signature of a coordinator's certificate of the CA.
+
+    A gather stops the robot until its round's command (``Robot.answered``), and the
+    broker lets a broker's identity send anything (issue 26 item 9): only the
+    coordinator's key makes a round.
+    """
+    if conf.secure is None:
+        return ""
+    attachment = query.attachment
+    blob = attachment.to_bytes() if attachment is not None else b""
+    try:
+        pki.verify(conf.secure, blob, gather_selector(query), role="coordinator")
+    except ConfigError as error:
+        return f"a gather not signed by the coordinator: {error}"
+    return ""
 
 
 def _answer_tree(

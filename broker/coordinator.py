@@ -903,11 +903,14 @@ class Coordinator:
                 parts = keys.parse_key(key)
                 if parts.kind != "gather" or parts.robot != asked:
                     raise ConfigError(f"a reply on {key}, not the gather key of {asked}")
+                payload = reply.ok.payload.to_bytes()
+                if conf.secure is not None:
+                    self._check_signed(asked, reply.ok.attachment, payload)
                 return (
                     asked,
                     reply,
                     wire.decode_snapshot(
-                        reply.ok.payload.to_bytes(),
+                        payload,
                         robot=parts.robot,
                         trial=conf.trial,
                         max_bytes=conf.max_message_size,
@@ -927,7 +930,12 @@ class Coordinator:
                     f"deadline={deadline:.3f}"
                     for p in participants
                 }
-                decoded = self._ask(selectors, conf.gather_timeout, decode)
+                signed = (
+                    {p: pki.sign(self.signer, sel.encode()) for p, sel in selectors.items()}
+                    if self.signer is not None
+                    else {}
+                )
+                decoded = self._ask(selectors, conf.gather_timeout, decode, signed)
             if self.connected():
                 break  # else the router went away during the gather: ask again after it
         accepted: dict[str, wire.Snapshot] = {}
@@ -958,15 +966,29 @@ class Coordinator:
         # depend on which reply came first
         return dict(sorted(accepted.items())), dict(sorted(rejected.items())), refused
 
+    def _check_signed(self, robot: str, attachment: zenoh.ZBytes | None, payload: bytes) -> None:
+        """That ``payload`` carries the signature of ``robot``'s certificate (a secure
+        robot signs its gather replies): a broker's identity may declare any queryable
+        and answer for any robot (issue 26 item 9).  ``ConfigError`` says why not."""
+        assert self.conf.secure is not None
+        blob = attachment.to_bytes() if attachment is not None else b""
+        try:
+            info = pki.verify(self.conf.secure, blob, payload, role="robot")
+        except ConfigError as error:
+            raise ConfigError(f"a tree not signed by robot {robot}: {error}") from None
+        if info.id != robot:
+            raise ConfigError(f"a tree signed by robot {info.id}, not by {robot}")
+
     def _ask(
         self,
         selectors: dict[str, str],
         timeout: float,
         each: Callable[[str, zenoh.Reply], _T],
+        attachments: dict[str, bytes] | None = None,
     ) -> list[_T]:
         """``each`` (robot asked, reply) of the replies to one get per robot (``selectors``:
-        robot -> selector), as they come, until every robot has answered, every get is
-        done, or ``timeout`` passes."""
+        robot -> selector, sent with ``attachments[robot]`` if any), as they come, until
+        every robot has answered, every get is done, or ``timeout`` passes."""
         replies: queue.Queue[tuple[str, zenoh.Reply | None]] = queue.Queue()
         congestion = (
             zenoh.CongestionControl.DROP
@@ -988,6 +1010,7 @@ class Coordinator:
                 selector,
                 handler(robot),
                 timeout=timeout,
+                attachment=(attachments or {}).get(robot),
                 congestion_control=congestion,
                 # Each reply as it comes: the default consolidation holds them back until
                 # the queryable is done.

@@ -16,6 +16,7 @@ snapshot field present, arrays as the codec packs them.  Where the codec refuses
 to encode the bad value (NaN, infinity), the bytes are built as the codec would
 build them (``document``), unchecked.  ``none`` sends the honest learner through the
 same path: the control that a crafted message is accepted when nothing is wrong.
+Its gather replies carry its own signature (``--sign``: another identity's, or none).
 """
 
 from __future__ import annotations
@@ -325,6 +326,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=30)
     parser.add_argument("--max-cycles", type=int, default=200)
     parser.add_argument("--heartbeat", type=float, default=0.3)
+    parser.add_argument(
+        "--sign",
+        default="own",
+        help="who signs the gather replies, per round as --attack: own (its identity), none,"
+        " or ROLE:ID of the directory (broker:b1: a broker's key answering for a robot)",
+    )
     args = parser.parse_args(argv)
     attacks = args.attack.split(",")
     if not set(attacks) <= set(ATTACKS):
@@ -343,6 +350,15 @@ def main(argv: list[str] | None = None) -> int:
     rid, trial = args.id, args.trial
 
     identity = pki.load_identity(args.secure, role="robot", id=rid)
+    signers: list[pki.Identity | None] = []
+    for spec in args.sign.split(","):
+        role, _, other = spec.partition(":")
+        if spec == "none":
+            signers.append(None)
+        else:
+            mine = spec == "own"
+            other_identity = None if mine else pki.load_identity(args.secure, role=role, id=other)
+            signers.append(other_identity or identity)
     session = open_client([args.connect], identity=identity)
     inbox: queue.Queue[tuple[str, zenoh.Query]] = queue.Queue(maxsize=64)
 
@@ -403,7 +419,16 @@ def main(argv: list[str] | None = None) -> int:
                             key = (keys.gather_key if kind == "gather" else keys.tree_key)(
                                 trial, rid
                             )
-                            query.reply(key, data, encoding=wire.SNAPSHOT.encoding)
+                            # Signed by its own key by default: it holds a robot's
+                            # identity of the roster, as a compromised robot would, and
+                            # its trees are refused for what they hold.
+                            signer = signers[min(max(asked, 1), len(signers)) - 1]
+                            query.reply(
+                                key,
+                                data,
+                                encoding=wire.SNAPSHOT.encoding,
+                                attachment=pki.sign(signer, data) if signer else None,
+                            )
                         print(
                             json.dumps({"answered": asked, "attack": attack, "bytes": len(data)}),
                             flush=True,

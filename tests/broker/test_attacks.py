@@ -751,3 +751,34 @@ def test_a_stop_sent_with_a_brokers_certificate_is_refused_by_the_robot(
         assert {s.state for t, s in heard.of("r1") if t > sent + 0.2} == {"learning"}
         heard.close()
         assert r1.popen.poll() is None  # still running
+
+
+def test_a_gather_sent_with_a_brokers_certificate_is_refused_by_the_robot(
+    lab: Lab, tmp_path: Path
+) -> None:
+    """Issue 26 item 9: a broker's identity may query any robot's gather key, and a
+    gather stops a robot until its round's command.  Now a secure robot answers only a
+    gather whose selector the coordinator signed: the broker's is refused in an error
+    reply and r1 goes on learning (before: r1 answered with its tree and waited)."""
+    with (
+        robot(lab, "r1", tmp_path) as r1,
+        session_of(lab, "broker", "b1") as broker,
+        session_of(lab, "reader", READER) as witness,
+    ):
+        heard = Heartbeats(witness, TRIAL)
+        got: list[zenoh.Reply] = []
+        selector = f"{keys.gather_key(TRIAL, 'r1')}?round=1;samples=1;deadline={time.time() + 60}"
+
+        def ask() -> bool:
+            got[:] = replies(broker, selector, 5.0)
+            return bool(got)
+
+        assert wait_until(ask, BOUND_S, interval=0.2)
+        errors = [reply.err.payload.to_string() for reply in got if reply.err]
+        assert len(got) == 1 and len(errors) == 1, got
+        assert "a gather not signed by the coordinator" in errors[0], errors
+        sent = time.time()
+        assert wait_until(lambda: any(t > sent + 0.2 for t, _ in heard.of("r1")), BOUND_S)
+        assert {s.state for t, s in heard.of("r1") if t > sent + 0.2} == {"learning"}
+        heard.close()
+        assert r1.popen.poll() is None

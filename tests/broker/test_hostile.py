@@ -213,6 +213,48 @@ def test_the_control_a_crafted_honest_tree_is_merged(rounds: dict[str, dict[str,
     assert line["rejected"] == {} and line["missing"] == {}, line
 
 
+SIGNERS = [
+    ("broker:b1", "a tree not signed by robot h1: signed by the broker 'b1', not by a robot"),
+    ("robot:r1", "a tree signed by robot r1, not by h1"),
+    ("none", "a tree not signed by robot h1: no signature"),
+    ("own", ""),
+]
+"""Who signs the hostile robot's honest tree in rounds 1, 2, ...: issue 26 item 9 (a
+broker's identity may declare any robot's queryable and answer for it), and the control."""
+
+
+def test_a_tree_not_signed_by_its_robot_is_rejected(lab: Lab, tmp_path: Path) -> None:
+    """An honest tree of h1's signed by the broker's key, by another robot's, by no one:
+    each rejected with its reason, never merged; signed by h1 itself (the control), it
+    is merged.  The signature is checked before the tree is decoded."""
+    with contextlib.ExitStack() as stack:
+        honest = {}
+        for seed, robot in enumerate(HONEST):
+            args = agent_args(
+                lab.endpoint, TRIAL, robot, tmp_path / robot, "--secure", str(lab.directory),
+                "--seed", str(seed),
+            )  # fmt: skip
+            honest[robot] = stack.enter_context(process(args))
+        signs = ",".join(signer for signer, _ in SIGNERS)
+        hostile = stack.enter_context(
+            process(hostile_args(lab, HOSTILE, "none", "--episodes", "10", "--sign", signs))
+        )
+        for robot, proc in honest.items():
+            proc.wait_for_line(agent_ready(robot), 3 * READY_TIMEOUT_S)
+        lines = coordinate(
+            lab, tmp_path / "coordinator", "--mode", "class", "--rounds", str(len(SIGNERS)),
+            "--round-episodes", "5", "--quorum", "2", "--expect", "3", ready=hostile,
+        )  # fmt: skip
+    for (signer, phrase), line in zip(SIGNERS, lines, strict=True):
+        assert line["status"] == "merged", (signer, line)
+        if not phrase:
+            assert line["participants"] == sorted([*HONEST, HOSTILE]), line
+            continue
+        assert line["participants"] == list(HONEST), (signer, line)
+        why = {key: text for key, text in line["rejected"].items() if HOSTILE in key}
+        assert len(why) == 1 and phrase in next(iter(why.values())), (signer, line["rejected"])
+
+
 # ---------------------------------------------------------------- poisoning
 
 SHARING_ROUNDS = 3
