@@ -76,6 +76,22 @@ def test_the_constraints_file_pins_every_dependency() -> None:
     assert not problems, "\n".join(problems)
 
 
+def test_benchmark_extras_pin_exactly_and_stay_out_of_the_runtime() -> None:
+    """The extras other than ``dev`` (``bench-flower``: Flower beside our round transport)
+    are exempt from constraints.txt: the test command never installs them, and flwr 1.42
+    requires versions of cryptography and packaging that its pins exclude.  They pin their
+    own version exactly instead (a benchmark's anchor depends on it), and none of them is
+    a runtime dependency."""
+    project = _project()
+    runtime = {_normalised(re.split(r"[<>=!~;\[ ]", r)[0]) for r in project["dependencies"]}
+    extras = {k: v for k, v in project["optional-dependencies"].items() if k != "dev"}
+    assert "bench-flower" in extras
+    for name, requirements in extras.items():
+        for requirement in requirements:
+            assert "==" in requirement, f"extra {name}: {requirement!r} is not pinned exactly"
+            assert _normalised(requirement.partition("==")[0]) not in runtime, requirement
+
+
 def test_control_the_pin_check_names_what_is_missing_or_loose() -> None:
     """The check above on copies: one pin removed, a pin without its version, a tool of
     the dev extra given a range."""
