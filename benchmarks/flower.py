@@ -33,7 +33,8 @@ Both rounds run in one driver process (``driver`` here, started by the
 benchmark): each Flower round is paired with one of ours of the same size, ours
 before it on even rounds and after it on odd ones, so that both see the same
 load.  Each size gets one warm-up round (connections, first allocations) and
-``--rounds`` timed ones; the table gives the medians of the timed rounds.
+``--rounds`` timed ones; the table gives the medians of the timed rounds, and
+of our gather and push apart (each a median of its own: they need not add up).
 
 Every process (broker, clients, driver) is stopped by its pid when its count
 ends, also on Ctrl-C or SIGTERM.  Flower's telemetry is turned off
@@ -54,6 +55,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
 from typing import Any
@@ -309,6 +311,7 @@ def driver(
     schedule = [size for size in sizes for _ in range(rounds + 1)]
     pushed = {size: payload(size, 98) for size in sizes}
     ours: list[float] = []
+    stages: list[tuple[float, float]] = []  # each of our rounds' gather and push
     with open_client((connect,)) as session:
         deadline = time.monotonic() + READY_S
         while True:  # a queryable's route through the router can lag its ready line
@@ -323,15 +326,17 @@ def driver(
         def our_round(r: int, size: int) -> None:
             start = time.perf_counter()
             gather(session, trial, robots, size)
+            gathered = time.perf_counter()
             push(session, trial, robots, pushed[size])
             ours.append(time.perf_counter() - start)
+            stages.append((gathered - start, ours[-1] - (gathered - start)))
 
         strategy, theirs = flower_strategy(n, schedule, our_round)
         config = flwr.server.ServerConfig(num_rounds=len(schedule), round_timeout=ROUND_TIMEOUT_S)
         flwr.server.start_server(server_address=address, config=config, strategy=strategy)
     if len(ours) != len(schedule) or len(theirs) != len(schedule):
         raise RuntimeError(f"{len(ours)} and {len(theirs)} rounds, not {len(schedule)}")
-    result = {"schedule": schedule, "ours": ours, "flower": theirs}
+    result = {"schedule": schedule, "ours": ours, "stages": stages, "flower": theirs}
     print(f"swarmtree bench flower result {json.dumps(result)}", flush=True)
     return 0
 
@@ -344,8 +349,22 @@ def here(*args: str) -> list[str]:
     return [sys.executable, str(Path(__file__).resolve()), *args]
 
 
-def one_count(n: int, sizes: Sequence[int], rounds: int) -> dict[int, tuple[float, float]]:
-    """Every size's median seconds (ours, Flower) over ``n`` clients of each."""
+@dataclass(frozen=True)
+class Medians:
+    """One size's median seconds over the timed rounds of one client count."""
+
+    ours: float
+    """Our round: gather + push."""
+    flower: float
+    """Flower's round: send + fit + gather."""
+    gather: float
+    """Our gather alone."""
+    push: float
+    """Our push alone."""
+
+
+def one_count(n: int, sizes: Sequence[int], rounds: int) -> dict[int, Medians]:
+    """Every size's medians over ``n`` clients of each."""
     trial = "flower"
     env = {**os.environ, **FLOWER_ENV}
     joined = ",".join(map(str, sizes))
@@ -371,28 +390,31 @@ def one_count(n: int, sizes: Sequence[int], rounds: int) -> dict[int, tuple[floa
     out = {}
     for size in sizes:
         timed = [k for k, s in enumerate(result["schedule"]) if s == size][1:]  # no warm-up
-        out[size] = (
-            statistics.median(result["ours"][k] for k in timed),
-            statistics.median(result["flower"][k] for k in timed),
+        out[size] = Medians(
+            ours=statistics.median(result["ours"][k] for k in timed),
+            flower=statistics.median(result["flower"][k] for k in timed),
+            gather=statistics.median(result["stages"][k][0] for k in timed),
+            push=statistics.median(result["stages"][k][1] for k in timed),
         )
     return out
 
 
-def table(results: dict[int, dict[int, tuple[float, float]]], rounds: int, where: str) -> str:
+def table(results: dict[int, dict[int, Medians]], rounds: int, where: str) -> str:
     """The medians as a Markdown table, ours beside Flower's and the ratio."""
     head = (
         f"## One round's transport, ours beside Flower's legacy gRPC server ({where} when it"
         f" started; medians of {rounds} rounds after a warm-up)\n\n"
-        "| clients | bytes | ours (s) | Flower (s) | ratio ours/Flower | <= 0.5 |\n"
-        "| ---: | ---: | ---: | ---: | ---: | --- |\n"
+        "| clients | bytes | ours (s) | Flower (s) | ratio ours/Flower | <= 0.5 "
+        "| ours: gather (s) | ours: push (s) |\n"
+        "| ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: |\n"
     )
     rows = []
     for n, sizes in results.items():
-        for size, (ours, theirs) in sizes.items():
-            ratio = ours / theirs
+        for size, m in sizes.items():
+            ratio = m.ours / m.flower
             rows.append(
-                f"| {n} | {size:,} | {ours:.4f} | {theirs:.4f} | {ratio:.2f} |"
-                f" {'met' if ratio <= 0.5 else 'MISSED'} |"
+                f"| {n} | {size:,} | {m.ours:.4f} | {m.flower:.4f} | {ratio:.2f} |"
+                f" {'met' if ratio <= 0.5 else 'MISSED'} | {m.gather:.4f} | {m.push:.4f} |"
             )
     return head + "\n".join(rows)
 
@@ -409,7 +431,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--bytes", default="100000,1000000,4000000", help="payload sizes, per client each way"
     )
-    parser.add_argument("--rounds", type=int, default=5, help="timed rounds per size")
+    parser.add_argument("--rounds", type=int, default=9, help="timed rounds per size")
     parser.add_argument("--sizes", help=argparse.SUPPRESS)  # the processes' flags
     parser.add_argument("--connect", help=argparse.SUPPRESS)
     parser.add_argument("--trial", help=argparse.SUPPRESS)
@@ -436,7 +458,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         for n in (int(x) for x in args.clients.split(",")):
             results[n] = one_count(n, sizes, args.rounds)
-            print(f"{n} clients: {results[n]}", file=sys.stderr, flush=True)
+            done = ", ".join(
+                f"{size:,} B {m.ours:.4f} / {m.flower:.4f} s" for size, m in results[n].items()
+            )
+            print(f"{n} clients, ours / Flower: {done}", file=sys.stderr, flush=True)
     except KeyboardInterrupt:
         print("interrupted; every process started was stopped", file=sys.stderr)
         return 130
