@@ -1,9 +1,11 @@
 """Benchmark: our round transport beside Flower's legacy gRPC server, in the same run.
 
 Run ``python benchmarks/flower.py`` from the repository root, in an environment
-holding Flower (``python -m pip install -e ".[bench-flower]"``; without it the
-benchmark says so in one line and exits 2).  Issue 25, item 4: our round
-transport at most half of Flower's (ratio ours / Flower <= 0.5).
+holding Flower (``python -m pip install -e ".[bench-flower]"``, in a virtual
+environment of its own: flwr 1.42 takes cryptography and packaging below the pins
+of ``constraints.txt``; without it the benchmark says so in one line and exits 2).
+Issue 25, item 4: our round transport at most half of Flower's (ratio ours /
+Flower <= 0.5).
 
 For each client count n (default 2, 4, 8, 16) one set of processes serves every
 payload size (default 100 KB, 1 MB and 4 MB):
