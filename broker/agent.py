@@ -543,9 +543,14 @@ class Inbox:
     and commands go through.
     """
 
-    def __init__(self, size: int = 256, trees: TreeGate | None = None) -> None:
+    def __init__(
+        self, size: int = 256, trees: TreeGate | None = None, tree_key: str = ""
+    ) -> None:
         self.queue: queue.Queue[tuple[str, zenoh.Query]] = queue.Queue(maxsize=size)
         self.trees = trees if trees is not None else TreeGate()
+        self.tree_key = tree_key
+        """The robot's tree key: a tree query whose bytes are ready is answered on it in
+        the callback (``TreeGate.ready``); empty, never."""
 
     def handler(self, kind: str) -> Callable[[zenoh.Query], None]:
         """The callback for queries of ``kind`` ("tree", "gather", "command" or "play")."""
@@ -554,6 +559,8 @@ class Inbox:
             if kind == "tree" and not self.trees.admit():
                 with query:
                     query.reply_err(f"robot busy: {self.trees.limit} tree queries in hand")
+                return
+            if kind == "tree" and self.tree_key and self._answer_ready(query):
                 return
             try:
                 self.queue.put_nowait((kind, query))
@@ -564,6 +571,27 @@ class Inbox:
                     query.reply_err("robot busy: inbox full")
 
         return callback
+
+    def _answer_ready(self, query: zenoh.Query) -> bool:
+        """Answer an admitted tree query at once if the bytes of the learner as it is are
+        encoded already (a robot paused, waiting at a round's end or asked again): two
+        hand-overs between threads fewer, each a wait for a core on a loaded machine.
+        False: the loop answers it (a parameter it refuses, or no bytes ready)."""
+        try:
+            samples = _int(parameters(query), "samples", 1) != 0
+        except ConfigError:
+            return False
+        data = self.trees.ready(samples)
+        if data is None:
+            return False
+        try:
+            with query:
+                query.reply(self.tree_key, data, encoding=wire.SNAPSHOT.encoding)
+        except zenoh.ZError:
+            pass  # the querier stopped waiting: nothing to answer
+        finally:
+            self.trees.release()
+        return True
 
 
 MAX_TREE_QUERIES = 8
@@ -591,6 +619,8 @@ class TreeGate:
         """Samples or not -> (the learner's stamp, its snapshot)."""
         self.encoded: dict[bool, tuple[int, bytes]] = {}
         """Samples or not -> (id of the snapshot encoded, its bytes)."""
+        self.current: tuple[int, ...] | None = None
+        """The learner's stamp as the loop last saw it, between episodes (``ready``)."""
 
     def admit(self) -> bool:
         """Whether one more tree query may come in (counted if not)."""
@@ -625,6 +655,17 @@ class TreeGate:
         snap = make()
         with self.lock:
             self.latest[samples] = (stamp, snap)
+
+    def ready(self, samples: bool) -> bytes | None:
+        """The latest snapshot's bytes if they are encoded and the snapshot is of the
+        learner as the loop last saw it (``current``); None otherwise."""
+        with self.lock:
+            held = self.latest.get(samples)
+            done = self.encoded.get(samples)
+            current = self.current
+        if held is None or done is None or held[0] != current or done[0] != id(held[1]):
+            return None
+        return done[1]
 
     def payload(self, samples: bool, max_bytes: int) -> bytes:
         """The latest snapshot's bytes, encoded once per snapshot (in the outbox)."""
@@ -971,7 +1012,7 @@ def _serve(
     identity: pki.Identity | None = None,
 ) -> int:
     trial, rid = conf.trial, conf.robot
-    inbox = Inbox()
+    inbox = Inbox(tree_key=keys.tree_key(trial, rid))
     token = session.liveliness().declare_token(keys.robot_key(trial, rid))
     tree_q = session.declare_queryable(keys.tree_key(trial, rid), inbox.handler("tree"))
     gather_q = session.declare_queryable(keys.gather_key(trial, rid), inbox.handler("gather"))
@@ -1013,6 +1054,7 @@ def _serve(
         while True:
             heart.beat()
             notes.note()
+            inbox.trees.current = (robot.version, robot.round, robot.episode)
             if stop.signal is not None or robot.state == "leaving":
                 break
             idle = robot.state != "learning" or game is not None
