@@ -356,13 +356,16 @@ def test_control_without_the_acl_the_impersonation_gets_through(lab: Lab) -> Non
     """The same exchange with the roster's access control switched off (a --config file):
     r1's statuses under r2's key arrive, so the test above would see a broken ACL.  A
     --users broker refuses such a file since issue 26 (``check_not_weakened``): the
-    control's broker is started with that check taken out, as the code was before."""
+    control's broker is started with that check taken out, as the code was before, and
+    without the publish limit (``--publish-limit 0``), which lets one of ten puts a few
+    microseconds apart through on a key."""
     off = lab.folder / "acl-off.json5"
     off.write_text("{access_control: {enabled: false}}\n")
     listen = f"tcp/127.0.0.1:{free_port()}"
     flags = cli_args(
         "broker", "--listen", listen, "--users", str(lab.folder / "users.txt"),
         "--roster", str(lab.folder / "roster.toml"), "--config", str(off),
+        "--publish-limit", "0",
     )[3:]  # fmt: skip
     assert cli_args()[1:3] == ["-m", "swarmtree"]  # the flags follow the module
     unchecked = (
