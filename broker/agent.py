@@ -543,9 +543,7 @@ class Inbox:
     and commands go through.
     """
 
-    def __init__(
-        self, size: int = 256, trees: TreeGate | None = None, tree_key: str = ""
-    ) -> None:
+    def __init__(self, size: int = 256, trees: TreeGate | None = None, tree_key: str = "") -> None:
         self.queue: queue.Queue[tuple[str, zenoh.Query]] = queue.Queue(maxsize=size)
         self.trees = trees if trees is not None else TreeGate()
         self.tree_key = tree_key
