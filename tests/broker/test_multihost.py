@@ -71,7 +71,12 @@ def start_brokers(
     left host 1's robots unheard by the coordinator on host 0 for the whole cut in 3 of
     about 12 runs (their heartbeats never arrived; the rounds lost their quorum), as if
     host 1 still routed to host 0 through the cut host.  In a star there is one path
-    between two hosts (deploy/README.md).
+    between two hosts (deploy/README.md).  Measured again on 2026-12-22 (zenoh 1.10.2,
+    idle, this test with every broker given every other as ``--peer``): 10 of 12 runs
+    passed; in one, host 1's robots were ``stalled`` for the whole cut (their tokens
+    stayed, their heartbeats stopped: rounds 3 to 5 lost their quorum); in the other,
+    host 2's robots had not joined again 180 s after its cable came back.  The star
+    passed in every run of the suite that day.
     """
     started = []
     for i in range(len(hosts.names)):
