@@ -279,6 +279,11 @@ def share(lab: Lab, folder: Path, *extra: str, poisoner: bool = True) -> dict[st
                 lab.endpoint, TRIAL, robot, robots / robot, "--secure", str(lab.directory),
                 "--learner", "sarsa", "--opponents", "static", "--max-cycles", str(MAX_CYCLES),
                 "--seed", str(seed), "--wait-timeout", "60",
+                # Synchronous rounds: every robot learns exactly the round's episodes, so
+                # the figures are the seeds' and not the machine's (with robots learning
+                # on while a round waited, an idle machine's honest trial reached 47
+                # greedy actions where a loaded one's reached 96 to 131).
+                "--round-episodes", str(ROUND_EPISODES),
             )  # fmt: skip
             started[robot] = stack.enter_context(process(args))
         if poisoner:
