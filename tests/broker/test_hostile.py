@@ -327,7 +327,9 @@ def test_one_poisoner_of_four_is_contained_by_the_median(lab: Lab, tmp_path: Pat
     the two honest values on the poisoner's side, biasing the greedy choice towards
     its action by up to the honest robots' spread.  Bound: with the median, at most
     ``BOUND`` = 60 actions above the honest-only trial; without it, the damage must
-    exceed the same bound (the test can tell).
+    exceed the same bound (the test can tell).  On the service, with synchronous rounds
+    (2026-12-22, idle, two runs): honest-only 135.8 both times (the seeds' figure),
+    median 157.6 and 158.9 (the poisoner is not synchronous), weighted 200.
     """
     honest = share(lab, tmp_path / "honest", poisoner=False)
     median = share(lab, tmp_path / "median", "--robust", "median")
