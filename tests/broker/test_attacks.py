@@ -725,6 +725,20 @@ def test_a_stop_sent_with_a_brokers_certificate_is_refused_by_the_robot(
     from broker import wire
 
     command = wire.Command(kind="stop", round=0, trial=TRIAL, sent=time.time())
+    got = _asked_as_the_broker(
+        lab, tmp_path, keys.command_key(TRIAL, "r1"), wire.encode_command(command)
+    )
+    acks = [wire.decode_ack(reply.ok.payload.to_bytes()) for reply in got if reply.ok]
+    assert [(a.ok, "not signed by the coordinator" in a.reason) for a in acks] == [(False, True)], (
+        acks
+    )
+
+
+def _asked_as_the_broker(
+    lab: Lab, tmp_path: Path, selector: str, payload: bytes | None = None
+) -> list[zenoh.Reply]:
+    """The replies of a secure robot r1 to one query sent with broker b1's certificate,
+    once r1 has been heard learning after it and is still running."""
     with (
         robot(lab, "r1", tmp_path) as r1,
         session_of(lab, "broker", "b1") as broker,
@@ -736,21 +750,16 @@ def test_a_stop_sent_with_a_brokers_certificate_is_refused_by_the_robot(
         def ask() -> bool:
             # A client sends a query only once it has heard of a queryable that matches:
             # right after the session opens, ask again.
-            got[:] = replies(
-                broker, keys.command_key(TRIAL, "r1"), 5.0, wire.encode_command(command)
-            )
+            got[:] = replies(broker, selector, 5.0, payload)
             return bool(got)
 
         assert wait_until(ask, BOUND_S, interval=0.2)
-        acks = [wire.decode_ack(reply.ok.payload.to_bytes()) for reply in got if reply.ok]
-        assert [(a.ok, "not signed by the coordinator" in a.reason) for a in acks] == [
-            (False, True)
-        ], acks
         sent = time.time()
         assert wait_until(lambda: any(t > sent + 0.2 for t, _ in heard.of("r1")), BOUND_S)
         assert {s.state for t, s in heard.of("r1") if t > sent + 0.2} == {"learning"}
         heard.close()
         assert r1.popen.poll() is None  # still running
+    return got
 
 
 def test_a_gather_sent_with_a_brokers_certificate_is_refused_by_the_robot(
@@ -760,25 +769,8 @@ def test_a_gather_sent_with_a_brokers_certificate_is_refused_by_the_robot(
     gather stops a robot until its round's command.  Now a secure robot answers only a
     gather whose selector the coordinator signed: the broker's is refused in an error
     reply and r1 goes on learning (before: r1 answered with its tree and waited)."""
-    with (
-        robot(lab, "r1", tmp_path) as r1,
-        session_of(lab, "broker", "b1") as broker,
-        session_of(lab, "reader", READER) as witness,
-    ):
-        heard = Heartbeats(witness, TRIAL)
-        got: list[zenoh.Reply] = []
-        selector = f"{keys.gather_key(TRIAL, 'r1')}?round=1;samples=1;deadline={time.time() + 60}"
-
-        def ask() -> bool:
-            got[:] = replies(broker, selector, 5.0)
-            return bool(got)
-
-        assert wait_until(ask, BOUND_S, interval=0.2)
-        errors = [reply.err.payload.to_string() for reply in got if reply.err]
-        assert len(got) == 1 and len(errors) == 1, got
-        assert "a gather not signed by the coordinator" in errors[0], errors
-        sent = time.time()
-        assert wait_until(lambda: any(t > sent + 0.2 for t, _ in heard.of("r1")), BOUND_S)
-        assert {s.state for t, s in heard.of("r1") if t > sent + 0.2} == {"learning"}
-        heard.close()
-        assert r1.popen.poll() is None
+    selector = f"{keys.gather_key(TRIAL, 'r1')}?round=1;samples=1;deadline={time.time() + 60}"
+    got = _asked_as_the_broker(lab, tmp_path, selector)
+    errors = [reply.err.payload.to_string() for reply in got if reply.err]
+    assert len(got) == 1 and len(errors) == 1, got
+    assert "a gather not signed by the coordinator" in errors[0], errors

@@ -112,6 +112,19 @@ def hostile_args(lab: Lab, robot: str, attack: str, *extra: str) -> list[str]:
     ]  # fmt: skip
 
 
+def start_honest(stack: contextlib.ExitStack, lab: Lab, folder: Path) -> dict[str, Process]:
+    """The honest learning robots ``HONEST`` (seeds 0, 1, ...; state in ``folder``),
+    started and not yet waited for."""
+    started = {}
+    for seed, robot in enumerate(HONEST):
+        args = agent_args(
+            lab.endpoint, TRIAL, robot, folder / robot, "--secure", str(lab.directory),
+            "--seed", str(seed),
+        )  # fmt: skip
+        started[robot] = stack.enter_context(process(args))
+    return started
+
+
 def hostile_ready(robot: str) -> re.Pattern[str]:
     return re.compile("^" + re.escape(READY.format(robot=robot, trial=TRIAL, attack="")))
 
@@ -163,13 +176,7 @@ def rounds(lab: Lab, tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict
     """
     root = tmp_path_factory.mktemp("trees")
     with contextlib.ExitStack() as stack:
-        started = {}
-        for seed, robot in enumerate(HONEST):
-            args = agent_args(
-                lab.endpoint, TRIAL, robot, root / robot, "--secure", str(lab.directory),
-                "--seed", str(seed),
-            )  # fmt: skip
-            started[robot] = stack.enter_context(process(args))
+        started = start_honest(stack, lab, root)
         attacks = ",".join(SEQUENCE)
         hostile = stack.enter_context(
             process(hostile_args(lab, HOSTILE, attacks, "--episodes", "10"))
@@ -228,13 +235,7 @@ def test_a_tree_not_signed_by_its_robot_is_rejected(lab: Lab, tmp_path: Path) ->
     each rejected with its reason, never merged; signed by h1 itself (the control), it
     is merged.  The signature is checked before the tree is decoded."""
     with contextlib.ExitStack() as stack:
-        honest = {}
-        for seed, robot in enumerate(HONEST):
-            args = agent_args(
-                lab.endpoint, TRIAL, robot, tmp_path / robot, "--secure", str(lab.directory),
-                "--seed", str(seed),
-            )  # fmt: skip
-            honest[robot] = stack.enter_context(process(args))
+        honest = start_honest(stack, lab, tmp_path)
         signs = ",".join(signer for signer, _ in SIGNERS)
         hostile = stack.enter_context(
             process(hostile_args(lab, HOSTILE, "none", "--episodes", "10", "--sign", signs))
